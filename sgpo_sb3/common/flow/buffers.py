@@ -1,0 +1,42 @@
+"""Rollout buffer that stores GenPO's augmented actions a~ = (x, y) instead of env actions."""
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import RolloutBuffer
+
+
+def augmented_action_space(action_space: spaces.Box) -> spaces.Box:
+    """The unbounded space of augmented actions a~ = (x, y): Box(-inf, inf, (2d,))."""
+    if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
+        raise ValueError(f"GenPO needs a 1-D Box action space, got {action_space}")
+    return spaces.Box(-np.inf, np.inf, shape=(2 * action_space.shape[0],), dtype=np.float32)
+
+
+class AugmentedRolloutBuffer(RolloutBuffer):
+    """:class:`RolloutBuffer` whose actions have shape ``(buffer_size, n_envs, 2d)``.
+
+    Built from the env's ``d``-dim action space, like every SB3 buffer, so that stock PPO can
+    use it through ``rollout_buffer_class``. The stored (unclipped) augmented actions are what
+    ``GenPOPolicy.evaluate_actions`` inverts in the update.
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Box,
+        device: th.device | str = "auto",
+        gae_lambda: float = 1,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+    ):
+        super().__init__(
+            buffer_size,
+            observation_space,
+            augmented_action_space(action_space),
+            device=device,
+            gae_lambda=gae_lambda,
+            gamma=gamma,
+            n_envs=n_envs,
+        )

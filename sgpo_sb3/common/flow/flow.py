@@ -1,0 +1,163 @@
+"""GenPO's invertible coupled flow, written so each line can be checked against the paper.
+
+Notation (paper, "The Latent Selection Problem in GenPO"): executable action dimension ``d``,
+latent ``z = (x, y) ~ N(0, I_2d)``, ``N`` coupled update steps with step size ``dt = 1 / N``,
+mixing coefficient ``p``, one velocity network ``v(u, s, t)`` shared by both halves.
+
+Forward map ``F(s, z)``, for ``i = 0 .. N-1``::
+
+    x <- x + dt * v(y, s, t_i)
+    y <- y + dt * v(x, s, t_i)
+    x <- p * x + (1 - p) * y
+    y <- p * y + (1 - p) * x
+
+gives the augmented action ``a~ = (x, y)``; the executable action is ``h(a~) = (x + y) / 2``.
+Each additive update is a shear (determinant 1) and each mixing line scales volume by ``p^d``,
+so ``log|det dF/dz| = 2 d N log p`` for every state and parameter, and
+
+    log pi(a~ | s) = log N(F^-1(s, a~); 0, I) - 2 d N log p.
+"""
+
+import math
+
+import torch as th
+from stable_baselines3.common.torch_layers import create_mlp
+from torch import nn
+from torch.nn import functional as F
+
+
+def standard_normal_log_prob(z: th.Tensor) -> th.Tensor:
+    """log N(z; 0, I) summed over the last dimension: (n, k) -> (n,)."""
+    return -0.5 * (z * z).sum(dim=-1) - 0.5 * z.shape[-1] * math.log(2.0 * math.pi)
+
+
+def sinusoidal_time_features(times: th.Tensor, dim: int) -> th.Tensor:
+    """Sinusoidal features of flow times in [0, 1): (N,) -> (N, dim), frequencies 1 .. 1000."""
+    half = dim // 2
+    frequencies = th.exp(th.linspace(0.0, math.log(1000.0), half, dtype=th.float64))
+    angles = times.to(th.float64)[:, None] * frequencies[None, :]
+    features = th.cat([th.sin(angles), th.cos(angles)], dim=-1)
+    if dim % 2:
+        features = th.cat([features, th.zeros_like(features[:, :1])], dim=-1)
+    return features.float()
+
+
+class CoupledFlow(nn.Module):
+    """The state-conditioned invertible map ``F(s, .)`` of GenPO and its closed-form inverse.
+
+    :param action_dim: executable action dimension ``d`` (the latent has ``2d``)
+    :param condition_dim: dimension of the state features ``s``
+    :param net_arch: hidden sizes of the velocity network (at least one layer)
+    :param activation_fn: activation of the velocity and time-embedding networks
+    :param flow_steps: number of coupled update steps ``N``
+    :param mixing: mixing coefficient ``p`` in (0, 1]
+    :param time_embed_dim: size of the time embedding ``e(t)``
+    :param time_net_arch: hidden sizes of the MLP applied to the sinusoidal time features
+    """
+
+    def __init__(
+        self,
+        action_dim: int,
+        condition_dim: int,
+        net_arch: list[int],
+        activation_fn: type[nn.Module] = nn.Mish,
+        flow_steps: int = 5,
+        mixing: float = 0.95,
+        time_embed_dim: int = 32,
+        time_net_arch: list[int] | None = None,
+    ) -> None:
+        super().__init__()
+        if len(net_arch) == 0:
+            raise ValueError("CoupledFlow needs at least one hidden layer in the velocity network (net_arch['pi'])")
+        if not 0.0 < mixing <= 1.0:
+            raise ValueError(f"mixing coefficient p must lie in (0, 1], got {mixing}")
+        if flow_steps < 1:
+            raise ValueError(f"flow_steps must be >= 1, got {flow_steps}")
+        self.action_dim = action_dim
+        self.condition_dim = condition_dim
+        self.flow_steps = flow_steps
+        self.mixing = float(mixing)
+        self.time_embed_dim = time_embed_dim
+        time_net_arch = [256, 256] if time_net_arch is None else list(time_net_arch)
+
+        # The N step times are fixed (t_i = i / N): their sinusoidal features are a constant.
+        times = th.arange(flow_steps, dtype=th.float64) / flow_steps
+        self.register_buffer("time_features", sinusoidal_time_features(times, time_embed_dim), persistent=False)
+        self.time_net = nn.Sequential(*create_mlp(time_embed_dim, time_embed_dim, time_net_arch, activation_fn))
+        # v(u, s, t) = body(W [u; s; e(t)] + b): one first layer over the concatenated input.
+        self.velocity_input = nn.Linear(action_dim + condition_dim + time_embed_dim, net_arch[0])
+        self.velocity_body = nn.Sequential(activation_fn(), *create_mlp(net_arch[0], action_dim, net_arch[1:], activation_fn))
+
+    @property
+    def latent_dim(self) -> int:
+        """Dimension ``2d`` of the latent ``z`` and of the augmented action ``a~``."""
+        return 2 * self.action_dim
+
+    @property
+    def log_det_jacobian(self) -> float:
+        """``log|det dF/dz| = 2 d N log p``, the same for every state and parameter value."""
+        return 2 * self.action_dim * self.flow_steps * math.log(self.mixing)
+
+    def time_embedding(self) -> th.Tensor:
+        """e(t_i) for the N step times: (N, time_embed_dim)."""
+        return self.time_net(self.time_features)
+
+    def velocity(self, u: th.Tensor, condition: th.Tensor, step: int) -> th.Tensor:
+        """The velocity network as the paper writes it, v(u, s, t_step): (n, d), (n, c) -> (n, d).
+
+        Reference form; ``generate`` and ``invert`` evaluate the same function through
+        ``_step_inputs`` without re-multiplying the state and time parts at every step.
+        """
+        time = self.time_embedding()[step].expand(u.shape[0], -1)
+        return self.velocity_body(self.velocity_input(th.cat([u, condition, time], dim=-1)))
+
+    def _step_inputs(self, condition: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Split the first velocity layer: W [u; s; e_i] + b = W_u u + (W_s s + W_e e_i + b).
+
+        The bracket depends only on the state and the step, so it is computed once per call for all
+        2N velocity evaluations. Returns W_u (h, d) and the step offsets (N, n, h).
+        """
+        weight_u, weight_s, weight_t = self.velocity_input.weight.split(
+            [self.action_dim, self.condition_dim, self.time_embed_dim], dim=1
+        )
+        state_part = F.linear(condition, weight_s)  # (n, h)
+        time_part = F.linear(self.time_embedding(), weight_t, self.velocity_input.bias)  # (N, h)
+        return weight_u, state_part.unsqueeze(0) + time_part.unsqueeze(1)
+
+    def generate(self, condition: th.Tensor, z: th.Tensor) -> th.Tensor:
+        """Forward map a~ = F(s, z): (n, c), (n, 2d) -> (n, 2d)."""
+        weight_u, offsets = self._step_inputs(condition)
+        p, dt = self.mixing, 1.0 / self.flow_steps
+        x, y = z.split(self.action_dim, dim=-1)
+        for i in range(self.flow_steps):
+            x = x + dt * self.velocity_body(F.linear(y, weight_u) + offsets[i])
+            y = y + dt * self.velocity_body(F.linear(x, weight_u) + offsets[i])
+            x = p * x + (1.0 - p) * y
+            y = p * y + (1.0 - p) * x
+        return th.cat([x, y], dim=-1)
+
+    def invert(self, condition: th.Tensor, augmented_action: th.Tensor) -> th.Tensor:
+        """Closed-form inverse z = F^-1(s, a~): (n, c), (n, 2d) -> (n, 2d)."""
+        weight_u, offsets = self._step_inputs(condition)
+        p, dt = self.mixing, 1.0 / self.flow_steps
+        x, y = augmented_action.split(self.action_dim, dim=-1)
+        for i in reversed(range(self.flow_steps)):
+            y = (y - (1.0 - p) * x) / p
+            x = (x - (1.0 - p) * y) / p
+            y = y - dt * self.velocity_body(F.linear(x, weight_u) + offsets[i])
+            x = x - dt * self.velocity_body(F.linear(y, weight_u) + offsets[i])
+        return th.cat([x, y], dim=-1)
+
+    def log_prob_from_latent(self, z: th.Tensor) -> th.Tensor:
+        """log pi(F(s, z) | s) = log N(z) - 2 d N log p: (n, 2d) -> (n,)."""
+        return standard_normal_log_prob(z) - self.log_det_jacobian
+
+    def log_prob(self, condition: th.Tensor, augmented_action: th.Tensor) -> th.Tensor:
+        """Exact log pi(a~ | s) through the closed-form inverse: (n, c), (n, 2d) -> (n,)."""
+        return self.log_prob_from_latent(self.invert(condition, augmented_action))
+
+    @staticmethod
+    def project(augmented_action: th.Tensor) -> th.Tensor:
+        """Executable action h(a~) = (x + y) / 2: (n, 2d) -> (n, d), not clipped."""
+        x, y = augmented_action.chunk(2, dim=-1)
+        return 0.5 * (x + y)

@@ -1,0 +1,245 @@
+"""GenPOPolicy: an SB3 actor-critic policy whose actor is GenPO's invertible coupled flow."""
+
+from functools import partial
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import Distribution
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor, create_mlp
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+from sgpo_sb3.common.flow.flow import CoupledFlow
+
+
+def check_finite_observation(obs: PyTorchObs) -> None:
+    """Raise a ValueError naming the problem if an observation holds NaN or inf."""
+    tensors = obs.values() if isinstance(obs, dict) else [obs]
+    for tensor in tensors:
+        if tensor.is_floating_point() and not bool(th.isfinite(tensor).all()):
+            raise ValueError(
+                "GenPOPolicy received an observation with NaN or inf values; "
+                "check the environment (or its VecNormalize statistics) before it reaches the policy"
+            )
+
+
+class GenPOPolicy(ActorCriticPolicy):
+    """Actor-critic policy with GenPO's flow actor and an exact, Jacobian-free log-likelihood.
+
+    The policy is built with the environment's ``d``-dim Box action space. Rollouts work in the
+    augmented space: ``forward`` returns ``a~ = F(s, z)`` of shape ``(n, 2d)`` (store it with
+    :class:`~sgpo_sb3.AugmentedRolloutBuffer`), and the env receives ``clip(h(a~))`` through
+    :meth:`unscale_action`. ``predict`` returns the executable ``(n, d)`` action: from ``z = 0``
+    when ``deterministic=True`` (GenPO-zero), from ``z ~ N(0, I)`` otherwise (GenPO-random).
+
+    :param observation_space: observation space
+    :param action_space: the environment's Box action space (dimension ``d``)
+    :param lr_schedule: learning rate schedule
+    :param net_arch: ``dict(pi=[...], vf=[...])``: hidden sizes of the velocity network (pi) and
+        of the value network (vf); a list sets both
+    :param activation_fn: activation of the velocity, time and value networks (paper: Mish)
+    :param ortho_init: orthogonal initialisation as in SB3, with a small (0.01) gain on the
+        velocity output so the initial flow is close to the identity
+    :param use_sde: must be False (gSDE does not apply to a flow policy)
+    :param flow_steps: number of coupled update steps ``N``
+    :param mixing: mixing coefficient ``p``
+    :param time_embed_dim: size of the time embedding
+    :param time_net_arch: hidden sizes of the time-embedding MLP
+    :param features_extractor_class: features extractor (flat observations by default)
+    :param features_extractor_kwargs: its keyword arguments
+    :param share_features_extractor: share the extractor between actor and critic
+    :param normalize_images: divide image observations by 255
+    :param optimizer_class: optimizer
+    :param optimizer_kwargs: optimizer keyword arguments (Adam: eps=1e-5 by default)
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        net_arch: list[int] | dict[str, list[int]] | None = None,
+        activation_fn: type[nn.Module] = nn.Mish,
+        ortho_init: bool = True,
+        use_sde: bool = False,
+        flow_steps: int = 5,
+        mixing: float = 0.95,
+        time_embed_dim: int = 32,
+        time_net_arch: list[int] | None = None,
+        features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
+        features_extractor_kwargs: dict[str, Any] | None = None,
+        share_features_extractor: bool = True,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ):
+        if use_sde:
+            raise ValueError("GenPOPolicy does not support use_sde=True: exploration comes from the flow's latent z")
+        if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
+            raise ValueError(f"GenPOPolicy needs a 1-D Box action space, got {action_space}")
+        if net_arch is None:
+            net_arch = dict(pi=[256, 256], vf=[256, 256])
+        self.flow_steps = flow_steps
+        self.mixing = mixing
+        self.time_embed_dim = time_embed_dim
+        self.time_net_arch = [256, 256] if time_net_arch is None else list(time_net_arch)
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            net_arch=net_arch,
+            activation_fn=activation_fn,
+            ortho_init=ortho_init,
+            features_extractor_class=features_extractor_class,
+            features_extractor_kwargs=features_extractor_kwargs,
+            share_features_extractor=share_features_extractor,
+            normalize_images=normalize_images,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+        )
+        # Route rollouts and predict() through unscale_action, i.e. the projection h and clipping.
+        self._squash_output = True
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        for gaussian_only in ("use_sde", "log_std_init", "squash_output", "full_std", "use_expln"):
+            data.pop(gaussian_only)
+        data.update(
+            flow_steps=self.flow_steps,
+            mixing=self.mixing,
+            time_embed_dim=self.time_embed_dim,
+            time_net_arch=self.time_net_arch,
+            share_features_extractor=self.share_features_extractor,
+        )
+        return data
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        arch = self.net_arch if isinstance(self.net_arch, dict) else dict(pi=self.net_arch, vf=self.net_arch)
+        action_dim = int(self.action_space.shape[0])
+        self.flow = CoupledFlow(
+            action_dim,
+            self.features_dim,
+            list(arch.get("pi", [])),
+            self.activation_fn,
+            self.flow_steps,
+            self.mixing,
+            self.time_embed_dim,
+            self.time_net_arch,
+        )
+        self.value_net = nn.Sequential(*create_mlp(self.features_dim, 1, list(arch.get("vf", [])), self.activation_fn))
+        if self.ortho_init:
+            module_gains = {self.flow: np.sqrt(2), self.value_net: np.sqrt(2)}
+            if self.share_features_extractor:
+                module_gains[self.features_extractor] = np.sqrt(2)
+            else:
+                module_gains[self.pi_features_extractor] = np.sqrt(2)
+                module_gains[self.vf_features_extractor] = np.sqrt(2)
+            for module, gain in module_gains.items():
+                module.apply(partial(self.init_weights, gain=gain))
+            self.init_weights(self.flow.velocity_body[-1], gain=0.01)
+            self.init_weights(self.value_net[-1], gain=1.0)
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    # ----- paper-level API (batched torch in, torch out) -----
+
+    @property
+    def latent_dim(self) -> int:
+        """Dimension ``2d`` of the latent z (and of the augmented action)."""
+        return self.flow.latent_dim
+
+    def _features(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
+        """State features for the flow and for the value network, in the parameters' dtype."""
+        check_finite_observation(obs)
+        features = self.extract_features(obs)
+        pi_features, vf_features = (features, features) if self.share_features_extractor else features
+        dtype = self.flow.velocity_input.weight.dtype
+        return pi_features.to(dtype), vf_features.to(dtype)
+
+    def _check_latent(self, tensor: th.Tensor, name: str) -> None:
+        if tensor.ndim != 2 or tensor.shape[-1] != self.latent_dim:
+            raise ValueError(f"{name} must have shape (n, {self.latent_dim}), got {tuple(tensor.shape)}")
+
+    def generate(self, obs: PyTorchObs, z: th.Tensor) -> th.Tensor:
+        """Augmented action a~ = F(s, z): obs (n, *obs_shape), z (n, 2d) -> (n, 2d)."""
+        self._check_latent(z, "z")
+        return self.flow.generate(self._features(obs)[0], z)
+
+    def invert(self, obs: PyTorchObs, augmented_action: th.Tensor) -> th.Tensor:
+        """Latent z = F^-1(s, a~) in closed form: obs (n, *obs_shape), a~ (n, 2d) -> (n, 2d)."""
+        self._check_latent(augmented_action, "augmented_action")
+        return self.flow.invert(self._features(obs)[0], augmented_action)
+
+    def clip_action(self, action: th.Tensor) -> th.Tensor:
+        """Clip an executable action to the env's bounds: (n, d) -> (n, d)."""
+        low = th.as_tensor(self.action_space.low, device=action.device, dtype=action.dtype)
+        high = th.as_tensor(self.action_space.high, device=action.device, dtype=action.dtype)
+        return th.clamp(action, low, high)
+
+    def decode(self, obs: PyTorchObs, z: th.Tensor) -> th.Tensor:
+        """Executable action D(s, z) = clip(h(F(s, z))) as the env receives it: (n, 2d) -> (n, d)."""
+        return self.clip_action(self.flow.project(self.generate(obs, z)))
+
+    def log_prob(self, obs: PyTorchObs, augmented_action: th.Tensor) -> th.Tensor:
+        """Exact log pi(a~ | s) = log N(F^-1(s, a~)) - 2 d N log p: -> (n,)."""
+        self._check_latent(augmented_action, "augmented_action")
+        return self.flow.log_prob(self._features(obs)[0], augmented_action)
+
+    def sample_latent(self, n: int, deterministic: bool = False) -> th.Tensor:
+        """z = 0 (deterministic) or z ~ N(0, I): -> (n, 2d) on the policy's device and dtype."""
+        shape = (n, self.latent_dim)
+        dtype = self.flow.velocity_input.weight.dtype
+        if deterministic:
+            return th.zeros(shape, device=self.device, dtype=dtype)
+        return th.randn(shape, device=self.device, dtype=dtype)
+
+    # ----- SB3 interface -----
+
+    def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Sample a~ = F(s, z): returns augmented action (n, 2d), values (n, 1), log-prob (n,)."""
+        pi_features, vf_features = self._features(obs)
+        z = self.sample_latent(pi_features.shape[0], deterministic)
+        augmented_action = self.flow.generate(pi_features, z)
+        return augmented_action, self.value_net(vf_features), self.flow.log_prob_from_latent(z)
+
+    def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, None]:
+        """Values (n, 1), exact log-prob (n,) of stored augmented actions (n, 2d), and entropy None.
+
+        The entropy of the augmented policy is a constant, so no closed form is returned: PPO then
+        uses -mean(log pi(a~_old | s)), which equals H(old) + KL(old || new).
+        """
+        self._check_latent(actions, "augmented actions (use AugmentedRolloutBuffer)")
+        pi_features, vf_features = self._features(obs)
+        return self.value_net(vf_features), self.flow.log_prob(pi_features, actions), None
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        """Executable action h(F(s, z)) (n, d), before clipping; z = 0 when deterministic."""
+        pi_features, _ = self._features(observation)
+        z = self.sample_latent(pi_features.shape[0], deterministic)
+        return self.flow.project(self.flow.generate(pi_features, z))
+
+    def predict_values(self, obs: PyTorchObs) -> th.Tensor:
+        """Value estimates: -> (n, 1)."""
+        return self.value_net(self._features(obs)[1])
+
+    def get_distribution(self, obs: PyTorchObs) -> Distribution:
+        raise NotImplementedError(
+            "GenPOPolicy's action distribution is a flow, not an SB3 Distribution: "
+            "use forward/_predict to sample and log_prob/evaluate_actions for exact likelihoods"
+        )
+
+    def unscale_action(self, scaled_action: np.ndarray) -> np.ndarray:
+        """Policy output -> env action: an augmented (n, 2d) action is projected with h, then clipped.
+
+        An executable (n, d) action (what ``predict`` passes) is only clipped.
+        """
+        action = np.asarray(scaled_action)
+        if action.shape[-1] == self.latent_dim:
+            half = self.latent_dim // 2
+            action = 0.5 * (action[..., :half] + action[..., half:])
+        return np.clip(action, self.action_space.low, self.action_space.high)
+
+    def scale_action(self, action: np.ndarray) -> np.ndarray:
+        raise NotImplementedError("GenPOPolicy has no bijection between env actions and its outputs (h is many-to-one)")

@@ -1,0 +1,230 @@
+"""GenPO (stage 1 of SteerGenPO): PPO on a flow policy with the GenPO update."""
+
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.utils import explained_variance, update_learning_rate
+
+from sgpo_sb3.common.flow.buffers import AugmentedRolloutBuffer
+from sgpo_sb3.common.flow.policies import GenPOPolicy
+from sgpo_sb3.common.kl_adaptive import kl_adaptive_learning_rate
+from sgpo_sb3.genpo.policies import MlpPolicy
+
+CompressNorm = Literal["l2", "squared"]
+
+
+def compression_loss(augmented_action: th.Tensor, norm: CompressNorm) -> th.Tensor:
+    """Dummy-action compression E||x - y||: (n, 2d) -> scalar.
+
+    ``"squared"`` is the paper's E||x - y||^2; ``"l2"`` the reference code's E||x - y||.
+    """
+    x, y = augmented_action.chunk(2, dim=-1)
+    squared_distance = ((x - y) ** 2).sum(dim=-1)
+    return squared_distance.mean() if norm == "squared" else squared_distance.sqrt().mean()
+
+
+def clipped_value_loss(values: th.Tensor, old_values: th.Tensor, returns: th.Tensor, clip_range_vf: float | None) -> th.Tensor:
+    """rsl_rl's value loss: mean of max((V - R)^2, (V_clipped - R)^2), or plain MSE without a clip."""
+    unclipped = (values - returns) ** 2
+    if clip_range_vf is None:
+        return unclipped.mean()
+    values_clipped = old_values + th.clamp(values - old_values, -clip_range_vf, clip_range_vf)
+    return th.max(unclipped, (values_clipped - returns) ** 2).mean()
+
+
+class GenPO(PPO):
+    """GenPO: Proximal Policy Optimization of a generative flow policy with an exact likelihood.
+
+    Differences from :class:`~stable_baselines3.PPO` (all from the GenPO paper / rsl_rl):
+
+    - the policy is a :class:`~sgpo_sb3.GenPOPolicy` and rollouts go to an
+      :class:`~sgpo_sb3.AugmentedRolloutBuffer` (default);
+    - a compression loss ``compress_coef * E||x - y||`` (or squared) on a fresh reparameterised
+      sample ``F(s, z), z ~ N(0, I)``, with gradient;
+    - the KL-adaptive learning rate (``desired_kl``), applied every minibatch with
+      ``kl = mean(old_log_prob - new_log_prob)``; ``desired_kl=None`` uses ``learning_rate``
+      as a normal SB3 schedule;
+    - the max-form clipped value loss (``clip_range_vf``; None gives plain MSE);
+    - advantages normalised over the whole rollout, not per minibatch.
+
+    The entropy term is PPO's estimator ``-mean(log pi(a~_old | s))`` (the flow's exact entropy is
+    a constant); ``ent_coef`` weights it as usual.
+
+    Other parameters are those of :class:`~stable_baselines3.PPO` (``use_sde`` is not available).
+
+    :param compress_coef: weight of the compression loss (paper: 0.01)
+    :param compress_norm: ``"l2"`` (reference code) or ``"squared"`` (paper's formula)
+    :param desired_kl: KL target of the adaptive learning rate, or None to disable it
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy, "GenPOPolicy": GenPOPolicy}
+    policy: GenPOPolicy
+
+    def __init__(
+        self,
+        policy: str | type[GenPOPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        n_steps: int = 2048,
+        batch_size: int = 64,
+        n_epochs: int = 5,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        clip_range: float | Schedule = 0.2,
+        clip_range_vf: float | Schedule | None = 0.2,
+        normalize_advantage: bool = True,
+        ent_coef: float = 0.0,
+        vf_coef: float = 1.0,
+        max_grad_norm: float = 1.0,
+        compress_coef: float = 0.01,
+        compress_norm: CompressNorm = "l2",
+        desired_kl: float | None = 0.01,
+        rollout_buffer_class: type[RolloutBuffer] | None = None,
+        rollout_buffer_kwargs: dict[str, Any] | None = None,
+        target_kl: float | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        if compress_norm not in ("l2", "squared"):
+            raise ValueError(f"compress_norm must be 'l2' or 'squared', got {compress_norm!r}")
+        if desired_kl is not None and desired_kl <= 0:
+            raise ValueError(f"desired_kl must be positive or None, got {desired_kl}")
+        if desired_kl is not None and target_kl is not None:
+            raise ValueError("use either desired_kl (adaptive learning rate) or target_kl (early stop), not both")
+        self.compress_coef = compress_coef
+        self.compress_norm = compress_norm
+        self.desired_kl = desired_kl
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            batch_size=batch_size,
+            n_epochs=n_epochs,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            clip_range=clip_range,
+            clip_range_vf=clip_range_vf,
+            normalize_advantage=normalize_advantage,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            rollout_buffer_class=AugmentedRolloutBuffer if rollout_buffer_class is None else rollout_buffer_class,
+            rollout_buffer_kwargs=rollout_buffer_kwargs,
+            target_kl=target_kl,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        if not (isinstance(self.policy_class, type) and issubclass(self.policy_class, GenPOPolicy)):
+            raise TypeError(f"GenPO needs a GenPOPolicy (or 'MlpPolicy'), got {self.policy_class}")
+        super()._setup_model()
+        # State of the adaptive schedule; saved with the model so a resumed run keeps it.
+        self.adaptive_learning_rate = float(self.lr_schedule(1.0))
+
+    def _current_learning_rate(self) -> float:
+        if self.desired_kl is None:
+            self._update_learning_rate(self.policy.optimizer)
+            return float(self.lr_schedule(self._current_progress_remaining))
+        update_learning_rate(self.policy.optimizer, self.adaptive_learning_rate)
+        return self.adaptive_learning_rate
+
+    def train(self) -> None:
+        """One GenPO update on the collected rollout."""
+        self.policy.set_training_mode(True)
+        learning_rate = self._current_learning_rate()
+        clip_range = self.clip_range(self._current_progress_remaining)
+        clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)
+
+        if self.normalize_advantage:  # over the whole rollout, as rsl_rl does
+            advantages = self.rollout_buffer.advantages
+            self.rollout_buffer.advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+
+        logs: dict[str, list[float]] = {
+            k: [] for k in ("policy_gradient_loss", "value_loss", "entropy_loss", "compression_loss", "kl", "clip_fraction")
+        }
+        continue_training = True
+        for epoch in range(self.n_epochs):
+            approx_kl_divs = []
+            for rollout_data in self.rollout_buffer.get(self.batch_size):
+                obs = rollout_data.observations
+                values, log_prob, _ = self.policy.evaluate_actions(obs, rollout_data.actions)
+                values = values.flatten()
+                advantages = rollout_data.advantages
+
+                log_ratio = log_prob - rollout_data.old_log_prob
+                ratio = th.exp(log_ratio)
+                policy_loss = -th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
+                value_loss = clipped_value_loss(values, rollout_data.old_values, rollout_data.returns, clip_range_vf)
+                entropy_loss = log_prob.mean()  # = -(Monte-Carlo entropy estimate)
+                fresh_sample = self.policy.generate(obs, self.policy.sample_latent(len(advantages)))
+                compress = compression_loss(fresh_sample, self.compress_norm)
+                loss = policy_loss + self.vf_coef * value_loss + self.ent_coef * entropy_loss + self.compress_coef * compress
+
+                with th.no_grad():
+                    kl = float(-log_ratio.mean())  # paper's estimator E[log p_old - log p_new]
+                    approx_kl_divs.append(float(((ratio - 1) - log_ratio).mean()))
+                    logs["clip_fraction"].append(float((th.abs(ratio - 1) > clip_range).float().mean()))
+                for key, value in (
+                    ("policy_gradient_loss", policy_loss),
+                    ("value_loss", value_loss),
+                    ("entropy_loss", entropy_loss),
+                    ("compression_loss", compress),
+                ):
+                    logs[key].append(value.item())
+                logs["kl"].append(kl)
+
+                if self.target_kl is not None and approx_kl_divs[-1] > 1.5 * self.target_kl:
+                    continue_training = False
+                    if self.verbose >= 1:
+                        print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_divs[-1]:.2f}")
+                    break
+                if self.desired_kl is not None:
+                    learning_rate = kl_adaptive_learning_rate(learning_rate, kl, self.desired_kl)
+                    update_learning_rate(self.policy.optimizer, learning_rate)
+
+                self.policy.optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                self.policy.optimizer.step()
+
+            self._n_updates += 1
+            if not continue_training:
+                break
+        if self.desired_kl is not None:
+            self.adaptive_learning_rate = learning_rate
+
+        for key, values_list in logs.items():
+            self.logger.record(f"train/{key}", np.mean(values_list))
+        self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
+        self.logger.record("train/learning_rate", learning_rate)
+        self.logger.record("train/loss", loss.item())
+        self.logger.record(
+            "train/explained_variance",
+            explained_variance(self.rollout_buffer.values.flatten(), self.rollout_buffer.returns.flatten()),
+        )
+        self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")
+        self.logger.record("train/clip_range", clip_range)
+        if clip_range_vf is not None:
+            self.logger.record("train/clip_range_vf", clip_range_vf)
+
+    def learn(self, total_timesteps: int, callback=None, log_interval: int = 1, tb_log_name: str = "GenPO", **kwargs):
+        return super().learn(total_timesteps, callback=callback, log_interval=log_interval, tb_log_name=tb_log_name, **kwargs)

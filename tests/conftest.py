@@ -1,0 +1,39 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+
+from sgpo_sb3 import GenPO
+
+SMALL_POLICY = dict(net_arch=dict(pi=[32, 32], vf=[32, 32]), time_net_arch=[32], time_embed_dim=16)
+
+
+def make_genpo(env_id: str = "Pendulum-v1", seed: int = 0, **kwargs) -> GenPO:
+    kwargs.setdefault("policy_kwargs", SMALL_POLICY)
+    kwargs.setdefault("n_steps", 128)
+    kwargs.setdefault("batch_size", 64)
+    return GenPO("MlpPolicy", gym.make(env_id), seed=seed, **kwargs)
+
+
+def roughen(policy, scale: float = 3.0, seed: int = 0) -> None:
+    """Make the flow strongly non-linear (far from the near-identity initialisation)."""
+    generator = th.Generator().manual_seed(seed)
+    with th.no_grad():
+        for parameter in policy.flow.parameters():
+            parameter.add_(scale * th.randn(parameter.shape, generator=generator, dtype=parameter.dtype) / np.sqrt(parameter.shape[-1]))
+
+
+@pytest.fixture(scope="session")
+def trained_pendulum() -> GenPO:
+    """GenPO briefly trained on Pendulum (a few updates)."""
+    model = make_genpo("Pendulum-v1", seed=1)
+    model.learn(1024)
+    return model
+
+
+@pytest.fixture(scope="session")
+def trained_cheetah() -> GenPO:
+    """GenPO briefly trained on HalfCheetah-v5 (d = 6)."""
+    model = make_genpo("HalfCheetah-v5", seed=2)
+    model.learn(512)
+    return model

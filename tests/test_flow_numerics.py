@@ -1,0 +1,139 @@
+"""Numerics of the coupled flow: invertibility, exact likelihood, factorised velocity."""
+
+import math
+
+import numpy as np
+import pytest
+import torch as th
+
+from sgpo_sb3 import CoupledFlow
+from sgpo_sb3.common.flow.flow import standard_normal_log_prob
+
+from conftest import make_genpo, roughen
+
+
+def reference_generate(flow: CoupledFlow, condition: th.Tensor, z: th.Tensor) -> th.Tensor:
+    """The forward map exactly as the paper writes it, with v(u, s, t_i) on the concatenated input."""
+    p, dt = flow.mixing, 1.0 / flow.flow_steps
+    x, y = z.chunk(2, dim=-1)
+    for i in range(flow.flow_steps):
+        x = x + dt * flow.velocity(y, condition, i)
+        y = y + dt * flow.velocity(x, condition, i)
+        x = p * x + (1 - p) * y
+        y = p * y + (1 - p) * x
+    return th.cat([x, y], dim=-1)
+
+
+def policies(dtype):
+    """Random (near-identity and roughened) and briefly trained policies, d in {1, 6}."""
+    fresh = make_genpo("Pendulum-v1", seed=3).policy
+    rough = make_genpo("HalfCheetah-v5", seed=4).policy
+    # scale 1: actions of std ~1.2, max ~6. Much rougher flows (actions in the hundreds) lose
+    # float32 invertibility to round-off growth; float64 stays exact (see test below).
+    roughen(rough, scale=1.0)
+    return [p.to(dtype) for p in (fresh, rough)]
+
+
+@pytest.mark.parametrize("dtype,tol", [(th.float32, 1e-5), (th.float64, 1e-11)])
+def test_inverse_of_forward_is_identity(dtype, tol, trained_pendulum, trained_cheetah):
+    generator = th.Generator().manual_seed(0)
+    for policy in policies(dtype) + [trained_pendulum.policy, trained_cheetah.policy]:
+        policy = policy.to(dtype)
+        obs_dim = policy.observation_space.shape[0]
+        obs = th.randn(4000, obs_dim, generator=generator, dtype=dtype)
+        z = th.randn(4000, policy.latent_dim, generator=generator, dtype=dtype)
+        with th.no_grad():
+            recovered = policy.invert(obs, policy.generate(obs, z))
+        assert (recovered - z).abs().max().item() < tol
+        policy.to(th.float32)
+
+
+def test_float64_inverse_of_very_rough_flow():
+    policy = make_genpo("HalfCheetah-v5", seed=4).policy.double()
+    roughen(policy, scale=3.0)
+    obs = th.randn(2000, policy.observation_space.shape[0], dtype=th.float64)
+    z = th.randn(2000, policy.latent_dim, dtype=th.float64)
+    with th.no_grad():
+        assert (policy.invert(obs, policy.generate(obs, z)) - z).abs().max().item() < 1e-8
+
+
+def test_factorised_velocity_equals_paper_form():
+    policy = make_genpo("HalfCheetah-v5", seed=5).policy.double()
+    roughen(policy, scale=1.0)
+    obs = th.randn(256, policy.observation_space.shape[0], dtype=th.float64)
+    z = th.randn(256, policy.latent_dim, dtype=th.float64)
+    with th.no_grad():
+        fast = policy.flow.generate(obs, z)
+        paper = reference_generate(policy.flow, obs, z)
+    assert th.allclose(fast, paper, atol=1e-12, rtol=1e-12)
+
+
+@pytest.mark.parametrize("env_id", ["Pendulum-v1", "MountainCarContinuous-v0", "Reacher-v5"])
+def test_closed_form_log_prob_matches_autograd_jacobian(env_id):
+    """log N(F^-1(a~)) - 2dN log p == log N(F^-1(a~)) + log|det dF^-1/da~| (autograd, float64)."""
+    policy = make_genpo(env_id, seed=6).policy.double()
+    roughen(policy, scale=2.0)
+    flow = policy.flow
+    generator = th.Generator().manual_seed(1)
+    for _ in range(20):
+        condition = th.randn(1, flow.condition_dim, generator=generator, dtype=th.float64)
+        augmented = 2.0 * th.randn(1, flow.latent_dim, generator=generator, dtype=th.float64)
+        jacobian = th.autograd.functional.jacobian(lambda a: flow.invert(condition, a[None])[0], augmented[0])
+        log_det_inverse = th.linalg.slogdet(jacobian).logabsdet
+        autograd_log_prob = standard_normal_log_prob(flow.invert(condition, augmented)) + log_det_inverse
+        closed_form = flow.log_prob(condition, augmented)
+        assert abs(closed_form.item() - autograd_log_prob.item()) < 1e-9
+        assert abs(log_det_inverse.item() + flow.log_det_jacobian) < 1e-9
+
+
+def test_log_det_is_2dNlogp():
+    flow = CoupledFlow(3, 4, [8], flow_steps=7, mixing=0.9)
+    assert math.isclose(flow.log_det_jacobian, 2 * 3 * 7 * math.log(0.9))
+
+
+@pytest.mark.parametrize("roughness", [0.0, 1.0, 1.5])
+def test_density_integrates_to_one_for_d1(roughness):
+    """For d = 1, integrate exp(log pi(a~ | s)) over a 2-D grid that covers the samples."""
+    policy = make_genpo("Pendulum-v1", seed=7).policy.double()
+    if roughness:
+        roughen(policy, scale=roughness)
+    n = 601
+    for state in th.randn(3, 3, generator=th.Generator().manual_seed(2), dtype=th.float64):
+        with th.no_grad():
+            samples = policy.flow.generate(state.expand(20000, 3), th.randn(20000, 2, dtype=th.float64))
+        low, high = samples.min(0).values - 1.0, samples.max(0).values + 1.0
+        gx, gy = (th.linspace(low[k].item(), high[k].item(), n, dtype=th.float64) for k in range(2))
+        xx, yy = th.meshgrid(gx, gy, indexing="ij")
+        points = th.stack([xx.flatten(), yy.flatten()], dim=-1)
+        with th.no_grad():
+            density = policy.flow.log_prob(state.expand(points.shape[0], 3), points).exp()
+        cell = (gx[1] - gx[0]).item() * (gy[1] - gy[0]).item()
+        assert abs(density.sum().item() * cell - 1.0) < 0.01
+
+
+def test_forward_log_prob_equals_evaluate_actions(trained_cheetah):
+    policy = trained_cheetah.policy
+    obs = th.randn(2000, policy.observation_space.shape[0])
+    with th.no_grad():
+        actions, values, log_prob = policy(obs)
+        values_eval, log_prob_eval, entropy = policy.evaluate_actions(obs, actions)
+    assert log_prob.shape == (2000,) and actions.shape == (2000, policy.latent_dim)
+    assert entropy is None
+    assert th.allclose(values, values_eval)
+    assert (log_prob - log_prob_eval).abs().max().item() < 1e-3
+
+
+def test_first_ppo_ratio_is_one(trained_cheetah):
+    """Collect a rollout; at the first minibatch exp(new - old log-prob) is 1 up to round-off."""
+    model = trained_cheetah
+    model.policy.set_training_mode(False)
+    from stable_baselines3.common.callbacks import CallbackList
+
+    callback = CallbackList([])
+    callback.init_callback(model)
+    model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=model.n_steps)
+    data = next(model.rollout_buffer.get(model.batch_size))
+    with th.no_grad():
+        _, log_prob, _ = model.policy.evaluate_actions(data.observations, data.actions)
+    ratio = th.exp(log_prob - data.old_log_prob)
+    assert (ratio - 1).abs().max().item() < 1e-4
