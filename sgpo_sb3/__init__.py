@@ -2,8 +2,21 @@
 
 from sgpo_sb3.common.flow import AugmentedRolloutBuffer, CoupledFlow, GenPOPolicy
 from sgpo_sb3.common.kl_adaptive import KLAdaptiveLR, kl_adaptive_learning_rate
+from sgpo_sb3.common.normalization import ObservationNormalizer
 from sgpo_sb3.genpo import GenPO
+from sgpo_sb3.steer import LatentSteering, SteerGenPO, load_frozen_genpo
 
 __version__ = "0.1.0"
 
-__all__ = ["AugmentedRolloutBuffer", "CoupledFlow", "GenPO", "GenPOPolicy", "KLAdaptiveLR", "kl_adaptive_learning_rate"]
+__all__ = [
+    "AugmentedRolloutBuffer",
+    "CoupledFlow",
+    "GenPO",
+    "GenPOPolicy",
+    "KLAdaptiveLR",
+    "LatentSteering",
+    "ObservationNormalizer",
+    "SteerGenPO",
+    "kl_adaptive_learning_rate",
+    "load_frozen_genpo",
+]

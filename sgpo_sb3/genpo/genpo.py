@@ -137,8 +137,10 @@ class GenPO(PPO):
         if not (isinstance(self.policy_class, type) and issubclass(self.policy_class, GenPOPolicy)):
             raise TypeError(f"GenPO needs a GenPOPolicy (or 'MlpPolicy'), got {self.policy_class}")
         super()._setup_model()
-        # State of the adaptive schedule; saved with the model so a resumed run keeps it.
-        self.adaptive_learning_rate = float(self.lr_schedule(1.0))
+        # State of the adaptive schedule; saved with the model (and restored before this runs in
+        # load()), so a resumed run keeps it.
+        if getattr(self, "adaptive_learning_rate", None) is None:
+            self.adaptive_learning_rate = float(self.lr_schedule(1.0))
 
     def _current_learning_rate(self) -> float:
         if self.desired_kl is None:

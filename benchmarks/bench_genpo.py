@@ -1,0 +1,111 @@
+"""Stage-1 throughput: GenPO vs SB3 PPO (Gaussian), predict latency, and exact vs Jacobian likelihood.
+
+Everything printed is measured in this run, on this machine; ratios compare figures from the same run.
+
+    python benchmarks/bench_genpo.py                       # Ant-v5, 8 envs, [400, 200, 100]
+    python benchmarks/bench_genpo.py --env HalfCheetah-v5 --timesteps 8192
+"""
+
+import argparse
+import platform
+import time
+
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+
+from sgpo_sb3 import GenPO
+from sgpo_sb3.common.flow.flow import standard_normal_log_prob
+
+
+def training_throughput(model, timesteps: int) -> float:
+    """Env steps per second of model.learn (rollouts and updates), after a one-iteration warm-up."""
+    model.learn(model.n_steps * model.n_envs)
+    start = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    return timesteps / (time.perf_counter() - start)
+
+
+def predict_latency_ms(model, obs: np.ndarray, calls: int = 2000) -> float:
+    """Median single-observation model.predict(obs, deterministic=True) latency in ms."""
+    for _ in range(100):
+        model.predict(obs, deterministic=True)
+    times = []
+    for _ in range(calls):
+        start = time.perf_counter()
+        model.predict(obs, deterministic=True)
+        times.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(times))
+
+
+def jacobian_log_prob(flow, condition: th.Tensor, augmented: th.Tensor) -> th.Tensor:
+    """log pi(a~|s) as the reference code computes it: log N(F^-1(a~)) + log|det dF^-1/da~| via jacrev."""
+
+    def inverse_single(a: th.Tensor, c: th.Tensor) -> th.Tensor:
+        return flow.invert(c[None], a[None])[0]
+
+    jacobians = th.func.vmap(th.func.jacrev(inverse_single))(augmented, condition)
+    return standard_normal_log_prob(flow.invert(condition, augmented)) + th.linalg.slogdet(jacobians).logabsdet
+
+
+def time_forward_backward(fn, repeats: int) -> float:
+    fn()  # warm-up
+    start = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    return (time.perf_counter() - start) / repeats
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", default="Ant-v5")
+    parser.add_argument("--n-envs", type=int, default=8)
+    parser.add_argument("--timesteps", type=int, default=16384, help="timed env steps per algorithm")
+    parser.add_argument("--net", type=int, nargs="+", default=[400, 200, 100])
+    parser.add_argument("--batch", type=int, default=512, help="batch for the likelihood comparison")
+    parser.add_argument("--threads", type=int, default=th.get_num_threads())
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    th.set_num_threads(args.threads)
+
+    shared = dict(n_steps=256, batch_size=512, n_epochs=5, learning_rate=1e-3, seed=args.seed, device="cpu")
+    env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed)
+    ppo = PPO("MlpPolicy", env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net), activation_fn=th.nn.ELU), **shared)
+    genpo = GenPO("MlpPolicy", env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), **shared)
+
+    print(f"# {args.env}, {args.n_envs} envs (DummyVecEnv), torch threads {args.threads}, {platform.processor() or platform.machine()}")
+    print(f"# networks {args.net}; rollout {shared['n_steps']} x {args.n_envs}, {shared['n_epochs']} epochs, minibatch {shared['batch_size']}; {args.timesteps} timed steps each")
+    ppo_sps = training_throughput(ppo, args.timesteps)
+    genpo_sps = training_throughput(genpo, args.timesteps)
+    print(f"training env-steps/s   PPO (Gaussian) {ppo_sps:8.0f}   GenPO {genpo_sps:8.0f}   ratio GenPO/PPO {genpo_sps / ppo_sps:.2f}")
+
+    obs = env.reset()[0]
+    ppo_ms, genpo_ms = predict_latency_ms(ppo, obs), predict_latency_ms(genpo, obs)
+    print(f"predict latency (1 obs) PPO {ppo_ms:.3f} ms   GenPO {genpo_ms:.3f} ms   ratio {genpo_ms / ppo_ms:.1f}x")
+
+    flow = genpo.policy.flow
+    generator = th.Generator().manual_seed(args.seed)
+    condition = th.randn(args.batch, flow.condition_dim, generator=generator)
+    augmented = th.randn(args.batch, flow.latent_dim, generator=generator)
+
+    def closed_form():
+        flow.zero_grad()
+        flow.log_prob(condition, augmented).mean().backward()
+
+    def with_jacobian():
+        flow.zero_grad()
+        jacobian_log_prob(flow, condition, augmented).mean().backward()
+
+    with th.no_grad():
+        gap = (flow.log_prob(condition, augmented) - jacobian_log_prob(flow, condition, augmented)).abs().max().item()
+    exact_s = time_forward_backward(closed_form, 20)
+    jac_s = time_forward_backward(with_jacobian, 3)
+    print(
+        f"log-likelihood fwd+bwd, batch {args.batch}: closed form {1e3 * exact_s:.1f} ms   "
+        f"jacrev of inverse {1e3 * jac_s:.1f} ms   speed-up {jac_s / exact_s:.1f}x   (max |difference| {gap:.1e})"
+    )
+
+
+if __name__ == "__main__":
+    main()

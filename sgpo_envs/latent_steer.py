@@ -1,0 +1,113 @@
+"""Stage-2 environments: the latent z of a frozen GenPO as the action space, latent penalty in the reward."""
+
+from pathlib import Path
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from gymnasium.utils import RecordConstructorArgs
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
+
+from sgpo_sb3.common.normalization import ObservationNormalizer
+from sgpo_sb3.steer.frozen import BaseSource, LatentSteering
+
+
+def steering_info(info: dict[str, Any], env_reward: float, action: np.ndarray, penalty: float) -> dict[str, Any]:
+    """``info`` plus the env reward, the executed action and the latent penalty of one step."""
+    return {**info, "env_reward": env_reward, "action": action, "latent_penalty": penalty}
+
+
+class LatentSteerWrapper(gym.Wrapper, RecordConstructorArgs):
+    """Expose the latent z of a frozen GenPO as the action space of ``env`` (one env).
+
+    ``step(z)`` clips z to ``[-latent_bound, latent_bound]``, executes ``a = D(s, z)`` with the
+    frozen policy on the current observation, and returns ``r - latent_penalty * ||z||^2``;
+    ``info`` holds ``env_reward``, ``action`` and ``latent_penalty``. Observations are passed on
+    unchanged (raw); the frozen policy sees them normalised with ``base_normalization``.
+
+    Monitor placed inside this wrapper (as ``make_vec_env(..., wrapper_class=...)`` does) records
+    env returns without the penalty; placed outside, it records the penalised reward.
+
+    :param env: environment with a Box action space, the one the base model was trained on
+    :param base: trained GenPO model, GenPOPolicy, or path of its saved zip (loaded once, frozen)
+    :param latent_penalty: lambda_z
+    :param latent_bound: bound of the finite latent Box
+    :param base_normalization: the base run's VecNormalize statistics (object or file), if any
+    :param device: torch device for the frozen policy
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        base: BaseSource,
+        latent_penalty: float = 0.001,
+        latent_bound: float = 3.0,
+        base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
+        device: th.device | str = "auto",
+    ):
+        RecordConstructorArgs.__init__(
+            self, base=base, latent_penalty=latent_penalty, latent_bound=latent_bound, base_normalization=base_normalization, device=device
+        )
+        gym.Wrapper.__init__(self, env)
+        self.steering = LatentSteering(base, latent_penalty, latent_bound, base_normalization, device)
+        self.steering.check_env_spaces(env.observation_space, env.action_space)
+        self.action_space = self.steering.latent_space
+        self._last_obs: np.ndarray | None = None
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._last_obs = np.asarray(obs)
+        return obs, info
+
+    def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        if self._last_obs is None:
+            raise RuntimeError("call reset() before step()")
+        actions, penalty = self.steering.step_inputs(self._last_obs[None], action, self.steering.latent_space.shape)
+        obs, reward, terminated, truncated, info = self.env.step(actions[0])
+        self._last_obs = np.asarray(obs)
+        info = steering_info(info, float(reward), actions[0], float(penalty[0]))
+        return obs, float(reward) - float(penalty[0]), terminated, truncated, info
+
+
+class LatentSteerVecEnv(VecEnvWrapper):
+    """Batched :class:`LatentSteerWrapper`: one forward of the frozen policy for all envs per step.
+
+    Same arguments as :class:`LatentSteerWrapper`, with a VecEnv of raw (not yet normalised)
+    observations; put the latent run's own VecNormalize outside this wrapper. rl-zoo3 applies it
+    through the ``vec_env_wrapper`` hyper-parameter (before VecNormalize).
+    """
+
+    def __init__(
+        self,
+        venv: VecEnv,
+        base: BaseSource,
+        latent_penalty: float = 0.001,
+        latent_bound: float = 3.0,
+        base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
+        device: th.device | str = "auto",
+    ):
+        self.steering = LatentSteering(base, latent_penalty, latent_bound, base_normalization, device)
+        self.steering.check_env_spaces(venv.observation_space, venv.action_space)
+        super().__init__(venv, action_space=self.steering.latent_space)
+        self._last_obs: np.ndarray | None = None
+        self._pending: tuple[np.ndarray, np.ndarray] | None = None
+
+    def reset(self) -> np.ndarray:
+        self._last_obs = self.venv.reset()
+        return self._last_obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        if self._last_obs is None:
+            raise RuntimeError("call reset() before step()")
+        env_actions, penalty = self.steering.step_inputs(self._last_obs, actions, (self.num_envs, self.steering.latent_dim))
+        self._pending = (env_actions, penalty)
+        self.venv.step_async(env_actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        obs, rewards, dones, infos = self.venv.step_wait()
+        env_actions, penalty = self._pending
+        self._last_obs = obs  # after an auto-reset this is the new episode's first observation
+        infos = [steering_info(info, float(r), a, float(p)) for info, r, a, p in zip(infos, rewards, env_actions, penalty)]
+        return obs, (rewards - penalty).astype(np.float32), dones, infos

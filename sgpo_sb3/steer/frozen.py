@@ -1,0 +1,131 @@
+"""The frozen GenPO generator D(s, z) and the latent-action MDP built on it (stage 2)."""
+
+from pathlib import Path
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.save_util import load_from_zip_file
+from stable_baselines3.common.utils import get_device
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sgpo_sb3.common.flow.policies import GenPOPolicy
+from sgpo_sb3.common.normalization import ObservationNormalizer
+
+BaseSource = BaseAlgorithm | GenPOPolicy | str | Path
+
+
+def load_frozen_genpo(base: BaseSource, device: th.device | str = "auto") -> GenPOPolicy:
+    """A GenPOPolicy in eval mode with gradients off, from a model, a policy or a saved model zip.
+
+    A zip saved by GenPO or by PPO(GenPOPolicy) is read once; only its policy is rebuilt.
+    """
+    if isinstance(base, BaseAlgorithm):
+        policy = base.policy
+    elif isinstance(base, (str, Path)):
+        path = Path(base)
+        if not path.is_file() and path.with_suffix(".zip").is_file():
+            path = path.with_suffix(".zip")
+        if not path.is_file():
+            raise FileNotFoundError(f"no saved GenPO model at {base}")
+        data, params, _ = load_from_zip_file(path, device=get_device(device))
+        policy_class = data.get("policy_class") if data else None
+        if not (isinstance(policy_class, type) and issubclass(policy_class, GenPOPolicy)):
+            raise ValueError(f"{path} does not hold a GenPO policy (policy class: {policy_class})")
+        policy = policy_class(data["observation_space"], data["action_space"], lambda _: 0.0, **data.get("policy_kwargs", {}))
+        policy.load_state_dict(params["policy"])
+    else:
+        policy = base
+    if not isinstance(policy, GenPOPolicy):
+        raise TypeError(f"base must be a GenPO model, a GenPOPolicy or the path of a saved GenPO model, got {type(policy).__name__}")
+    policy = policy.to(get_device(device))
+    policy.set_training_mode(False)
+    policy.requires_grad_(False)
+    return policy
+
+
+def check_same_space(expected: spaces.Space, actual: spaces.Space, what: str) -> None:
+    """Raise a ValueError if two Box spaces differ in shape or bounds."""
+    same = (
+        isinstance(expected, spaces.Box)
+        and isinstance(actual, spaces.Box)
+        and expected.shape == actual.shape
+        and np.allclose(expected.low, actual.low)
+        and np.allclose(expected.high, actual.high)
+    )
+    if not same:
+        raise ValueError(f"the frozen GenPO model was trained for another {what} space: model has {expected}, env has {actual}")
+
+
+class LatentSteering:
+    """The latent-action MDP of a frozen GenPO: z -> a = D(s, clip(z)), reward r - lambda_z ||clip(z)||^2.
+
+    Shared by :class:`~sgpo_envs.LatentSteerWrapper` (one env) and
+    :class:`~sgpo_envs.LatentSteerVecEnv` (all envs in one forward pass).
+
+    :param base: trained GenPO model, GenPOPolicy, or path of a saved model
+    :param latent_penalty: lambda_z (paper: 0.001; G1: 0.03)
+    :param latent_bound: z is clipped to [-latent_bound, latent_bound]^(2d)
+    :param base_normalization: the base run's VecNormalize (or its ``vecnormalize.pkl``), if it
+        was trained with observation normalisation
+    :param device: torch device of the frozen policy
+    """
+
+    def __init__(
+        self,
+        base: BaseSource,
+        latent_penalty: float = 0.001,
+        latent_bound: float = 3.0,
+        base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
+        device: th.device | str = "auto",
+    ):
+        if latent_penalty < 0:
+            raise ValueError(f"latent_penalty must be >= 0, got {latent_penalty}")
+        if not np.isfinite(latent_bound) or latent_bound <= 0:
+            raise ValueError(f"latent_bound must be a positive finite number, got {latent_bound}")
+        self.policy = load_frozen_genpo(base, device)
+        self.latent_penalty = float(latent_penalty)
+        self.latent_bound = float(latent_bound)
+        self.normalizer = (
+            base_normalization
+            if isinstance(base_normalization, ObservationNormalizer) or base_normalization is None
+            else ObservationNormalizer.from_vecnormalize(base_normalization)
+        )
+        self.latent_dim = self.policy.latent_dim
+        self.latent_space = spaces.Box(-self.latent_bound, self.latent_bound, shape=(self.latent_dim,), dtype=np.float32)
+
+    def check_env_spaces(self, observation_space: spaces.Space, action_space: spaces.Space) -> None:
+        check_same_space(self.policy.observation_space, observation_space, "observation")
+        check_same_space(self.policy.action_space, action_space, "action")
+        if self.normalizer is not None and self.normalizer.mean.shape != observation_space.shape:
+            raise ValueError(
+                f"base_normalization has statistics of shape {self.normalizer.mean.shape}, observations have {observation_space.shape}"
+            )
+
+    def clip_latent(self, z: np.ndarray, expected_shape: tuple[int, ...]) -> np.ndarray:
+        """Validate latents of ``expected_shape`` ((2d,) or (n, 2d)) and clip them to the bound: -> (n, 2d)."""
+        z = np.asarray(z, dtype=np.float32)
+        if z.shape != expected_shape:
+            raise ValueError(f"latent action must have shape {expected_shape}, got {z.shape}")
+        if not np.all(np.isfinite(z)):
+            raise ValueError("latent action contains NaN or inf")
+        return np.clip(z, -self.latent_bound, self.latent_bound).reshape(-1, self.latent_dim)
+
+    def generator_input(self, obs: np.ndarray) -> th.Tensor:
+        """Raw observations (n, *obs_shape) -> the frozen policy's (normalised) input tensor."""
+        if self.normalizer is not None:
+            obs = self.normalizer(obs)
+        return th.as_tensor(np.asarray(obs, dtype=np.float32), device=self.policy.device)
+
+    @th.no_grad()
+    def decode(self, obs: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Executable actions D(s, z) for raw observations: (n, *obs_shape), (n, 2d) -> (n, d)."""
+        latent = th.as_tensor(z, device=self.policy.device, dtype=self.policy.flow.velocity_input.weight.dtype)
+        return self.policy.decode(self.generator_input(obs), latent).cpu().numpy().astype(np.float32)
+
+    def step_inputs(self, obs: np.ndarray, z: np.ndarray, expected_shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """Env actions D(s, clip(z)) (n, d) and penalties lambda_z ||clip(z)||^2 (n,) for n raw states."""
+        clipped = self.clip_latent(z, expected_shape)
+        penalty = self.latent_penalty * np.sum(np.square(clipped, dtype=np.float64), axis=-1)
+        return self.decode(obs.reshape(len(clipped), *self.policy.observation_space.shape), clipped), penalty

@@ -1,0 +1,229 @@
+"""SteerGenPO: the deployable controller a = D(s, mu(s)) of a frozen GenPO and a latent PPO actor."""
+
+import io
+import json
+import zipfile
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.utils import get_device
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sgpo_sb3.common.flow.policies import GenPOPolicy
+from sgpo_sb3.common.normalization import ObservationNormalizer
+from sgpo_sb3.steer.frozen import BaseSource, LatentSteering, check_same_space
+
+LatentMode = Literal["steer", "zero", "random"]
+LATENT_MODES = ("steer", "zero", "random")
+BUNDLE_FORMAT = "sgpo-steergenpo-bundle"
+BUNDLE_VERSION = 1
+NormalizationSource = VecNormalize | ObservationNormalizer | str | Path | None
+
+
+def _normalizer(source: NormalizationSource) -> ObservationNormalizer | None:
+    return source if isinstance(source, ObservationNormalizer) or source is None else ObservationNormalizer.from_vecnormalize(source)
+
+
+def _load_latent_policy(latent: BaseAlgorithm | ActorCriticPolicy | str | Path, device: th.device) -> ActorCriticPolicy:
+    if isinstance(latent, (str, Path)):
+        from stable_baselines3 import PPO
+
+        if not Path(latent).is_file() and not Path(f"{latent}.zip").is_file():
+            raise FileNotFoundError(f"no saved latent PPO model at {latent}")
+        latent = PPO.load(latent, device=device)
+    policy = latent.policy if isinstance(latent, BaseAlgorithm) else latent
+    if not isinstance(policy, ActorCriticPolicy) or not isinstance(policy.action_dist, DiagGaussianDistribution):
+        raise TypeError("latent must be a PPO model (or ActorCriticPolicy) with a Gaussian policy and use_sde=False")
+    policy = policy.to(device)
+    policy.set_training_mode(False)
+    policy.requires_grad_(False)
+    return policy
+
+
+class SteerGenPO:
+    """Deterministic latent steering of a frozen GenPO generator, deployable with ``predict``.
+
+    ``predict(obs)`` takes RAW env observations and applies both normalisers itself:
+    ``z = clip(mu(norm_latent(s)))`` and ``a = D(norm_base(s), z)`` (clipped to the env bounds).
+
+    Latent rules (``latent_mode``), on the same generator:
+
+    - ``"steer"``: z = mu(s) when ``deterministic=True``, z ~ N(mu(s), sigma^2) otherwise;
+    - ``"zero"``: z = 0 (GenPO-zero), whatever ``deterministic`` says;
+    - ``"random"``: z ~ N(0, I) (GenPO-random), whatever ``deterministic`` says.
+
+    :param base: frozen GenPO model, GenPOPolicy, or saved model path
+    :param latent: the stage-2 PPO model (or its policy, or saved model path)
+    :param base_normalization: the base run's VecNormalize statistics (object or file), if any
+    :param latent_normalization: the latent run's VecNormalize statistics, if any
+    :param latent_bound: latent clipping bound; by default the latent policy's action-space bound
+    :param latent_mode: ``"steer"``, ``"zero"`` or ``"random"``
+    :param device: torch device
+    """
+
+    def __init__(
+        self,
+        base: BaseSource,
+        latent: BaseAlgorithm | ActorCriticPolicy | str | Path,
+        base_normalization: NormalizationSource = None,
+        latent_normalization: NormalizationSource = None,
+        latent_bound: float | None = None,
+        latent_mode: LatentMode = "steer",
+        device: th.device | str = "auto",
+    ):
+        self.device = get_device(device)
+        self.latent_policy = _load_latent_policy(latent, self.device)
+        if latent_bound is None:
+            latent_bound = float(np.max(self.latent_policy.action_space.high))
+        self.generator = LatentSteering(base, 0.0, latent_bound, _normalizer(base_normalization), self.device)
+        check_same_space(self.generator.latent_space, self.latent_policy.action_space, "latent action")
+        check_same_space(self.generator.policy.observation_space, self.latent_policy.observation_space, "observation")
+        self.latent_normalizer = _normalizer(latent_normalization)
+        self.latent_mode = latent_mode  # validated by the setter
+        self._latent_std = th.exp(self.latent_policy.log_std).detach()
+
+    @property
+    def latent_mode(self) -> LatentMode:
+        return self._latent_mode
+
+    @latent_mode.setter
+    def latent_mode(self, mode: LatentMode) -> None:
+        if mode not in LATENT_MODES:
+            raise ValueError(f"latent_mode must be one of {LATENT_MODES}, got {mode!r}")
+        self._latent_mode = mode
+
+    @property
+    def base_policy(self) -> GenPOPolicy:
+        return self.generator.policy
+
+    @property
+    def observation_space(self):
+        return self.base_policy.observation_space
+
+    @property
+    def action_space(self):
+        return self.base_policy.action_space
+
+    def _observation_batch(self, observation: np.ndarray) -> tuple[np.ndarray, bool]:
+        obs = np.asarray(observation, dtype=np.float32)
+        shape = self.observation_space.shape
+        if obs.shape == shape:
+            return obs[None], False
+        if obs.ndim == len(shape) + 1 and obs.shape[1:] == shape:
+            return obs, True
+        raise ValueError(f"observation must have shape {shape} or (n, *{shape}), got {obs.shape}")
+
+    @th.no_grad()
+    def latent(self, observation: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        """The latent z the controller uses for raw observations: (n, *obs_shape) -> (n, 2d)."""
+        obs, _ = self._observation_batch(observation)
+        return self._latent(obs, deterministic).cpu().numpy()
+
+    def _latent(self, obs: np.ndarray, deterministic: bool) -> th.Tensor:
+        n, dim = len(obs), self.generator.latent_dim
+        if self.latent_mode == "zero":
+            return th.zeros((n, dim), device=self.device)
+        if self.latent_mode == "random":
+            return th.randn((n, dim), device=self.device)
+        latent_obs = self.latent_normalizer(obs) if self.latent_normalizer is not None else obs
+        if not np.all(np.isfinite(latent_obs)):
+            raise ValueError("observation contains NaN or inf")
+        policy = self.latent_policy
+        features = policy.extract_features(th.as_tensor(latent_obs, device=self.device), policy.pi_features_extractor)
+        mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
+        z = mean if deterministic else mean + self._latent_std * th.randn_like(mean)
+        return th.clamp(z, -self.generator.latent_bound, self.generator.latent_bound)
+
+    @th.no_grad()
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """Executable env action(s) for raw observation(s), SB3-style: ``(action, None)``.
+
+        :param observation: ``obs_shape`` or ``(n, *obs_shape)``
+        :return: action ``(d,)`` or ``(n, d)``, and None (no recurrent state)
+        """
+        obs, batched = self._observation_batch(observation)
+        z = self._latent(obs, deterministic)
+        action = self.base_policy.decode(self.generator.generator_input(obs), z).cpu().numpy()
+        return (action if batched else action[0]), None
+
+    # ----- one self-contained bundle -----
+
+    def save(self, path: str | Path) -> None:
+        """Write both networks, both normalisers and the settings to one zip file (never over a directory)."""
+        path = Path(path)
+        if path.suffix != ".zip":
+            path = path.with_suffix(".zip")
+        members = {
+            "sgpo_bundle.json": json.dumps(
+                {"format": BUNDLE_FORMAT, "version": BUNDLE_VERSION, "latent_bound": self.generator.latent_bound, "latent_mode": self.latent_mode}
+            ).encode(),
+            "base_policy.pt": _policy_bytes(self.base_policy),
+            "latent_policy.pt": _policy_bytes(self.latent_policy),
+        }
+        for name, normalizer in (("base", self.generator.normalizer), ("latent", self.latent_normalizer)):
+            if normalizer is not None:
+                buffer = io.BytesIO()
+                np.savez(buffer, **normalizer.to_arrays())
+                members[f"{name}_normalization.npz"] = buffer.getvalue()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        temporary = path.with_suffix(".zip.tmp")
+        with zipfile.ZipFile(temporary, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+            for name, data in members.items():
+                archive.writestr(name, data)
+        temporary.replace(path)  # atomic: a crash never leaves a half-written bundle at `path`
+
+    @classmethod
+    def load(cls, path: str | Path, device: th.device | str = "auto") -> "SteerGenPO":
+        """Restore a bundle written by :meth:`save`; clear errors for missing, truncated or foreign files."""
+        path = Path(path)
+        if not path.is_file() and path.with_suffix(".zip").is_file():
+            path = path.with_suffix(".zip")
+        if not path.is_file():
+            raise FileNotFoundError(f"no SteerGenPO bundle at {path}")
+        try:
+            with zipfile.ZipFile(path) as archive:
+                names = set(archive.namelist())
+                if "sgpo_bundle.json" not in names:
+                    raise ValueError(f"{path} is not a SteerGenPO bundle (no sgpo_bundle.json)")
+                settings = json.loads(archive.read("sgpo_bundle.json"))
+                if settings.get("format") != BUNDLE_FORMAT or settings.get("version") != BUNDLE_VERSION:
+                    raise ValueError(
+                        f"{path} is a bundle of format {settings.get('format')!r} version {settings.get('version')!r}; "
+                        f"this sgpo reads {BUNDLE_FORMAT!r} version {BUNDLE_VERSION}"
+                    )
+                device = get_device(device)
+                base = GenPOPolicy.load(io.BytesIO(archive.read("base_policy.pt")), device=device)
+                latent = ActorCriticPolicy.load(io.BytesIO(archive.read("latent_policy.pt")), device=device)
+                normalizers = {
+                    name: ObservationNormalizer.from_arrays(np.load(io.BytesIO(archive.read(f"{name}_normalization.npz"))))
+                    for name in ("base", "latent")
+                    if f"{name}_normalization.npz" in names
+                }
+        except (zipfile.BadZipFile, EOFError, KeyError, json.JSONDecodeError, RuntimeError) as error:
+            raise ValueError(f"{path} is not a readable SteerGenPO bundle (truncated or corrupt): {error}") from error
+        return cls(
+            base,
+            latent,
+            base_normalization=normalizers.get("base"),
+            latent_normalization=normalizers.get("latent"),
+            latent_bound=settings["latent_bound"],
+            latent_mode=settings["latent_mode"],
+            device=device,
+        )
+
+
+def _policy_bytes(policy) -> bytes:
+    buffer = io.BytesIO()
+    policy.save(buffer)
+    return buffer.getvalue()

@@ -1,0 +1,126 @@
+"""GenPOPolicy's SB3 interface, save/load, PPO integration and clear errors."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+
+from sgpo_sb3 import AugmentedRolloutBuffer, GenPO, GenPOPolicy
+
+from conftest import SMALL_POLICY, make_genpo
+
+
+def test_predict_shapes_and_modes():
+    model = make_genpo("HalfCheetah-v5")
+    obs, _ = model.env.envs[0].reset(seed=0)
+    action, state = model.predict(obs, deterministic=True)
+    assert action.shape == (6,) and state is None
+    batch = np.stack([obs] * 5)
+    actions, _ = model.predict(batch, deterministic=True)
+    assert actions.shape == (5, 6)
+    np.testing.assert_allclose(actions[0], action, atol=1e-6)  # batched BLAS kernels differ in the last bits
+    # GenPO-zero is D(s, 0); GenPO-random samples z ~ N(0, I)
+    zero_decoded = model.policy.decode(th.as_tensor(batch), model.policy.sample_latent(5, deterministic=True))
+    np.testing.assert_allclose(actions, zero_decoded.detach().numpy(), atol=1e-6)
+    random_1, _ = model.predict(batch, deterministic=False)
+    random_2, _ = model.predict(batch, deterministic=False)
+    assert not np.allclose(random_1, random_2)
+    assert np.all(random_1 <= 1.0) and np.all(random_1 >= -1.0)
+
+
+def test_unscale_action_projects_and_clips():
+    policy = make_genpo("Pendulum-v1").policy
+    augmented = np.array([[3.0, 2.0], [-0.5, 0.1]], dtype=np.float32)
+    np.testing.assert_allclose(policy.unscale_action(augmented), [[2.0], [-0.2]], atol=1e-6)  # bound 2
+    np.testing.assert_allclose(policy.unscale_action(np.array([[5.0]])), [[2.0]])
+
+
+def test_public_flow_api_shapes():
+    policy = make_genpo("HalfCheetah-v5").policy
+    assert policy.latent_dim == 12
+    obs = th.randn(7, 17)
+    z = th.randn(7, 12)
+    with th.no_grad():
+        augmented = policy.generate(obs, z)
+        assert augmented.shape == (7, 12)
+        assert policy.invert(obs, augmented).shape == (7, 12)
+        assert policy.decode(obs, z).shape == (7, 6)
+        assert policy.log_prob(obs, augmented).shape == (7,)
+    with pytest.raises(ValueError, match=r"shape \(n, 12\)"):
+        policy.generate(obs, th.randn(7, 6))
+
+
+def test_save_load_keeps_kwargs_and_outputs(tmp_path):
+    kwargs = dict(flow_steps=3, mixing=0.9, time_embed_dim=8, time_net_arch=[16], net_arch=dict(pi=[24], vf=[20]))
+    model = make_genpo("Pendulum-v1", policy_kwargs=kwargs, compress_norm="squared", desired_kl=0.02)
+    model.learn(256)
+    model.save(tmp_path / "m.zip")
+    loaded = GenPO.load(tmp_path / "m.zip")
+    for key, value in kwargs.items():
+        assert getattr(loaded.policy, key) == value
+    assert loaded.policy.flow.flow_steps == 3 and loaded.compress_norm == "squared" and loaded.desired_kl == 0.02
+    assert loaded.adaptive_learning_rate == model.adaptive_learning_rate
+    obs = np.random.default_rng(0).normal(size=(10, 3)).astype(np.float32)
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+    loaded.set_env(make_vec_env("Pendulum-v1", n_envs=1))
+    loaded.learn(256, reset_num_timesteps=False)  # training resumes
+
+
+def test_string_alias_and_policy_class():
+    env = gym.make("Pendulum-v1")
+    assert isinstance(GenPO("GenPOPolicy", env, policy_kwargs=SMALL_POLICY).policy, GenPOPolicy)
+    assert isinstance(GenPO(GenPOPolicy, env, policy_kwargs=SMALL_POLICY).policy, GenPOPolicy)
+    with pytest.raises(ValueError, match="Policy"):
+        GenPO("CnnPolicy", env)
+
+
+def test_stock_ppo_with_augmented_buffer(tmp_path):
+    env = make_vec_env("Pendulum-v1", n_envs=2, seed=0)
+    model = PPO(GenPOPolicy, env, n_steps=64, batch_size=32, rollout_buffer_class=AugmentedRolloutBuffer, policy_kwargs=SMALL_POLICY, seed=0)
+    model.learn(256)
+    assert model.rollout_buffer.actions.shape[-1] == 2
+    model.save(tmp_path / "ppo_genpo.zip")
+    loaded = PPO.load(tmp_path / "ppo_genpo.zip", env=env)
+    obs = env.reset()
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+
+
+def test_training_is_deterministic_under_seed():
+    params = []
+    for _ in range(2):
+        model = make_genpo("Pendulum-v1", seed=11)
+        model.learn(256)
+        params.append(th.nn.utils.parameters_to_vector(model.policy.parameters()).detach())
+    assert th.equal(params[0], params[1])
+
+
+def test_rejects_sde_and_non_box_actions():
+    with pytest.raises(ValueError, match="use_sde"):
+        PPO(GenPOPolicy, "Pendulum-v1", use_sde=True, rollout_buffer_class=AugmentedRolloutBuffer)
+    with pytest.raises(ValueError, match="Box action space"):
+        PPO(GenPOPolicy, "CartPole-v1")
+    with pytest.raises(ValueError, match="Box action space"):
+        GenPO("MlpPolicy", "CartPole-v1")
+    with pytest.raises(ValueError, match="not both"):
+        GenPO("MlpPolicy", "Pendulum-v1", target_kl=0.02)
+    with pytest.raises(ValueError, match="compress_norm"):
+        GenPO("MlpPolicy", "Pendulum-v1", compress_norm="l1")
+
+
+def test_rejects_non_finite_observations():
+    model = make_genpo("Pendulum-v1")
+    with pytest.raises(ValueError, match="NaN or inf"):
+        model.predict(np.array([np.nan, 0.0, 0.0], dtype=np.float32))
+    with pytest.raises(ValueError, match="NaN or inf"):
+        model.policy(th.tensor([[np.inf, 0.0, 0.0]]))
+
+
+def test_load_with_other_env_fails_clearly(tmp_path):
+    model = make_genpo("Pendulum-v1")
+    model.save(tmp_path / "pendulum.zip")
+    with pytest.raises(ValueError, match="spaces do not match"):
+        GenPO.load(tmp_path / "pendulum.zip", env=gym.make("MountainCarContinuous-v0"))
+    with pytest.raises(ValueError, match="spaces do not match"):
+        GenPO.load(tmp_path / "pendulum.zip", env=gym.make("HalfCheetah-v5"))
