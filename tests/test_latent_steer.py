@@ -1,0 +1,220 @@
+"""Stage 2: latent-steering wrappers, the SteerGenPO controller and its bundle."""
+
+import copy
+import zipfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+from sgpo_envs import LatentSteerVecEnv, LatentSteerWrapper
+from sgpo_sb3 import SteerGenPO
+
+from conftest import make_genpo
+
+
+@pytest.fixture(scope="module")
+def bases(tmp_path_factory):
+    """Briefly trained GenPO models (and saved zips) for a classic-control and a MuJoCo env."""
+    folder = tmp_path_factory.mktemp("bases")
+    models = {}
+    for env_id in ("Pendulum-v1", "Hopper-v5"):
+        model = make_genpo(env_id, seed=0)
+        model.learn(256)
+        model.save(folder / f"{env_id}.zip")
+        models[env_id] = (model, folder / f"{env_id}.zip")
+    return models
+
+
+@pytest.mark.parametrize("env_id", ["Pendulum-v1", "Hopper-v5"])
+def test_reward_is_env_reward_minus_penalty(bases, env_id):
+    model, path = bases[env_id]
+    wrapped = LatentSteerWrapper(gym.make(env_id), path, latent_penalty=0.05, latent_bound=2.0)
+    reference = gym.make(env_id)
+    obs, _ = wrapped.reset(seed=3)
+    ref_obs, _ = reference.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        z = rng.normal(scale=1.5, size=wrapped.action_space.shape).astype(np.float32)
+        clipped = np.clip(z, -2.0, 2.0)
+        expected_action = model.policy.decode(th.as_tensor(ref_obs[None]), th.as_tensor(clipped[None])).detach().numpy()[0]
+        obs, reward, terminated, truncated, info = wrapped.step(z)
+        ref_obs, ref_reward, ref_terminated, ref_truncated, _ = reference.step(expected_action)
+        np.testing.assert_allclose(info["action"], expected_action, atol=1e-6)
+        np.testing.assert_allclose(obs, ref_obs, atol=1e-5)
+        assert info["env_reward"] == pytest.approx(ref_reward, abs=1e-5)
+        assert info["latent_penalty"] == pytest.approx(0.05 * float(np.sum(clipped.astype(np.float64) ** 2)))
+        assert reward == pytest.approx(ref_reward - info["latent_penalty"], abs=1e-5)
+        assert (terminated, truncated) == (ref_terminated, ref_truncated)
+        if terminated or truncated:
+            break
+
+
+@pytest.mark.parametrize("env_id", ["Pendulum-v1", "Hopper-v5"])
+def test_env_checkers_pass(bases, env_id):
+    model, _ = bases[env_id]
+    gym_check_env(LatentSteerWrapper(gym.make(env_id), model), skip_render_check=True)
+    sb3_check_env(LatentSteerWrapper(gym.make(env_id), model), warn=False)
+
+
+def test_wrapper_records_constructor_args(bases):
+    _, path = bases["Pendulum-v1"]
+    wrapped = LatentSteerWrapper(gym.make("Pendulum-v1"), str(path), latent_penalty=0.01)
+    assert wrapped.spec is not None
+    recorded = wrapped.spec.additional_wrappers[-1]
+    assert recorded.name == "LatentSteerWrapper" and recorded.kwargs["latent_penalty"] == 0.01
+
+
+def test_vecenv_matches_gymnasium_wrapper(bases):
+    model, path = bases["Hopper-v5"]
+    n = 4
+    per_env = DummyVecEnv([lambda: LatentSteerWrapper(gym.make("Hopper-v5"), model, latent_penalty=0.01)] * n)
+    batched = LatentSteerVecEnv(DummyVecEnv([lambda: gym.make("Hopper-v5")] * n), path, latent_penalty=0.01)
+    per_env.seed(7)
+    batched.seed(7)
+    obs_a, obs_b = per_env.reset(), batched.reset()
+    np.testing.assert_array_equal(obs_a, obs_b)
+    rng = np.random.default_rng(1)
+    dones_seen = 0
+    for _ in range(300):
+        z = rng.normal(size=(n, model.policy.latent_dim)).astype(np.float32)
+        obs_a, rew_a, done_a, info_a = per_env.step(z)
+        obs_b, rew_b, done_b, info_b = batched.step(z)
+        # one batched forward vs n single forwards: identical up to BLAS round-off
+        np.testing.assert_allclose(obs_a, obs_b, atol=1e-4)
+        np.testing.assert_allclose(rew_a, rew_b, atol=1e-4)
+        np.testing.assert_array_equal(done_a, done_b)
+        for a, b in zip(info_a, info_b):
+            np.testing.assert_allclose(a["action"], b["action"], atol=1e-5)
+        dones_seen += int(done_a.sum())
+    assert dones_seen > 0  # auto-resets were exercised
+
+
+def test_base_normalization_is_applied(bases, tmp_path):
+    model, path = bases["Pendulum-v1"]
+    statistics = VecNormalize(make_vec_env("Pendulum-v1", n_envs=1))
+    statistics.obs_rms.mean = np.array([0.5, -0.2, 1.0])
+    statistics.obs_rms.var = np.array([0.3, 2.0, 4.0])
+    statistics.save(tmp_path / "vecnormalize.pkl")
+    wrapped = LatentSteerWrapper(gym.make("Pendulum-v1"), path, base_normalization=tmp_path / "vecnormalize.pkl")
+    obs, _ = wrapped.reset(seed=0)
+    z = np.zeros(2, dtype=np.float32)
+    _, _, _, _, info = wrapped.step(z)
+    normalized = statistics.normalize_obs(obs).astype(np.float32)
+    expected = model.policy.decode(th.as_tensor(normalized[None]), th.zeros(1, 2)).detach().numpy()[0]
+    np.testing.assert_allclose(info["action"], expected, atol=1e-6)
+
+
+def test_wrapper_errors(bases, tmp_path):
+    model, path = bases["Pendulum-v1"]
+    with pytest.raises(ValueError, match="another observation space"):
+        LatentSteerWrapper(gym.make("MountainCarContinuous-v0"), path)
+    with pytest.raises(ValueError, match="another observation space"):
+        LatentSteerVecEnv(make_vec_env("Hopper-v5", n_envs=1), model)
+    with pytest.raises(FileNotFoundError, match="no saved GenPO model"):
+        LatentSteerWrapper(gym.make("Pendulum-v1"), tmp_path / "missing.zip")
+    PPO("MlpPolicy", "Pendulum-v1").save(tmp_path / "gaussian.zip")
+    with pytest.raises(ValueError, match="does not hold a GenPO policy"):
+        LatentSteerWrapper(gym.make("Pendulum-v1"), tmp_path / "gaussian.zip")
+    wrapped = LatentSteerWrapper(gym.make("Pendulum-v1"), model)
+    wrapped.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        wrapped.step(np.zeros(3, dtype=np.float32))
+    with pytest.raises(ValueError, match="NaN"):
+        wrapped.step(np.array([np.nan, 0.0], dtype=np.float32))
+    batched = LatentSteerVecEnv(make_vec_env("Pendulum-v1", n_envs=2), model)
+    batched.reset()
+    with pytest.raises(ValueError, match="shape"):
+        batched.step(np.zeros((3, 2), dtype=np.float32))
+
+
+@pytest.fixture(scope="module")
+def controller_parts(bases):
+    """A base, a (briefly trained) latent PPO with its own VecNormalize, and the base statistics."""
+    model, _ = bases["Hopper-v5"]
+    base_statistics = VecNormalize(make_vec_env("Hopper-v5", n_envs=1, seed=0))
+    base_statistics.obs_rms.mean = np.linspace(-0.5, 0.5, 11)
+    base_statistics.obs_rms.var = np.linspace(0.5, 2.0, 11)
+    latent_env = VecNormalize(LatentSteerVecEnv(make_vec_env("Hopper-v5", n_envs=2, seed=0), model, base_normalization=base_statistics))
+    latent = PPO("MlpPolicy", latent_env, n_steps=64, batch_size=64, policy_kwargs=dict(log_std_init=np.log(0.3), net_arch=[32, 32]), seed=0)
+    latent.learn(256)
+    return model, base_statistics, latent, latent_env
+
+
+def test_controller_predict_is_decode_of_latent_mean(controller_parts):
+    model, base_statistics, latent, latent_env = controller_parts
+    controller = SteerGenPO(model, latent, base_normalization=base_statistics, latent_normalization=latent_env)
+    obs = np.random.default_rng(0).normal(size=(16, 11)).astype(np.float32)
+    actions, state = controller.predict(obs, deterministic=True)
+    assert actions.shape == (16, 3) and state is None
+    mean_z, _ = latent.predict(latent_env.normalize_obs(obs), deterministic=True)  # clipped to the latent Box
+    expected = model.policy.decode(th.as_tensor(base_statistics.normalize_obs(obs).astype(np.float32)), th.as_tensor(mean_z))
+    np.testing.assert_allclose(actions, expected.detach().numpy(), atol=1e-6)
+    single, _ = controller.predict(obs[0])
+    assert single.shape == (3,)
+    np.testing.assert_allclose(single, actions[0], atol=1e-6)
+    sampled_1, _ = controller.predict(obs, deterministic=False)
+    sampled_2, _ = controller.predict(obs, deterministic=False)
+    assert not np.allclose(sampled_1, sampled_2)
+
+
+def test_latent_modes(controller_parts):
+    model, base_statistics, latent, latent_env = controller_parts
+    controller = SteerGenPO(model, latent, base_normalization=base_statistics, latent_normalization=latent_env, latent_mode="zero")
+    obs = np.random.default_rng(1).normal(size=(8, 11)).astype(np.float32)
+    zero_actions, _ = controller.predict(obs)
+    genpo_zero, _ = model.predict(base_statistics.normalize_obs(obs).astype(np.float32), deterministic=True)
+    np.testing.assert_allclose(zero_actions, genpo_zero, atol=1e-6)
+    np.testing.assert_array_equal(controller.latent(obs), 0.0)
+    controller.latent_mode = "random"
+    z1, z2 = controller.latent(obs), controller.latent(obs)
+    assert not np.allclose(z1, z2) and np.std(z1) > 0.5
+    controller.latent_mode = "steer"
+    np.testing.assert_array_equal(controller.latent(obs), controller.latent(obs))
+    with pytest.raises(ValueError, match="latent_mode"):
+        controller.latent_mode = "mean"
+
+
+def test_bundle_round_trip_is_bit_identical(controller_parts, tmp_path):
+    model, base_statistics, latent, latent_env = controller_parts
+    controller = SteerGenPO(model, latent, base_normalization=base_statistics, latent_normalization=latent_env)
+    controller.save(tmp_path / "controller.zip")
+    restored = SteerGenPO.load(tmp_path / "controller.zip")
+    obs = np.random.default_rng(2).normal(size=(32, 11)).astype(np.float32)
+    np.testing.assert_array_equal(controller.predict(obs)[0], restored.predict(obs)[0])
+    np.testing.assert_array_equal(controller.predict(obs[0])[0], restored.predict(obs[0])[0])
+    assert restored.latent_mode == "steer" and restored.generator.latent_bound == controller.generator.latent_bound
+
+
+def test_bundle_errors(controller_parts, tmp_path):
+    model, _, latent, _ = controller_parts
+    controller = SteerGenPO(model, latent)
+    with pytest.raises(FileNotFoundError, match="no SteerGenPO bundle"):
+        SteerGenPO.load(tmp_path / "nothing.zip")
+    controller.save(tmp_path / "good.zip")
+    data = (tmp_path / "good.zip").read_bytes()
+    (tmp_path / "truncated.zip").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="truncated or corrupt"):
+        SteerGenPO.load(tmp_path / "truncated.zip")
+    with zipfile.ZipFile(tmp_path / "good.zip") as source, zipfile.ZipFile(tmp_path / "future.zip", "w") as target:
+        for item in source.namelist():
+            content = source.read(item)
+            if item == "sgpo_bundle.json":
+                content = content.replace(b'"version": 1', b'"version": 99')
+            target.writestr(item, content)
+    with pytest.raises(ValueError, match="version 99"):
+        SteerGenPO.load(tmp_path / "future.zip")
+    with pytest.raises(ValueError, match="observation"):
+        controller.predict(np.zeros(5, dtype=np.float32))
+    with pytest.raises(ValueError, match="NaN"):
+        controller.predict(np.full(11, np.nan, dtype=np.float32))
+    other = PPO("MlpPolicy", LatentSteerVecEnv(make_vec_env("Hopper-v5", n_envs=1), model, latent_bound=1.0))
+    SteerGenPO(model, other)  # bound taken from the latent policy
+    with pytest.raises(ValueError, match="latent action space"):
+        SteerGenPO(model, other, latent_bound=3.0)
