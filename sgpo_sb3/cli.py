@@ -1,0 +1,218 @@
+"""The ``sgpo`` command: rl-zoo3 with GenPO and SteerGenPO registered and the project's configs as defaults.
+
+    sgpo train --algo {ppo,genpo} --env ENV [--resume RUN_DIR] [rl-zoo3 train flags]
+    sgpo steer --env ENV --base RUN_DIR [--resume RUN_DIR] [rl-zoo3 train flags]
+    sgpo pipeline [--env ENV] [--seed S] [--n-timesteps N] [--steer-timesteps M] [--log-folder DIR]
+    sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
+    sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
+"""
+
+import argparse
+import runpy
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+from sgpo_sb3.zoo.configs import config_path, env_config, register_algorithms
+from sgpo_sb3.zoo.evaluation import format_table, run_episodes, verdict, write_results
+from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
+from sgpo_sb3.zoo.steering import controller_from_steer_run, wrappers_with_base
+
+DEFAULT_ENV = "Pendulum-v1"
+LATENT_RULES = ("random", "zero", "steer")
+
+
+@contextmanager
+def _argv(argv: list[str]):
+    saved = sys.argv
+    sys.argv = argv
+    try:
+        yield
+    finally:
+        sys.argv = saved
+
+
+def _zoo_flags(rest: list[str]) -> tuple[argparse.Namespace, list[str]]:
+    """The rl-zoo3 train flags sgpo sets defaults for; everything else passes through untouched."""
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("-f", "--log-folder", default="logs")
+    parser.add_argument("-n", "--n-timesteps", type=int, default=-1)
+    parser.add_argument("--save-freq", type=int, default=None)
+    parser.add_argument("-tb", "--tensorboard-log", default=None)
+    parser.add_argument("-params", "--hyperparams", nargs="+", default=[])
+    parser.add_argument("-P", "--progress", action="store_true", default=None)
+    parser.add_argument("--no-progress", action="store_true")
+    return parser.parse_known_args(rest)
+
+
+def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = None, extra_params: list[str] = ()) -> Path:
+    """Run rl_zoo3.train for ``algo`` on ``env_id`` with the project's defaults; returns the run folder.
+
+    Defaults added unless given: the project's config file, ``--gym-packages sgpo_envs``, TensorBoard
+    under ``<log-folder>/tensorboard``, a checkpoint (with VecNormalize statistics) every tenth of the
+    budget, and the progress bar on a terminal.
+    """
+    import rl_zoo3.train
+
+    from sgpo_sb3.zoo.experiment import SgpoExperimentManager
+
+    register_algorithms()
+    flags, passthrough = _zoo_flags(rest)
+    config = env_config(algo, env_id)  # clear error for an env without hyper-parameters
+    budget = flags.n_timesteps if flags.n_timesteps > 0 else int(float(config["n_timesteps"]))
+    save_freq = flags.save_freq if flags.save_freq is not None else max(budget // 10, 1)
+    argv = ["sgpo", "--algo", algo, "--env", env_id, "--conf-file", str(config_path(algo)), "--gym-packages", "sgpo_envs"]
+    argv += ["-f", flags.log_folder, "-n", str(flags.n_timesteps), "--save-freq", str(save_freq)]
+    argv += ["-tb", flags.tensorboard_log or str(Path(flags.log_folder) / "tensorboard")]
+    if flags.progress or (flags.progress is None and not flags.no_progress and sys.stdout.isatty()):
+        argv.append("-P")
+    params = [*flags.hyperparams, *extra_params]
+    if params:
+        argv += ["-params", *params]
+    argv += passthrough
+    if resume is not None and not Path(resume).is_dir():
+        raise FileNotFoundError(f"cannot resume: run folder {resume} does not exist")
+    SgpoExperimentManager.resume_dir = None if resume is None else Path(resume)
+    saved_manager = rl_zoo3.train.ExperimentManager
+    rl_zoo3.train.ExperimentManager = SgpoExperimentManager
+    try:
+        with _argv(argv):
+            rl_zoo3.train.train()
+    finally:
+        rl_zoo3.train.ExperimentManager = saved_manager
+        SgpoExperimentManager.resume_dir = None
+    return Path(SgpoExperimentManager.last_save_path)
+
+
+def steer(env_id: str, base_run: Path, rest: list[str], resume: Path | None = None) -> Path:
+    """Stage 2: stock PPO on LatentSteerVecEnv around the frozen run in ``base_run``; returns the steer run folder."""
+    base_model = run_model(Path(base_run), env_id).resolve()
+    statistics = run_vecnormalize(Path(base_run), env_id, base_model)
+    wrappers = wrappers_with_base(env_config("steergenpo", env_id).get("vec_env_wrapper"), base_model, statistics and statistics.resolve())
+    return zoo_train("steergenpo", env_id, rest, resume=resume, extra_params=[f"vec_env_wrapper:{wrappers!r}"])
+
+
+def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Path | None = None) -> dict:
+    """Figures of the three latent rules on one frozen generator (and of a PPO run), printed and written."""
+    controller = controller_from_steer_run(steer_run, env_id)
+    results = {}
+    for rule in LATENT_RULES:
+        controller.latent_mode = rule
+        results[rule] = run_episodes(lambda obs: controller.predict(obs, deterministic=True)[0], env_id, episodes, seed)
+    if ppo_run is not None:
+        results["ppo"] = _evaluate_ppo(Path(ppo_run), env_id, episodes, seed)
+    print(format_table(results, f"{env_id}: {episodes} episodes per rule (seeds {seed}..{seed + episodes - 1}), frozen generator {controller_base(steer_run, env_id)}"))
+    for line in verdict(results):
+        print(line)
+    json_path, csv_path = write_results(results, Path(steer_run))
+    print(f"wrote {json_path} and {csv_path}")
+    return results
+
+
+def controller_base(steer_run: Path, env_id: str) -> str:
+    from sgpo_sb3.zoo.steering import saved_latent_wrapper
+
+    return saved_latent_wrapper(steer_run, env_id)["base"]
+
+
+def _evaluate_ppo(run: Path, env_id: str, episodes: int, seed: int) -> dict:
+    from stable_baselines3 import PPO
+
+    from sgpo_sb3.common.normalization import ObservationNormalizer
+
+    model_path = run_model(run, env_id)
+    model = PPO.load(model_path, device="cpu")
+    normalizer = ObservationNormalizer.from_vecnormalize(run_vecnormalize(run, env_id, model_path))
+
+    def controller(obs):
+        return model.predict(normalizer(obs) if normalizer is not None else obs, deterministic=True)[0]
+
+    return run_episodes(controller, env_id, episodes, seed)
+
+
+def pipeline(args: argparse.Namespace) -> dict:
+    """Stage 1, stage 2, the SteerGenPO bundle, then the latent-rule evaluation."""
+    common = ["--seed", str(args.seed), "-f", str(args.log_folder), *(["--no-progress"] if args.no_progress else [])]
+    base_run = zoo_train("genpo", args.env, [*common, "-n", str(args.n_timesteps)])
+    steer_run = steer(args.env, base_run, [*common, "-n", str(args.steer_timesteps)])
+    controller = controller_from_steer_run(steer_run, args.env)
+    bundle = steer_run / "steergenpo.zip"
+    controller.save(bundle)
+    print(f"SteerGenPO bundle: {bundle}")
+    return evaluate(args.env, steer_run, args.episodes, args.eval_seed)
+
+
+def _passthrough(module: str, rest: list[str]) -> None:
+    register_algorithms()
+    import sgpo_envs  # noqa: F401  (registers the project's tasks)
+
+    with _argv(["sgpo", "--gym-packages", "sgpo_envs", *rest]):
+        if module == "rl_zoo3.enjoy":
+            from rl_zoo3.enjoy import enjoy
+
+            enjoy()
+        else:
+            runpy.run_module(module, run_name="__main__")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sgpo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    train = commands.add_parser("train", help="stage 1 (genpo) or the PPO baseline, rl-zoo3 flags pass through")
+    train.add_argument("--algo", required=True, choices=["ppo", "genpo"])
+    train.add_argument("--env", required=True)
+    train.add_argument("--resume", type=Path, help="continue this run folder from its latest checkpoint")
+
+    steer_parser = commands.add_parser("steer", help="stage 2: stock PPO on the latent wrapper around a frozen run")
+    steer_parser.add_argument("--env", required=True)
+    steer_parser.add_argument("--base", required=True, type=Path, help="run folder of the frozen GenPO")
+    steer_parser.add_argument("--resume", type=Path, help="continue this steer run folder from its latest checkpoint")
+
+    pipe = commands.add_parser("pipeline", help="stage 1 + stage 2 + bundle + evaluation")
+    pipe.add_argument("--env", default=DEFAULT_ENV)
+    pipe.add_argument("--seed", type=int, default=0)
+    pipe.add_argument("--n-timesteps", type=int, default=-1, help="stage-1 budget (default: genpo.yml)")
+    pipe.add_argument("--steer-timesteps", type=int, default=-1, help="stage-2 budget (default: steergenpo.yml)")
+    pipe.add_argument("--log-folder", type=Path, default=Path("logs"))
+    pipe.add_argument("--episodes", type=int, default=10)
+    pipe.add_argument("--eval-seed", type=int, default=1000)
+    pipe.add_argument("--no-progress", action="store_true")
+
+    evaluation = commands.add_parser("eval", help="random / zero / steer latent rules on one frozen generator")
+    evaluation.add_argument("--env", required=True)
+    evaluation.add_argument("--run", required=True, type=Path, help="a steer run folder")
+    evaluation.add_argument("--episodes", type=int, default=10)
+    evaluation.add_argument("--seed", type=int, default=1000)
+    evaluation.add_argument("--ppo-run", type=Path, default=None)
+
+    for name in ("enjoy", "record-video"):
+        commands.add_parser(name, help=f"rl-zoo3 {name} for ppo, genpo and steergenpo runs", add_help=False)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    args, rest = parser.parse_known_args(argv)
+    if rest and args.command in ("pipeline", "eval"):
+        parser.error(f"unrecognized arguments: {' '.join(rest)}")
+    try:
+        if args.command == "train":
+            zoo_train(args.algo, args.env, rest, resume=args.resume)
+        elif args.command == "steer":
+            steer(args.env, args.base, rest, resume=args.resume)
+        elif args.command == "pipeline":
+            pipeline(args)
+        elif args.command == "eval":
+            evaluate(args.env, args.run, args.episodes, args.seed, args.ppo_run)
+        else:
+            _passthrough("rl_zoo3.enjoy" if args.command == "enjoy" else "rl_zoo3.record_video", rest)
+    except (ValueError, FileNotFoundError) as error:
+        print(f"sgpo {args.command}: error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""rl-zoo3 integration: configs, experiment manager, run folders, evaluation."""

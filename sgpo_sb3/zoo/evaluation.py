@@ -1,0 +1,76 @@
+"""Evaluate one frozen generator under the three latent rules (and optionally a PPO run)."""
+
+import csv
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+Controller = Callable[[np.ndarray], np.ndarray]
+
+
+def run_episodes(controller: Controller, env_id: str, episodes: int, seed: int) -> dict[str, float]:
+    """Mean/std of the env return and mean action smoothness ||a_t - a_{t-1}||^2 over ``episodes``.
+
+    Episode i is reset with seed ``seed + i``, so every controller meets the same initial states.
+    """
+    env = gym.make(env_id)
+    returns, smoothness = [], []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        total, previous, jumps, done = 0.0, None, [], False
+        while not done:
+            action = controller(obs)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total += float(reward)
+            if previous is not None:
+                jumps.append(float(np.sum((action - previous) ** 2)))
+            previous, done = action, terminated or truncated
+        returns.append(total)
+        smoothness.append(float(np.mean(jumps)) if jumps else 0.0)
+    env.close()
+    return {"mean": float(np.mean(returns)), "std": float(np.std(returns)), "smoothness": float(np.mean(smoothness)), "episodes": episodes}
+
+
+def format_table(results: dict[str, dict[str, float]], title: str) -> str:
+    lines = [title, f"{'rule':<8} {'return mean':>12} {'return std':>11} {'||a_t - a_t-1||^2':>18}"]
+    for rule, figures in results.items():
+        lines.append(f"{rule:<8} {figures['mean']:>12.2f} {figures['std']:>11.2f} {figures['smoothness']:>18.4f}")
+    return "\n".join(lines)
+
+
+def verdict(results: dict[str, dict[str, float]]) -> list[str]:
+    """Plain statements of how the rules compare in this run (nothing hidden)."""
+    notes = []
+    if "random" in results and "zero" in results and results["random"]["mean"] >= results["zero"]["mean"]:
+        notes.append("note: the random latent rule did not fall below the zero rule in this run")
+    if "steer" in results and "zero" in results:
+        gain = results["steer"]["mean"] - results["zero"]["mean"]
+        word = "improved on" if gain >= 0 else "did NOT improve on"
+        notes.append(f"steer {word} zero by {gain:+.2f} return")
+    return notes
+
+
+def unique_path(path: Path) -> Path:
+    """``path`` if free, else ``stem_2``, ``stem_3``, ...: results already written are never overwritten."""
+    candidate, index = path, 2
+    while candidate.exists():
+        candidate = path.with_name(f"{path.stem}_{index}{path.suffix}")
+        index += 1
+    return candidate
+
+
+def write_results(results: dict[str, dict[str, float]], folder: Path, stem: str = "latent_rules") -> tuple[Path, Path]:
+    """Write the figures as JSON ({"random": {"mean":..., "std":...}, ...}) and CSV; returns both paths."""
+    folder.mkdir(parents=True, exist_ok=True)
+    json_path = unique_path(folder / f"{stem}.json")
+    csv_path = json_path.with_suffix(".csv")
+    json_path.write_text(json.dumps(results, indent=2) + "\n")
+    with csv_path.open("w", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow(["rule", "mean", "std", "smoothness", "episodes"])
+        for rule, figures in results.items():
+            writer.writerow([rule, figures["mean"], figures["std"], figures["smoothness"], figures["episodes"]])
+    return json_path, csv_path

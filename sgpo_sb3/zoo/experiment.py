@@ -1,0 +1,119 @@
+"""rl-zoo3's ExperimentManager with the project's additions: config validation, checkpoints that
+carry their VecNormalize statistics, and resuming a killed run inside its own folder."""
+
+import inspect
+from pathlib import Path
+from typing import Any
+
+from rl_zoo3.exp_manager import ExperimentManager
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from sgpo_sb3.zoo.runs import checkpoint_vecnormalize, latest_checkpoint
+
+# Keys that rl-zoo3 consumes itself instead of passing them to the algorithm.
+ZOO_KEYS = {
+    "n_envs", "n_timesteps", "policy", "normalize", "normalize_kwargs", "env_wrapper", "vec_env_wrapper",
+    "callback", "frame_stack", "monitor_kwargs", "env_kwargs", "policy_kwargs",
+}  # fmt: skip
+
+
+def check_hyperparameter_keys(algorithm: type[BaseAlgorithm], hyperparams: dict[str, Any], where: str) -> None:
+    """Raise a ValueError naming the keys that are neither rl-zoo3 keys nor arguments of the algorithm."""
+    known = set(inspect.signature(algorithm.__init__).parameters) - {"self", "env", "_init_setup_model"}
+    unknown = sorted(set(hyperparams) - known - ZOO_KEYS)
+    if unknown:
+        raise ValueError(f"{where}: unknown hyper-parameter(s) {unknown} for {algorithm.__name__}; known: {sorted(known | ZOO_KEYS)}")
+
+
+class SgpoExperimentManager(ExperimentManager):
+    """ExperimentManager that validates configs, checkpoints VecNormalize and can resume in place.
+
+    ``resume_dir`` (class attribute, set by the ``sgpo`` command before rl-zoo3 builds the manager):
+    continue the run in that folder from its latest checkpoint and its statistics, keep its monitor
+    files (appended, not overwritten) and train only the remaining steps.
+    """
+
+    resume_dir: Path | None = None
+    last_save_path: str | None = None  # the run folder of the latest manager, for the sgpo command
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._resume_from: tuple[Path, int] | None = None
+        if self.resume_dir is not None:
+            checkpoint = latest_checkpoint(Path(self.resume_dir))
+            if checkpoint is None:
+                raise FileNotFoundError(f"cannot resume {self.resume_dir}: it holds no rl_model_*_steps.zip checkpoint")
+            self._resume_from = checkpoint
+            self.save_path = str(self.resume_dir)
+            self.params_path = f"{self.save_path}/{self.env_name}"
+            self.trained_agent = str(checkpoint[0])
+            self.continue_training = True
+        SgpoExperimentManager.last_save_path = self.save_path
+
+    def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        hyperparams, saved = super().read_hyperparameters()
+        from rl_zoo3.utils import ALGOS
+
+        check_hyperparameter_keys(ALGOS[self.algo], hyperparams, f"{self.config} [{self.env_name.gym_id}]")
+        return hyperparams, saved
+
+    def _preprocess_hyperparams(self, hyperparams: dict[str, Any]):
+        processed = super()._preprocess_hyperparams(hyperparams)
+        if self._resume_from is not None:
+            self.monitor_kwargs = {**self.monitor_kwargs, "override_existing": False}
+        return processed
+
+    def create_callbacks(self) -> None:
+        save_freq = self.save_freq
+        self.save_freq = -1  # the zoo's checkpoint callback does not save VecNormalize statistics
+        super().create_callbacks()
+        self.save_freq = save_freq
+        if save_freq > 0:
+            self.callbacks.append(
+                CheckpointCallback(
+                    save_freq=max(save_freq // self.n_envs, 1),
+                    save_path=self.save_path,
+                    name_prefix="rl_model",
+                    save_vecnormalize=True,
+                    verbose=1,
+                )
+            )
+
+    def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
+        if self._resume_from is None:
+            return super()._maybe_normalize(env, eval_env)
+        statistics = checkpoint_vecnormalize(Path(self.save_path), self._resume_from[1])
+        if not statistics.is_file():
+            if self.normalize:
+                raise FileNotFoundError(f"cannot resume: the checkpoint's VecNormalize statistics {statistics} are missing")
+            return env
+        env = VecNormalize.load(str(statistics), env)
+        if eval_env:
+            env.training = False
+            env.norm_reward = False
+        return env
+
+    def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
+        if self._resume_from is None:
+            super()._save_config(saved_hyperparams)
+        # a resumed run keeps the config.yml and args.yml it was started with
+
+    def learn(self, model: BaseAlgorithm) -> None:
+        if self._resume_from is None:
+            return super().learn(model)
+        remaining = self.n_timesteps - model.num_timesteps
+        print(f"Resuming {self.save_path} from {self._resume_from[0].name}: {remaining} steps left")
+        if remaining <= 0:
+            return None
+        original_learn = model.learn
+
+        def learn_remaining(total_timesteps: int, **kwargs):
+            return original_learn(remaining, reset_num_timesteps=False, **kwargs)
+
+        model.learn = learn_remaining
+        try:
+            return super().learn(model)
+        finally:
+            del model.learn

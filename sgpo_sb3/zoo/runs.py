@@ -1,0 +1,55 @@
+"""Where things live in an rl-zoo3 run folder (``<log>/<algo>/<ENV>_<id>/``)."""
+
+import re
+from pathlib import Path
+
+from huggingface_sb3 import EnvironmentName
+
+CHECKPOINT_PATTERN = re.compile(r"rl_model_(\d+)_steps\.zip$")
+
+
+def env_name(env_id: str) -> str:
+    """rl-zoo3's folder-safe name of an env id (``sgpo_envs/Task-v0`` -> ``sgpo_envs-Task-v0``)."""
+    return str(EnvironmentName(env_id))
+
+
+def latest_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
+    """The newest ``rl_model_<N>_steps.zip`` in a run folder and its step count, or None."""
+    found = [(int(m.group(1)), p) for p in run_dir.glob("rl_model_*_steps.zip") if (m := CHECKPOINT_PATTERN.search(p.name))]
+    if not found:
+        return None
+    steps, path = max(found)
+    return path, steps
+
+
+def checkpoint_vecnormalize(run_dir: Path, steps: int) -> Path:
+    """The VecNormalize statistics saved with the checkpoint of ``steps`` steps."""
+    return run_dir / f"rl_model_vecnormalize_{steps}_steps.pkl"
+
+
+def run_model(run_dir: Path, env_id: str) -> Path:
+    """The model of a finished run (``<ENV>.zip``), else its latest checkpoint; a clear error if none."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"run folder {run_dir} does not exist")
+    final = run_dir / f"{env_name(env_id)}.zip"
+    if final.is_file():
+        return final
+    checkpoint = latest_checkpoint(run_dir)
+    if checkpoint is None:
+        raise FileNotFoundError(f"run folder {run_dir} holds no model ({final.name} or rl_model_*_steps.zip) for {env_id}")
+    return checkpoint[0]
+
+
+def run_vecnormalize(run_dir: Path, env_id: str, model_path: Path) -> Path | None:
+    """The VecNormalize statistics that belong to ``model_path`` in the run, or None if the run has none."""
+    match = CHECKPOINT_PATTERN.search(model_path.name)
+    candidate = checkpoint_vecnormalize(run_dir, int(match.group(1))) if match else Path(run_dir) / env_name(env_id) / "vecnormalize.pkl"
+    return candidate if candidate.is_file() else None
+
+
+def latest_run(log_folder: Path, algo: str, env_id: str) -> Path | None:
+    """The run folder with the highest id for (algo, env), or None."""
+    pattern = re.compile(rf"^{re.escape(env_name(env_id))}_(\d+)$")
+    runs = [(int(m.group(1)), p) for p in (Path(log_folder) / algo).glob("*") if (m := pattern.match(p.name)) and p.is_dir()]
+    return max(runs)[1] if runs else None

@@ -1,0 +1,55 @@
+"""Stage 2 on rl-zoo3: the latent wrapper's arguments for a frozen run, and the controller of a steer run."""
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sgpo_sb3.steer.steer_genpo import SteerGenPO
+from sgpo_sb3.zoo.runs import env_name, run_model, run_vecnormalize
+
+LATENT_WRAPPER = "sgpo_envs.LatentSteerVecEnv"
+
+
+def wrappers_with_base(wrappers: Any, base_model: Path, base_statistics: Path | None) -> list:
+    """The config's ``vec_env_wrapper`` list with the frozen run's model and statistics added to the latent wrapper."""
+    wrappers = list(wrappers) if isinstance(wrappers, list) else [wrappers] if wrappers else []
+    found = False
+    for index, wrapper in enumerate(wrappers):
+        name = next(iter(wrapper)) if isinstance(wrapper, dict) else wrapper
+        if name == LATENT_WRAPPER:
+            kwargs = dict(wrapper[name] or {}) if isinstance(wrapper, dict) else {}
+            kwargs.update(base=str(base_model), base_normalization=None if base_statistics is None else str(base_statistics))
+            wrappers[index] = {LATENT_WRAPPER: kwargs}
+            found = True
+    if not found:
+        raise ValueError(f"the steergenpo config has no {LATENT_WRAPPER} in vec_env_wrapper")
+    return wrappers
+
+
+def saved_latent_wrapper(steer_run: Path, env_id: str) -> dict[str, Any]:
+    """The latent wrapper's arguments recorded in a steer run's config.yml."""
+    config_file = Path(steer_run) / env_name(env_id) / "config.yml"
+    if not config_file.is_file():
+        raise FileNotFoundError(f"{steer_run} is not a steer run: {config_file} is missing")
+    with config_file.open() as file:
+        config = dict(yaml.load(file, Loader=yaml.UnsafeLoader))
+    for wrapper in config.get("vec_env_wrapper") or []:
+        if isinstance(wrapper, dict) and LATENT_WRAPPER in wrapper:
+            return dict(wrapper[LATENT_WRAPPER])
+    raise ValueError(f"{steer_run} is not a steer run: its config.yml has no {LATENT_WRAPPER}")
+
+
+def controller_from_steer_run(steer_run: Path, env_id: str) -> SteerGenPO:
+    """The SteerGenPO controller of a finished (or checkpointed) steer run: its latent PPO and its frozen base."""
+    steer_run = Path(steer_run)
+    wrapper = saved_latent_wrapper(steer_run, env_id)
+    latent_model = run_model(steer_run, env_id)
+    return SteerGenPO(
+        base=wrapper["base"],
+        latent=latent_model,
+        base_normalization=wrapper.get("base_normalization"),
+        latent_normalization=run_vecnormalize(steer_run, env_id, latent_model),
+        latent_bound=wrapper.get("latent_bound"),
+        device="cpu",
+    )

@@ -1,0 +1,115 @@
+# GenPO (stage 1) hyper-parameters in rl-zoo3's format, keyed by env id.
+#
+# Paper values (SteerGenPO appendix tables; Isaac Lab, rsl_rl, 2048 envs x 32 steps per rollout on a
+# GPU) adapted to a 2-core CPU: 8 envs x 256 steps (2,048 samples per rollout instead of 65,536),
+# 5 epochs x 4 minibatches (rsl_rl's defaults; the tables do not list them), budgets in the
+# millions instead of hundreds of millions of steps. Observation and reward normalisation with
+# VecNormalize stand in for Isaac Lab's normalised observations. Everything else is the paper's:
+# networks, Mish activation, learning rate with the KL-adaptive schedule (desired_kl), entropy and
+# value coefficients, gradient clipping, N = 5 flow steps, compression coefficient 0.01, time
+# embedding 32 with a [256, 256] MLP, mixing p. The tables' "diffusion std 3.0" is not used: the
+# latent is N(0, I), as in the paper's text.
+
+Pendulum-v1:  # not in the paper; the README's default task (CPU minutes)
+  n_envs: 4
+  n_timesteps: !!float 1.5e5
+  policy: 'MlpPolicy'
+  n_steps: 512
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.9  # Pendulum's usual discount (rl-zoo3's PPO entry)
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  desired_kl: 0.01
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.0
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), time_net_arch=[64, 64], time_embed_dim=32, flow_steps=5, mixing=0.95)"
+
+Ant-v5:  # paper table "Isaaclab-Ant-v0"
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  desired_kl: 0.01
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.95)"
+
+Humanoid-v5:  # paper table "Isaaclab-Humanoid-v0"
+  n_envs: 8
+  n_timesteps: !!float 3e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 5e-4
+  desired_kl: 0.01
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.0
+  vf_coef: 2.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.9)"
+
+HalfCheetah-v5:  # not in the paper; Ant's settings
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  desired_kl: 0.01
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.95)"
+
+Hopper-v5:  # not in the paper; Ant's settings
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  desired_kl: 0.01
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.95)"

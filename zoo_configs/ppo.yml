@@ -1,0 +1,104 @@
+# PPO (Gaussian) baseline in rl-zoo3's format, keyed by env id: a fair baseline for genpo.yml, with the
+# same budget, envs, rollout, epochs, minibatches, learning rate, coefficients and network sizes. The
+# paper's PPO column uses ELU and rsl_rl's KL-adaptive learning rate: here the KLAdaptiveLR callback
+# (adapts once per iteration, since SB3 runs no callback inside PPO.train). SB3's value clipping is not
+# the max form, so clip_range_vf stays off; initial action std 1 (rsl_rl's init_noise_std).
+
+Pendulum-v1:  # not in the paper; the README's default task (CPU minutes)
+  n_envs: 4
+  n_timesteps: !!float 1.5e5
+  policy: 'MlpPolicy'
+  n_steps: 512
+  batch_size: 256
+  n_epochs: 10
+  gamma: 0.9  # Pendulum's usual discount (rl-zoo3's PPO entry)
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+Ant-v5:  # paper table "Isaaclab-Ant-v0"
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+Humanoid-v5:  # paper table "Isaaclab-Humanoid-v0"
+  n_envs: 8
+  n_timesteps: !!float 3e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 5e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 2.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+HalfCheetah-v5:  # not in the paper; Ant's settings
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+Hopper-v5:  # not in the paper; Ant's settings
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01

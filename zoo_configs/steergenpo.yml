@@ -1,0 +1,130 @@
+# SteerGenPO (stage 2) hyper-parameters in rl-zoo3's format, keyed by env id: stock SB3 PPO trains a
+# Gaussian latent actor on sgpo_envs.LatentSteerVecEnv around the frozen GenPO run. `sgpo steer` adds
+# the frozen run's model and VecNormalize statistics (base, base_normalization) to the wrapper's
+# arguments and records them in the run's config.yml, so rl-zoo3's enjoy re-creates the same env.
+#
+# Values from the paper's "Additional hyperparameters used in SteerGenPO" table: latent actor and
+# critic sizes, ELU, initial latent std (log_std_init = ln std), 3 epochs x 4 minibatches, latent
+# learning rate, entropy and value coefficients, desired KL (KLAdaptiveLR callback), latent penalty
+# 0.001. CPU adaptation: 8 envs x 256 steps (batch_size = 2048 / 4), budgets of 1e5 to 1e6 steps.
+# The latent Box is [-3, 3]^(2d) (three prior standard deviations; the paper does not state a bound).
+# The ablation text reports 0.3 as the best initial latent std; the tables use 0.01 / 0.001.
+
+Pendulum-v1:  # not in the paper; the README's default task
+  n_envs: 4
+  n_timesteps: !!float 5e4
+  policy: 'MlpPolicy'
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 512
+  batch_size: 512  # 4 minibatches
+  n_epochs: 3
+  gamma: 0.9
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.ELU, log_std_init=-1.2)"  # std 0.3 (ablation)
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+Ant-v5:  # table column "Ant"
+  n_envs: 8
+  n_timesteps: !!float 5e5
+  policy: 'MlpPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 3
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 2e-4
+  clip_range: 0.2
+  ent_coef: 0.003
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+Humanoid-v5:  # table column "Humanoid"
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 3
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 5e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.005
+
+HalfCheetah-v5:  # not in the paper; the Ant column
+  n_envs: 8
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 3
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 2e-4
+  clip_range: 0.2
+  ent_coef: 0.003
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+Hopper-v5:  # not in the paper; the Ant column
+  n_envs: 8
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 3
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 2e-4
+  clip_range: 0.2
+  ent_coef: 0.003
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
