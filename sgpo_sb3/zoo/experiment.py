@@ -105,15 +105,19 @@ class SgpoExperimentManager(ExperimentManager):
             return super().learn(model)
         remaining = self.n_timesteps - model.num_timesteps
         print(f"Resuming {self.save_path} from {self._resume_from[0].name}: {remaining} steps left")
-        if remaining <= 0:
-            return None
-        original_learn = model.learn
+        if remaining > 0:
+            super().learn(_ContinueLearning(model, remaining))
 
-        def learn_remaining(total_timesteps: int, **kwargs):
-            return original_learn(remaining, reset_num_timesteps=False, **kwargs)
 
-        model.learn = learn_remaining
-        try:
-            return super().learn(model)
-        finally:
-            del model.learn
+class _ContinueLearning:
+    """The model, with ``learn`` continuing its step count for the remaining steps (nothing is set on the model)."""
+
+    def __init__(self, model: BaseAlgorithm, remaining: int):
+        self._model = model
+        self._remaining = remaining
+
+    def __getattr__(self, name: str):
+        return getattr(self._model, name)
+
+    def learn(self, total_timesteps: int, **kwargs):
+        return self._model.learn(self._remaining, reset_num_timesteps=False, **kwargs)

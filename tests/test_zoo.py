@@ -1,0 +1,132 @@
+"""rl-zoo3 configs and the sgpo command (tiny budgets)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+from rl_zoo3.exp_manager import ExperimentManager  # noqa: F401  (rl_zoo3 imports nn for policy_kwargs)
+from torch import nn  # noqa: F401  (policy_kwargs strings are evaluated with nn in scope)
+
+import sgpo_envs  # noqa: F401
+from sgpo_sb3 import GenPO, SteerGenPO
+from sgpo_sb3.cli import main
+from sgpo_sb3.zoo.configs import ALGORITHMS, config_path, load_config
+from sgpo_sb3.zoo.experiment import check_hyperparameter_keys
+
+PAPER_ENVS = {"Ant-v5", "Humanoid-v5", "HalfCheetah-v5", "Hopper-v5", "Pendulum-v1"}
+SGPO = [sys.executable, "-m", "sgpo_sb3.cli"]
+
+
+def monitor_rows(path: Path) -> list[str]:
+    """Data rows of a Monitor CSV (after its JSON header and column line)."""
+    return path.read_text().splitlines()[2:]
+
+
+def registered_task_ids() -> set[str]:
+    return {env_id for env_id in gym.registry if env_id.startswith("sgpo_envs/")}
+
+
+@pytest.mark.parametrize("algo", sorted(ALGORITHMS))
+def test_configs_parse_and_cover_every_env(algo):
+    configs = load_config(algo)
+    assert PAPER_ENVS | registered_task_ids() <= set(configs)
+    algorithm = ALGORITHMS[algo][0]
+    for env_id, hyperparams in configs.items():
+        check_hyperparameter_keys(algorithm, hyperparams, f"{algo}:{env_id}")
+        assert isinstance(eval(hyperparams["policy_kwargs"]), dict)
+        assert hyperparams["batch_size"] <= hyperparams["n_steps"] * hyperparams["n_envs"]
+
+
+def test_ppo_baseline_matches_genpo_budget_and_sizes():
+    ppo, genpo = load_config("ppo"), load_config("genpo")
+    for env_id, config in genpo.items():
+        for key in ("n_timesteps", "n_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "gamma"):
+            assert ppo[env_id][key] == config[key], (env_id, key)
+        assert eval(ppo[env_id]["policy_kwargs"])["net_arch"] == eval(config["policy_kwargs"])["net_arch"]
+
+
+def test_config_policy_kwargs_build_models():
+    config = load_config("genpo")["Ant-v5"]
+    model = GenPO("MlpPolicy", "Ant-v5", policy_kwargs=eval(config["policy_kwargs"]), n_steps=8, batch_size=8)
+    assert model.policy.flow.mixing == 0.95 and model.policy.flow.flow_steps == 5
+
+
+def test_pipeline_tiny_budget(tmp_path, capsys):
+    assert main(["pipeline", "--n-timesteps", "2048", "--steer-timesteps", "2048", "--log-folder", str(tmp_path), "--episodes", "2", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "random" in out and "zero" in out and "steer" in out
+    steer_run = tmp_path / "steergenpo" / "Pendulum-v1_1"
+    results = yaml.safe_load((steer_run / "latent_rules.json").read_text())
+    assert set(results) == {"random", "zero", "steer"}
+    assert all(np.isfinite(results[rule]["mean"]) and results[rule]["episodes"] == 2 for rule in results)
+    controller = SteerGenPO.load(steer_run / "steergenpo.zip")
+    assert controller.predict(np.zeros(3, dtype=np.float32))[0].shape == (1,)
+    assert (tmp_path / "genpo" / "Pendulum-v1_1" / "Pendulum-v1.zip").is_file()
+    # a second evaluation never overwrites the first
+    assert main(["eval", "--env", "Pendulum-v1", "--run", str(steer_run), "--episodes", "1"]) == 0
+    assert (steer_run / "latent_rules_2.json").is_file()
+    assert yaml.safe_load((steer_run / "latent_rules.json").read_text()) == results
+
+
+def test_resume_continues_killed_run(tmp_path):
+    """Kill a training run after its second checkpoint, resume it in place, keep its logs."""
+    command = [*SGPO, "train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(tmp_path), "-n", "6144", "--save-freq", "1024", "--seed", "0", "--no-progress"]
+    run = tmp_path / "genpo" / "Pendulum-v1_1"
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while not (run / "rl_model_2048_steps.zip").is_file() and process.poll() is None and time.time() < deadline:
+        time.sleep(0.2)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert (run / "rl_model_2048_steps.zip").is_file() and not (run / "Pendulum-v1.zip").is_file()
+    monitor_before = monitor_rows(run / "0.monitor.csv")
+    tensorboard_before = set((tmp_path / "tensorboard").rglob("events*"))
+
+    subprocess.run([*command, "--resume", str(run)], check=True, stdout=subprocess.DEVNULL)
+    model = GenPO.load(run / "Pendulum-v1.zip")
+    assert model.num_timesteps >= 6144
+    assert not (tmp_path / "genpo" / "Pendulum-v1_2").exists()  # resumed in place
+    monitor_after = monitor_rows(run / "0.monitor.csv")
+    assert len(monitor_after) > len(monitor_before) > 0
+    assert monitor_after[: len(monitor_before)] == monitor_before
+    assert tensorboard_before <= set((tmp_path / "tensorboard").rglob("events*"))
+    assert (run / "rl_model_1024_steps.zip").is_file()
+
+
+def test_enjoy_opens_runs(tmp_path):
+    assert main(["train", "--algo", "ppo", "--env", "Pendulum-v1", "-f", str(tmp_path), "-n", "1024", "--seed", "0", "--no-progress"]) == 0
+    enjoy = ["--env", "Pendulum-v1", "-f", str(tmp_path), "--no-render", "-n", "20"]
+    subprocess.run([sys.executable, "-m", "rl_zoo3.enjoy", "--algo", "ppo", *enjoy], check=True, stdout=subprocess.DEVNULL)
+    assert main(["train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(tmp_path), "-n", "1024", "--seed", "0", "--no-progress"]) == 0
+    assert main(["steer", "--env", "Pendulum-v1", "--base", str(tmp_path / "genpo" / "Pendulum-v1_1"), "-f", str(tmp_path), "-n", "1024", "--no-progress"]) == 0
+    for algo in ("genpo", "steergenpo"):
+        subprocess.run([*SGPO, "enjoy", "--algo", algo, *enjoy], check=True, stdout=subprocess.DEVNULL)
+
+
+def test_clear_errors(tmp_path, capsys, monkeypatch):
+    assert main(["train", "--algo", "genpo", "--env", "NoSuchEnv-v0", "-f", str(tmp_path)]) == 2
+    assert "NoSuchEnv-v0" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["train", "--algo", "sac", "--env", "Pendulum-v1"])
+    (tmp_path / "empty_run").mkdir()
+    assert main(["steer", "--env", "Pendulum-v1", "--base", str(tmp_path / "empty_run"), "-f", str(tmp_path)]) == 2
+    assert "holds no model" in capsys.readouterr().err
+    assert main(["train", "--algo", "genpo", "--env", "Pendulum-v1", "--resume", str(tmp_path / "empty_run"), "-f", str(tmp_path)]) == 2
+    assert "checkpoint" in capsys.readouterr().err
+    bad = tmp_path / "configs"
+    bad.mkdir()
+    for algo in ALGORITHMS:
+        (bad / config_path(algo).name).write_text(config_path(algo).read_text())
+    config = yaml.safe_load((bad / "genpo.yml").read_text())
+    config["Pendulum-v1"]["lerning_rate"] = 0.1
+    (bad / "genpo.yml").write_text(yaml.safe_dump(config))
+    monkeypatch.setenv("SGPO_ZOO_CONFIGS", str(bad))
+    assert main(["train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(tmp_path), "-n", "512"]) == 2
+    assert "lerning_rate" in capsys.readouterr().err
