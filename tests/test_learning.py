@@ -6,6 +6,7 @@ import pytest
 import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
 
 from sgpo_envs import LatentSteerVecEnv
 from sgpo_sb3 import AugmentedRolloutBuffer, GenPO, GenPOPolicy, KLAdaptiveLR, SteerGenPO
@@ -44,13 +45,19 @@ def test_genpo_solves_pendulum():
     assert zero > -300 and random > -300
 
 
-def test_genpo_beats_random_on_hopper():
-    env = make_vec_env("Hopper-v5", n_envs=4, seed=0)
+def test_genpo_learns_hopper():
+    """Hopper-v5, 100k steps with VecNormalize: well above uniform random actions and the untrained flow."""
+    env = VecNormalize(make_vec_env("Hopper-v5", n_envs=4, seed=0), gamma=0.99)
     model = GenPO("MlpPolicy", env, seed=0, policy_kwargs=PENDULUM_POLICY, n_steps=512, batch_size=256, n_epochs=10)
-    model.learn(50_000)
-    learned, random = genpo_return(model, "Hopper-v5", 10), random_return("Hopper-v5", 10)
-    print(f"GenPO Hopper-v5 50k steps seed 0: zero {learned:.1f}, uniform random actions {random:.1f}")
-    assert learned > random + 100
+
+    def zero_return() -> float:
+        return run_episodes(lambda obs: model.predict(env.normalize_obs(obs), deterministic=True)[0], "Hopper-v5", 10, seed=1000)["mean"]
+
+    untrained = zero_return()
+    model.learn(100_000)
+    learned, random = zero_return(), random_return("Hopper-v5", 10)
+    print(f"GenPO Hopper-v5 100k steps seed 0: zero {learned:.1f}, untrained zero {untrained:.1f}, uniform random actions {random:.1f}")
+    assert learned > max(random, untrained) + 200
 
 
 def test_stock_ppo_with_genpo_policy_learns_pendulum():

@@ -1,0 +1,75 @@
+"""Stage-2 throughput (batched LatentSteerVecEnv vs per-env LatentSteerWrapper) and SteerGenPO.predict latency.
+
+Everything printed is measured in this run; ratios compare figures from the same run. The frozen
+GenPO is untrained (throughput and latency do not depend on its weights).
+
+    python benchmarks/bench_steer.py                  # Ant-v5, 8 envs, Ant-sized networks
+"""
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+from sgpo_envs import LatentSteerVecEnv, LatentSteerWrapper
+from sgpo_sb3 import GenPO, SteerGenPO
+
+
+def training_throughput(model: PPO, timesteps: int) -> float:
+    model.learn(model.n_steps * model.n_envs)  # warm-up iteration
+    start = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    return timesteps / (time.perf_counter() - start)
+
+
+def latency_ms(predict, obs: np.ndarray, calls: int = 2000) -> float:
+    for _ in range(100):
+        predict(obs)
+    times = []
+    for _ in range(calls):
+        start = time.perf_counter()
+        predict(obs)
+        times.append(time.perf_counter() - start)
+    return 1e3 * float(np.median(times))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", default="Ant-v5")
+    parser.add_argument("--n-envs", type=int, default=8)
+    parser.add_argument("--timesteps", type=int, default=16384)
+    parser.add_argument("--net", type=int, nargs="+", default=[400, 200, 100])
+    parser.add_argument("--threads", type=int, default=th.get_num_threads())
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    th.set_num_threads(args.threads)
+
+    base = GenPO("MlpPolicy", args.env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), seed=args.seed, device="cpu")
+    latent_kwargs = dict(
+        n_steps=256, batch_size=512, n_epochs=3, learning_rate=2e-4, seed=args.seed, device="cpu",
+        policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net), activation_fn=th.nn.ELU, log_std_init=float(np.log(0.01))),
+    )  # fmt: skip
+    batched = LatentSteerVecEnv(make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed), base)
+    per_env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed, wrapper_class=LatentSteerWrapper, wrapper_kwargs=dict(base=base), vec_env_cls=DummyVecEnv)
+
+    print(f"# {args.env}, {args.n_envs} envs, networks {args.net}, torch threads {args.threads}; {args.timesteps} timed steps each")
+    batched_sps = training_throughput(PPO("MlpPolicy", batched, **latent_kwargs), args.timesteps)
+    per_env_sps = training_throughput(PPO("MlpPolicy", per_env, **latent_kwargs), args.timesteps)
+    print(f"stage-2 training env-steps/s   per-env LatentSteerWrapper {per_env_sps:8.0f}   batched LatentSteerVecEnv {batched_sps:8.0f}   ratio {batched_sps / per_env_sps:.2f}")
+
+    latent = PPO("MlpPolicy", batched, **latent_kwargs)
+    controller = SteerGenPO(base, latent, device="cpu")
+    gaussian = PPO("MlpPolicy", args.env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), device="cpu")
+    obs = gym.make(args.env).reset(seed=args.seed)[0].astype(np.float32)
+    steer_ms = latency_ms(lambda o: controller.predict(o, deterministic=True), obs)
+    gaussian_ms = latency_ms(lambda o: gaussian.predict(o, deterministic=True), obs)
+    print(f"predict latency (1 obs)   SB3 Gaussian MLP {gaussian_ms:.3f} ms   SteerGenPO {steer_ms:.3f} ms   ratio {steer_ms / gaussian_ms:.1f}x")
+
+
+if __name__ == "__main__":
+    main()
