@@ -15,28 +15,10 @@ import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 
+from timing import median_latency_ms, training_throughput
+
 from sgpo_sb3 import GenPO
 from sgpo_sb3.common.flow.flow import standard_normal_log_prob
-
-
-def training_throughput(model, timesteps: int) -> float:
-    """Env steps per second of model.learn (rollouts and updates), after a one-iteration warm-up."""
-    model.learn(model.n_steps * model.n_envs)
-    start = time.perf_counter()
-    model.learn(timesteps, reset_num_timesteps=False)
-    return timesteps / (time.perf_counter() - start)
-
-
-def predict_latency_ms(model, obs: np.ndarray, calls: int = 2000) -> float:
-    """Median single-observation model.predict(obs, deterministic=True) latency in ms."""
-    for _ in range(100):
-        model.predict(obs, deterministic=True)
-    times = []
-    for _ in range(calls):
-        start = time.perf_counter()
-        model.predict(obs, deterministic=True)
-        times.append(time.perf_counter() - start)
-    return 1e3 * float(np.median(times))
 
 
 def jacobian_log_prob(flow, condition: th.Tensor, augmented: th.Tensor) -> th.Tensor:
@@ -81,7 +63,7 @@ def main() -> None:
     print(f"training env-steps/s   PPO (Gaussian) {ppo_sps:8.0f}   GenPO {genpo_sps:8.0f}   ratio GenPO/PPO {genpo_sps / ppo_sps:.2f}")
 
     obs = env.reset()[0]
-    ppo_ms, genpo_ms = predict_latency_ms(ppo, obs), predict_latency_ms(genpo, obs)
+    ppo_ms, genpo_ms = median_latency_ms(lambda o: ppo.predict(o, deterministic=True), obs), median_latency_ms(lambda o: genpo.predict(o, deterministic=True), obs)
     print(f"predict latency (1 obs) PPO {ppo_ms:.3f} ms   GenPO {genpo_ms:.3f} ms   ratio {genpo_ms / ppo_ms:.1f}x")
 
     flow = genpo.policy.flow

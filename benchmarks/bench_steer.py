@@ -7,7 +7,6 @@ GenPO is untrained (throughput and latency do not depend on its weights).
 """
 
 import argparse
-import time
 
 import gymnasium as gym
 import numpy as np
@@ -16,26 +15,10 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
+from timing import median_latency_ms, training_throughput
+
 from sgpo_envs import LatentSteerVecEnv, LatentSteerWrapper
 from sgpo_sb3 import GenPO, SteerGenPO
-
-
-def training_throughput(model: PPO, timesteps: int) -> float:
-    model.learn(model.n_steps * model.n_envs)  # warm-up iteration
-    start = time.perf_counter()
-    model.learn(timesteps, reset_num_timesteps=False)
-    return timesteps / (time.perf_counter() - start)
-
-
-def latency_ms(predict, obs: np.ndarray, calls: int = 2000) -> float:
-    for _ in range(100):
-        predict(obs)
-    times = []
-    for _ in range(calls):
-        start = time.perf_counter()
-        predict(obs)
-        times.append(time.perf_counter() - start)
-    return 1e3 * float(np.median(times))
 
 
 def main() -> None:
@@ -66,8 +49,8 @@ def main() -> None:
     controller = SteerGenPO(base, latent, device="cpu")
     gaussian = PPO("MlpPolicy", args.env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), device="cpu")
     obs = gym.make(args.env).reset(seed=args.seed)[0].astype(np.float32)
-    steer_ms = latency_ms(lambda o: controller.predict(o, deterministic=True), obs)
-    gaussian_ms = latency_ms(lambda o: gaussian.predict(o, deterministic=True), obs)
+    steer_ms = median_latency_ms(lambda o: controller.predict(o, deterministic=True), obs)
+    gaussian_ms = median_latency_ms(lambda o: gaussian.predict(o, deterministic=True), obs)
     print(f"predict latency (1 obs)   SB3 Gaussian MLP {gaussian_ms:.3f} ms   SteerGenPO {steer_ms:.3f} ms   ratio {steer_ms / gaussian_ms:.1f}x")
 
 

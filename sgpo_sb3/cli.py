@@ -2,7 +2,7 @@
 
     sgpo train --algo {ppo,genpo} --env ENV [--resume RUN_DIR] [rl-zoo3 train flags]
     sgpo steer --env ENV --base RUN_DIR [--resume RUN_DIR] [rl-zoo3 train flags]
-    sgpo pipeline [--env ENV] [--seed S] [--n-timesteps N] [--steer-timesteps M] [--log-folder DIR]
+    sgpo pipeline [--env ENV (Hopper-v5)] [--seed S] [--n-timesteps N] [--steer-timesteps M] [--log-folder DIR]
     sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
     sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
 """
@@ -13,12 +13,17 @@ import sys
 from contextlib import contextmanager
 from pathlib import Path
 
+import torch as th
+
 from sgpo_sb3.zoo.configs import config_path, env_config, register_algorithms
 from sgpo_sb3.zoo.evaluation import format_table, run_episodes, verdict, write_results
 from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
-from sgpo_sb3.zoo.steering import controller_from_steer_run, wrappers_with_base
+from sgpo_sb3.zoo.steering import controller_from_steer_run, saved_latent_wrapper, wrappers_with_base
 
-DEFAULT_ENV = "Pendulum-v1"
+# The README's main job: a MuJoCo task whose two stages and evaluation fit in about 4 minutes on 2 cores.
+DEFAULT_ENV = "Hopper-v5"
+DEFAULT_STAGE1_TIMESTEPS = 150_000
+DEFAULT_STAGE2_TIMESTEPS = 50_000
 LATENT_RULES = ("random", "zero", "steer")
 
 
@@ -96,23 +101,23 @@ def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Pa
     """Figures of the three latent rules on one frozen generator (and of a PPO run), printed and written."""
     controller = controller_from_steer_run(steer_run, env_id)
     results = {}
-    for rule in LATENT_RULES:
-        controller.latent_mode = rule
-        results[rule] = run_episodes(lambda obs: controller.predict(obs, deterministic=True)[0], env_id, episodes, seed)
-    if ppo_run is not None:
-        results["ppo"] = _evaluate_ppo(Path(ppo_run), env_id, episodes, seed)
-    print(format_table(results, f"{env_id}: {episodes} episodes per rule (seeds {seed}..{seed + episodes - 1}), frozen generator {controller_base(steer_run, env_id)}"))
+    threads = th.get_num_threads()
+    th.set_num_threads(1)  # single-observation inference: more threads only add synchronisation
+    try:
+        for rule in LATENT_RULES:
+            controller.latent_mode = rule
+            results[rule] = run_episodes(lambda obs: controller.predict(obs, deterministic=True)[0], env_id, episodes, seed)
+        if ppo_run is not None:
+            results["ppo"] = _evaluate_ppo(Path(ppo_run), env_id, episodes, seed)
+    finally:
+        th.set_num_threads(threads)
+    base = saved_latent_wrapper(steer_run, env_id)["base"]
+    print(format_table(results, f"{env_id}: {episodes} episodes per rule (seeds {seed}..{seed + episodes - 1}), frozen generator {base}"))
     for line in verdict(results):
         print(line)
     json_path, csv_path = write_results(results, Path(steer_run))
     print(f"wrote {json_path} and {csv_path}")
     return results
-
-
-def controller_base(steer_run: Path, env_id: str) -> str:
-    from sgpo_sb3.zoo.steering import saved_latent_wrapper
-
-    return saved_latent_wrapper(steer_run, env_id)["base"]
 
 
 def _evaluate_ppo(run: Path, env_id: str, episodes: int, seed: int) -> dict:
@@ -172,8 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
     pipe = commands.add_parser("pipeline", help="stage 1 + stage 2 + bundle + evaluation")
     pipe.add_argument("--env", default=DEFAULT_ENV)
     pipe.add_argument("--seed", type=int, default=0)
-    pipe.add_argument("--n-timesteps", type=int, default=-1, help="stage-1 budget (default: genpo.yml)")
-    pipe.add_argument("--steer-timesteps", type=int, default=-1, help="stage-2 budget (default: steergenpo.yml)")
+    pipe.add_argument("--n-timesteps", type=int, default=DEFAULT_STAGE1_TIMESTEPS, help="stage-1 budget (-1: genpo.yml's)")
+    pipe.add_argument("--steer-timesteps", type=int, default=DEFAULT_STAGE2_TIMESTEPS, help="stage-2 budget (-1: steergenpo.yml's)")
     pipe.add_argument("--log-folder", type=Path, default=Path("logs"))
     pipe.add_argument("--episodes", type=int, default=10)
     pipe.add_argument("--eval-seed", type=int, default=1000)

@@ -59,7 +59,7 @@ def test_config_policy_kwargs_build_models():
 
 
 def test_pipeline_tiny_budget(tmp_path, capsys):
-    assert main(["pipeline", "--n-timesteps", "2048", "--steer-timesteps", "2048", "--log-folder", str(tmp_path), "--episodes", "2", "--no-progress"]) == 0
+    assert main(["pipeline", "--env", "Pendulum-v1", "--n-timesteps", "2048", "--steer-timesteps", "2048", "--log-folder", str(tmp_path), "--episodes", "2", "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "random" in out and "zero" in out and "steer" in out
     steer_run = tmp_path / "steergenpo" / "Pendulum-v1_1"
