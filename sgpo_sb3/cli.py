@@ -151,7 +151,7 @@ def _passthrough(module: str, rest: list[str]) -> None:
     register_algorithms()
     import sgpo_envs  # noqa: F401  (registers the project's tasks)
 
-    with _argv(["sgpo", "--gym-packages", "sgpo_envs", *rest]):
+    with _argv(["sgpo", *rest]):
         if module == "rl_zoo3.enjoy":
             from rl_zoo3.enjoy import enjoy
 
