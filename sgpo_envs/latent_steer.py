@@ -7,7 +7,7 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from gymnasium.utils import RecordConstructorArgs
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize, unwrap_vec_normalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from sgpo_sb3.common.normalization import ObservationNormalizer
@@ -88,6 +88,11 @@ class LatentSteerVecEnv(VecEnvWrapper):
         base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
         device: th.device | str = "auto",
     ):
+        if unwrap_vec_normalize(venv) is not None:
+            raise ValueError(
+                "LatentSteerVecEnv needs raw observations: put VecNormalize outside it, and pass the frozen run's "
+                "statistics as base_normalization"
+            )
         self.steering = LatentSteering(base, latent_penalty, latent_bound, base_normalization, device)
         self.steering.check_env_spaces(venv.observation_space, venv.action_space)
         super().__init__(venv, action_space=self.steering.latent_space)

@@ -128,6 +128,8 @@ def test_wrapper_errors(bases, tmp_path):
         wrapped.step(np.zeros(3, dtype=np.float32))
     with pytest.raises(ValueError, match="NaN"):
         wrapped.step(np.array([np.nan, 0.0], dtype=np.float32))
+    with pytest.raises(ValueError, match="raw observations"):
+        LatentSteerVecEnv(VecNormalize(make_vec_env("Pendulum-v1", n_envs=2)), model)
     batched = LatentSteerVecEnv(make_vec_env("Pendulum-v1", n_envs=2), model)
     batched.reset()
     with pytest.raises(ValueError, match="shape"):
