@@ -1,5 +1,6 @@
-"""sgpo_envs: Gymnasium wrappers for latent steering (and, later, benchmark tasks)."""
+"""sgpo_envs: Gymnasium wrappers for latent steering, and benchmark tasks (registered on import)."""
 
+import sgpo_envs.tasks  # noqa: F401  (registers the sgpo_envs/ tasks)
 from sgpo_envs.latent_steer import LatentSteerVecEnv, LatentSteerWrapper
 
 __all__ = ["LatentSteerVecEnv", "LatentSteerWrapper"]

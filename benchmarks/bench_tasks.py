@@ -1,0 +1,60 @@
+"""Each registered sgpo_envs task's env steps/s next to the raw MuJoCo control-step rate of the same model.
+
+The raw rate runs ``frame_skip`` mj_step calls per control step with the same (random) controls and
+nothing else; the env rate includes observations, rewards, termination and the Gymnasium wrappers.
+
+    python benchmarks/bench_tasks.py --steps 3000
+"""
+
+import argparse
+import time
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+import sgpo_envs  # noqa: F401
+
+
+def env_rate(env_id: str, steps: int, seed: int) -> float:
+    env = gym.make(env_id)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(steps)]
+    start = time.perf_counter()
+    for action in actions:
+        _, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
+def raw_rate(env_id: str, steps: int, seed: int) -> float:
+    unwrapped = gym.make(env_id).unwrapped
+    model, data = unwrapped.model, unwrapped.data
+    unwrapped.reset(seed=seed)
+    low, high = model.actuator_ctrlrange.T
+    controls = np.random.default_rng(seed).uniform(low, high, size=(steps, model.nu))
+    start = time.perf_counter()
+    for control in controls:
+        data.ctrl[:] = control
+        for _ in range(unwrapped.frame_skip):
+            mujoco.mj_step(model, data)
+        if data.qpos[2] < 0.2:  # fallen: start again, as the env does
+            mujoco.mj_resetData(model, data)
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=3000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    print(f"# {args.steps} control steps each, one core, random actions")
+    for env_id in sorted(k for k in gym.registry if k.startswith("sgpo_envs/")):
+        env_sps, raw_sps = env_rate(env_id, args.steps, args.seed), raw_rate(env_id, args.steps, args.seed)
+        print(f"{env_id:40s} env {env_sps:8.0f} steps/s   raw MuJoCo {raw_sps:8.0f} steps/s   ratio {env_sps / raw_sps:.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,9 @@
+"""Benchmark tasks on MuJoCo, registered under the ``sgpo_envs/`` namespace."""
+
+from gymnasium.envs.registration import register
+
+register(
+    id="sgpo_envs/Velocity-Flat-G1-v0",
+    entry_point="sgpo_envs.tasks.humanoid_velocity:HumanoidVelocityEnv",
+    max_episode_steps=1000,  # 20 s at 50 Hz
+)

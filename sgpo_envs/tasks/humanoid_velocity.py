@@ -1,0 +1,333 @@
+"""Humanoid velocity tracking on MuJoCo (the paper's Unitree G1 task), Gymnasium MujocoEnv conventions.
+
+Policy at 50 Hz: the action a (one entry per actuated joint, in [-action_bound, action_bound]) sets
+joint-position targets q_default + action_scale * a, tracked by the model's position actuators (PD:
+kp from the actuators, damping from the joints). Commands (v_x, v_y, w_z) are resampled every
+``command_resample_s`` seconds unless held fixed; ``set_command`` sets them from outside (values
+outside the configured ranges are rejected with a ValueError). Episodes last 20 s (1,000 steps,
+a TimeLimit) and terminate when the base falls.
+
+Observation (float32), in this order:
+    base angular velocity (gyro, base frame)         3
+    projected gravity (base frame)                    3
+    base linear velocity (base frame)                 3
+    command (v_x, v_y, w_z)                           3
+    joint positions - default                         n_joints
+    joint velocities                                  n_joints
+    previous action                                   n_joints
+    gait phase (cos, sin) per foot                    4
+G1: 29 joints -> 103 dims (the paper's Isaac Lab G1 version differs in the terms its sensors give).
+
+Reward: the weighted sum of the paper's 19 terms (table "Reward terms, formulae, and coefficients"),
+each scaled by the policy step dt as Isaac Lab does; ``info["reward_terms"]`` holds every weighted term.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium.envs.mujoco import MujocoEnv
+
+from sgpo_envs.tasks import rewards
+from sgpo_envs.tasks.assets import playground_humanoid_scene
+
+# The paper's table: term -> coefficient (G1).
+G1_REWARD_COEFFICIENTS = {
+    "track_lin_vel_xy": 1.0,
+    "track_ang_vel_z": 0.5,
+    "alive": 0.15,
+    "base_linear_velocity": -2.0,
+    "base_angular_velocity": -0.05,
+    "joint_vel": -0.001,
+    "joint_acc": -2.5e-7,
+    "action_rate": -0.01,
+    "dof_pos_limits": -5.0,
+    "energy": -2e-5,
+    "joint_deviation_arms": -0.1,
+    "joint_deviation_waists": -1.0,
+    "joint_deviation_legs": -1.0,
+    "flat_orientation": -5.0,
+    "base_height": -10.0,
+    "gait": 0.5,
+    "feet_slide": -0.2,
+    "feet_clearance": 1.0,
+    "undesired_contacts": -1.0,
+}
+
+
+@dataclass(frozen=True)
+class HumanoidSpec:
+    """Everything robot-specific of a humanoid velocity task, in one place per robot."""
+
+    name: str
+    scene: Path
+    keyframe: str  # default pose (joint targets at a = 0)
+    physics_dt: float
+    frame_skip: int
+    action_scale: float
+    action_bound: float
+    base_body: str
+    feet_sites: tuple[str, ...]
+    foot_contact_sensors: tuple[str, ...]
+    foot_velocity_sensors: tuple[str, ...]
+    gyro_sensor: str
+    local_velocity_sensor: str
+    joint_groups: dict[str, tuple[str, ...]]  # group -> substrings of joint names
+    undesired_contact_geoms: tuple[str, ...]
+    target_height: float
+    foot_clearance: float
+    gait_frequency: float  # Hz
+    gait_offsets: tuple[float, ...]
+    command_ranges: tuple[tuple[float, float], ...]  # (v_x, v_y, w_z)
+    command_resample_s: float
+    termination_height: float
+    reward_coefficients: dict[str, float] = field(default_factory=dict)
+
+
+def g1_flat_spec() -> HumanoidSpec:
+    """Unitree G1 (29 joints), MuJoCo Menagerie model as MuJoCo Playground's feet-only flat scene.
+
+    Sources: the scene's "knees_bent" keyframe and position actuators (kp 75 hips/knees/waist and
+    shoulders, 20 ankle pitch, 2 ankle roll and wrists; joint damping from the model); MuJoCo
+    Playground's G1 joystick task for the timing (sim 0.004 s, control 0.02 s), command ranges and
+    gait frequency; Isaac Lab's action scale 0.5; the paper for target height 0.78, clearance 0.1
+    and the reward coefficients.
+    """
+    return HumanoidSpec(
+        name="G1",
+        scene=playground_humanoid_scene("g1", "scene_mjx_feetonly_flat_terrain.xml"),
+        keyframe="knees_bent",
+        physics_dt=0.004,
+        frame_skip=5,
+        action_scale=0.5,
+        action_bound=2.0,
+        base_body="pelvis",
+        feet_sites=("left_foot", "right_foot"),
+        foot_contact_sensors=("left_foot_floor_found", "right_foot_floor_found"),
+        foot_velocity_sensors=("left_foot_global_linvel", "right_foot_global_linvel"),
+        gyro_sensor="gyro_pelvis",
+        local_velocity_sensor="local_linvel_pelvis",
+        joint_groups={"legs": ("hip", "knee", "ankle"), "waists": ("waist",), "arms": ("shoulder", "elbow", "wrist")},
+        undesired_contact_geoms=("left_thigh", "left_shin", "right_thigh", "right_shin", "left_hand_collision", "right_hand_collision"),
+        target_height=0.78,
+        foot_clearance=0.1,
+        gait_frequency=1.25,
+        gait_offsets=(0.0, 0.5),
+        command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
+        command_resample_s=10.0,
+        termination_height=0.4,
+        reward_coefficients=dict(G1_REWARD_COEFFICIENTS),
+    )
+
+
+class HumanoidVelocityEnv(MujocoEnv):
+    """Velocity tracking for a humanoid described by a :class:`HumanoidSpec`.
+
+    :param spec_factory: builds the robot's spec (default: G1 on flat ground)
+    :param resample_commands: resample commands every ``command_resample_s``; False holds them
+        fixed (set them with ``set_command`` or ``reset(options={"command": (vx, vy, wz)})``)
+    :param render_mode: ``"rgb_array"`` works headless with ``MUJOCO_GL=egl``
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
+
+    def __init__(self, spec_factory=g1_flat_spec, resample_commands: bool = True, render_mode: str | None = None, **kwargs: Any):
+        self.robot = spec_factory()
+        self.resample_commands = resample_commands
+        super().__init__(
+            str(self.robot.scene),
+            self.robot.frame_skip,
+            observation_space=None,
+            render_mode=render_mode,
+            default_camera_config={"trackbodyid": 1, "distance": 3.0, "elevation": -20.0},
+            **kwargs,
+        )
+        model = self.model
+        key = model.key(self.robot.keyframe)
+        self.default_qpos = key.qpos.copy()
+        self.n_joints = model.nu
+        joint_ids = model.actuator_trnid[:, 0]
+        self.qpos_index = model.jnt_qposadr[joint_ids]
+        self.qvel_index = model.jnt_dofadr[joint_ids]
+        self.default_joint_pos = self.default_qpos[self.qpos_index]
+        self.joint_lower, self.joint_upper = model.jnt_range[joint_ids].T
+        names = [model.joint(j).name for j in joint_ids]
+        self.joint_groups = {
+            group: np.array([i for i, name in enumerate(names) if any(part in name for part in parts)])
+            for group, parts in self.robot.joint_groups.items()
+        }
+        # name lookups through data.sensor(name) cost more than the physics step: resolve them once
+        self.sensor_slices = {
+            model.sensor(i).name: slice(model.sensor_adr[i], model.sensor_adr[i] + model.sensor_dim[i]) for i in range(model.nsensor)
+        }
+        self.base_id = model.body(self.robot.base_body).id
+        self.feet_site_ids = np.array([model.site(name).id for name in self.robot.feet_sites])
+        self.undesired_geom_ids = {model.geom(name).id for name in self.robot.undesired_contact_geoms}
+        self.gait_offsets = np.array(self.robot.gait_offsets)
+        self.command_low = np.array([r[0] for r in self.robot.command_ranges])
+        self.command_high = np.array([r[1] for r in self.robot.command_ranges])
+        bound = self.robot.action_bound
+        self.action_space = spaces.Box(-bound, bound, shape=(self.n_joints,), dtype=np.float32)
+        obs_dim = 12 + 3 * self.n_joints + 2 * len(self.robot.feet_sites)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32)
+        self.command = np.zeros(3)
+        self.last_action = np.zeros(self.n_joints)
+        self.phase = 0.0
+        self.elapsed = 0.0
+
+    def _initialize_simulation(self):
+        model, data = super()._initialize_simulation()
+        model.opt.timestep = self.robot.physics_dt
+        return model, data
+
+    # ----- commands (for a high-level planner) -----
+
+    def set_command(self, v_x: float, v_y: float, w_z: float) -> None:
+        """Set the velocity command; values outside the configured ranges raise a ValueError."""
+        command = np.array([v_x, v_y, w_z], dtype=np.float64)
+        if not np.all(np.isfinite(command)) or np.any(command < self.command_low) or np.any(command > self.command_high):
+            raise ValueError(f"command {tuple(command)} outside the ranges {self.robot.command_ranges} (v_x, v_y, w_z)")
+        self.command = command
+
+    def _sample_command(self) -> None:
+        self.command = self.np_random.uniform(self.command_low, self.command_high)
+
+    # ----- state -----
+
+    def _sensor(self, name: str) -> np.ndarray:
+        return self.data.sensordata[self.sensor_slices[name]]
+
+    def _projected_gravity(self) -> np.ndarray:
+        rotation = self.data.xmat[self.base_id].reshape(3, 3)
+        return rotation.T @ np.array([0.0, 0.0, -1.0])
+
+    def _base_yaw(self) -> float:
+        rotation = self.data.xmat[self.base_id].reshape(3, 3)
+        return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
+
+    def _foot_contacts(self) -> np.ndarray:
+        return np.array([float(self._sensor(name)[0] > 0) for name in self.robot.foot_contact_sensors])
+
+    def _foot_velocity_xy(self) -> np.ndarray:
+        return np.stack([self._sensor(name)[:2] for name in self.robot.foot_velocity_sensors])
+
+    def _undesired_contact_forces(self) -> np.ndarray:
+        forces, wrench = [], np.zeros(6)
+        for index in range(self.data.ncon):
+            contact = self.data.contact[index]
+            if contact.geom1 in self.undesired_geom_ids or contact.geom2 in self.undesired_geom_ids:
+                mujoco.mj_contactForce(self.model, self.data, index, wrench)
+                forces.append(np.linalg.norm(wrench[:3]))
+        return np.array(forces)
+
+    def _get_obs(self) -> np.ndarray:
+        phases = rewards.gait_phases(self.phase, self.gait_offsets) * 2.0 * np.pi
+        return np.concatenate(
+            [
+                self._sensor(self.robot.gyro_sensor),
+                self._projected_gravity(),
+                self._sensor(self.robot.local_velocity_sensor),
+                self.command,
+                self.data.qpos[self.qpos_index] - self.default_joint_pos,
+                self.data.qvel[self.qvel_index],
+                self.last_action,
+                np.cos(phases),
+                np.sin(phases),
+            ]
+        ).astype(np.float32)
+
+    def reward_terms(self, action: np.ndarray) -> dict[str, float]:
+        """The unweighted value of every reward term in the current state (after a step with ``action``)."""
+        q = self.data.qpos[self.qpos_index]
+        joint_velocity = self.data.qvel[self.qvel_index]
+        gyro = self._sensor(self.robot.gyro_sensor)
+        velocity = self._sensor(self.robot.local_velocity_sensor)
+        foot_velocity = self._foot_velocity_xy()
+        contacts = self._foot_contacts()
+        deviation = {group: rewards.l1_deviation(q[idx], self.default_joint_pos[idx]) for group, idx in self.joint_groups.items()}
+        return {
+            "track_lin_vel_xy": rewards.track_lin_vel_xy(self.command[:2], velocity[:2]),
+            "track_ang_vel_z": rewards.track_ang_vel_z(self.command[2], gyro[2]),
+            "alive": 1.0,
+            "base_linear_velocity": rewards.squared_norm(velocity[2:3]),
+            "base_angular_velocity": rewards.squared_norm(gyro[:2]),
+            "joint_vel": rewards.squared_norm(joint_velocity),
+            "joint_acc": rewards.squared_norm(self.data.qacc[self.qvel_index]),
+            "action_rate": rewards.squared_norm(action - self.last_action),
+            "dof_pos_limits": rewards.dof_pos_limits(q, self.joint_lower, self.joint_upper),
+            "energy": rewards.energy(self.data.actuator_force, joint_velocity),
+            "joint_deviation_arms": deviation["arms"],
+            "joint_deviation_waists": deviation["waists"],
+            "joint_deviation_legs": deviation["legs"],
+            "flat_orientation": rewards.squared_norm(self._projected_gravity()[:2]),
+            "base_height": rewards.base_height(float(self.data.xpos[self.base_id][2]), self.robot.target_height),
+            "gait": rewards.gait(contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
+            "feet_slide": rewards.feet_slide(contacts, foot_velocity),
+            "feet_clearance": rewards.feet_clearance(self.data.site_xpos[self.feet_site_ids][:, 2], foot_velocity, self.robot.foot_clearance),
+            "undesired_contacts": rewards.undesired_contacts(self._undesired_contact_forces()),
+        }
+
+    def _fallen(self) -> bool:
+        return bool(self.data.xpos[self.base_id][2] < self.robot.termination_height or self._projected_gravity()[2] > -0.5)
+
+    def _diverged(self) -> bool:
+        """MuJoCo silently resets a simulation whose accelerations blow up; catch it and end the episode."""
+        warning = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        diverged = warning.number > 0
+        warning.number = 0
+        return bool(diverged)
+
+    def step(self, action: np.ndarray):
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError("action contains NaN or inf")
+        action = np.clip(action, self.action_space.low, self.action_space.high)
+        self.do_simulation(self.default_joint_pos + self.robot.action_scale * action, self.frame_skip)
+        dt = self.dt
+        self.elapsed += dt
+        self.phase = (self.phase + self.robot.gait_frequency * dt) % 1.0
+
+        terms = self.reward_terms(action)
+        coefficients = self.robot.reward_coefficients
+        weighted = {name: coefficients[name] * value * dt for name, value in terms.items()}
+        self.last_action = action
+        diverged = self._diverged()
+        terminated = diverged or self._fallen()
+        info = {**self._info(weighted), "simulation_diverged": diverged}
+        if self.resample_commands and self.elapsed >= self.robot.command_resample_s:
+            self._sample_command()
+            self.elapsed = 0.0
+        if self.render_mode == "human":
+            self.render()
+        return self._get_obs(), float(sum(weighted.values())), terminated, False, info
+
+    def _info(self, weighted_terms: dict[str, float] | None = None) -> dict[str, Any]:
+        return {
+            "base_position": self.data.xpos[self.base_id].copy(),
+            "base_yaw": self._base_yaw(),
+            "command": self.command.copy(),
+            "reward_terms": weighted_terms or {},
+        }
+
+    def reset_model(self) -> np.ndarray:
+        qpos = self.default_qpos.copy()
+        qpos[self.qpos_index] += self.np_random.uniform(-0.05, 0.05, size=self.n_joints)
+        self.set_state(qpos, np.zeros(self.model.nv))
+        self.data.ctrl[:] = self.default_joint_pos
+        self.last_action = np.zeros(self.n_joints)
+        self.phase, self.elapsed = 0.0, 0.0
+        if self.resample_commands:
+            self._sample_command()
+        return self._get_obs()
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        obs, info = super().reset(seed=seed, options=options)
+        if options and "command" in options:
+            self.set_command(*options["command"])
+            obs = self._get_obs()
+        return obs, self._info()

@@ -1,0 +1,73 @@
+"""Reward terms of the velocity-tracking tasks, one pure function per row of the paper's table.
+
+Each takes numpy arrays of one state and returns the (unweighted) term; the tasks weight them with
+the coefficients of their robot's spec and, as Isaac Lab does, by the policy step dt.
+"""
+
+import numpy as np
+
+
+def track_lin_vel_xy(command_xy: np.ndarray, velocity_xy: np.ndarray, sigma: float = 0.5) -> float:
+    """exp(-||v_cmd_xy - v_xy||^2 / sigma^2), base-frame velocities."""
+    error = command_xy - velocity_xy
+    return float(np.exp(-(error @ error) / sigma**2))
+
+
+def track_ang_vel_z(command_wz: float, wz: float, sigma: float = 0.5) -> float:
+    """exp(-(w_cmd_z - w_z)^2 / sigma^2)."""
+    return float(np.exp(-((command_wz - wz) ** 2) / sigma**2))
+
+
+def squared_norm(x: np.ndarray) -> float:
+    """||x||^2: base_linear_velocity (v_z), base_angular_velocity (w_xy), joint_vel, joint_acc,
+    action_rate (a_t - a_t-1), flat_orientation (projected gravity g_xy)."""
+    x = np.ravel(x)
+    return float(x @ x)
+
+
+def l1_deviation(q: np.ndarray, q_default: np.ndarray) -> float:
+    """||q - q_default||_1 (joint_deviation_* for one joint group)."""
+    return float(np.abs(q - q_default).sum())
+
+
+def dof_pos_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
+    """sum_i max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0)."""
+    return float((np.maximum(q - upper, 0.0) + np.maximum(lower - q, 0.0)).sum())
+
+
+def energy(torque: np.ndarray, joint_velocity: np.ndarray) -> float:
+    """sum_i |tau_i| |qdot_i|."""
+    return float(np.abs(torque) @ np.abs(joint_velocity))
+
+
+def base_height(height: float, target: float) -> float:
+    """(h - h*)^2."""
+    return float((height - target) ** 2)
+
+
+def gait_phases(phase: float, offsets: np.ndarray) -> np.ndarray:
+    """phi_i = (phi + Delta_i) mod 1 for each foot."""
+    return np.mod(phase + offsets, 1.0)
+
+
+def gait(contacts: np.ndarray, foot_phases: np.ndarray, command: np.ndarray, stance_fraction: float = 0.55) -> float:
+    """sum_i 1[c_i == 1(phi_i < 0.55)] * 1[||v_cmd|| > 0.1]."""
+    if np.linalg.norm(command) <= 0.1:
+        return 0.0
+    return float(np.sum(contacts.astype(bool) == (foot_phases < stance_fraction)))
+
+
+def feet_slide(contacts: np.ndarray, foot_velocity_xy: np.ndarray) -> float:
+    """sum_i ||v_foot_i_xy|| 1[c_i = 1]; foot_velocity_xy has shape (n_feet, 2)."""
+    return float(np.sum(np.linalg.norm(foot_velocity_xy, axis=-1) * contacts))
+
+
+def feet_clearance(foot_height: np.ndarray, foot_velocity_xy: np.ndarray, target: float = 0.1, scale: float = 0.05) -> float:
+    """exp(-sum_i (z_i - z*)^2 tanh(2 ||v_foot_i_xy||) / 0.05)."""
+    weights = np.tanh(2.0 * np.linalg.norm(foot_velocity_xy, axis=-1))
+    return float(np.exp(-np.sum((foot_height - target) ** 2 * weights) / scale))
+
+
+def undesired_contacts(contact_forces: np.ndarray, threshold: float = 1.0) -> float:
+    """sum_j 1[F_j > 1] over the non-ankle bodies' contact-force magnitudes."""
+    return float(np.sum(contact_forces > threshold))

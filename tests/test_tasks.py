@@ -1,0 +1,126 @@
+"""Benchmark tasks: env checkers, reproducibility, stability, reward terms against their formulas."""
+
+import math
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import sgpo_envs  # noqa: F401
+from sgpo_envs.tasks import rewards
+from sgpo_envs.tasks.humanoid_velocity import G1_REWARD_COEFFICIENTS, HumanoidVelocityEnv
+
+G1 = "sgpo_envs/Velocity-Flat-G1-v0"
+
+
+def test_g1_env_checkers():
+    gym_check_env(gym.make(G1).unwrapped, skip_render_check=True)
+    sb3_check_env(gym.make(G1), warn=False)
+
+
+def test_g1_layout_and_conventions():
+    env = gym.make(G1)
+    assert env.observation_space.shape == (103,) and env.action_space.shape == (29,)
+    unwrapped = env.unwrapped
+    assert unwrapped.frame_skip == 5 and math.isclose(unwrapped.dt, 0.02)
+    assert isinstance(unwrapped.model, mujoco.MjModel) and isinstance(unwrapped.data, mujoco.MjData)
+    assert env.spec.max_episode_steps == 1000  # 20 s
+    assert len(G1_REWARD_COEFFICIENTS) == 19
+
+
+def test_g1_seeded_resets_are_reproducible():
+    runs = []
+    for _ in range(2):
+        env = gym.make(G1)
+        obs, _ = env.reset(seed=5)
+        env.action_space.seed(5)
+        trajectory = [obs]
+        for _ in range(30):
+            obs, *_ = env.step(env.action_space.sample())
+            trajectory.append(obs)
+        runs.append(np.array(trajectory))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_g1_long_random_rollout_stays_finite():
+    env = gym.make(G1)
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    falls = 0
+    for _ in range(1500):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        assert not info["simulation_diverged"]
+        assert math.isclose(reward, sum(info["reward_terms"].values()), rel_tol=1e-9, abs_tol=1e-12)
+        if terminated or truncated:
+            falls += int(terminated)
+            env.reset()
+    assert falls > 0  # a random policy falls
+
+
+def test_g1_commands_and_info():
+    env = gym.make(G1, resample_commands=False).unwrapped
+    env.reset(seed=0, options={"command": (0.5, 0.0, 0.2)})
+    np.testing.assert_allclose(env.command, [0.5, 0.0, 0.2])
+    for _ in range(10):
+        _, _, _, _, info = env.step(np.zeros(29))
+    np.testing.assert_allclose(info["command"], [0.5, 0.0, 0.2])
+    assert info["base_position"].shape == (3,) and np.isfinite(info["base_yaw"])
+    assert set(info["reward_terms"]) == set(G1_REWARD_COEFFICIENTS)
+    env.elapsed = 100.0  # well past the resampling period: held commands stay
+    env.step(np.zeros(29))
+    np.testing.assert_allclose(env.command, [0.5, 0.0, 0.2])
+    with pytest.raises(ValueError, match="outside the ranges"):
+        env.set_command(3.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(12))
+    with pytest.raises(ValueError, match="NaN"):
+        env.step(np.full(29, np.nan))
+
+
+def test_g1_tracking_reward_rises_when_base_moves_with_command():
+    env = HumanoidVelocityEnv(resample_commands=False)
+    env.reset(seed=0)
+    env.set_command(0.8, 0.0, 0.0)
+    qvel = np.zeros(env.model.nv)
+    terms = {}
+    for label, velocity in (("with", 0.8), ("against", -0.8), ("still", 0.0)):
+        qvel[0] = velocity  # free joint: world-frame linear velocity; the base faces +x after reset
+        env.set_state(env.data.qpos.copy(), qvel)
+        terms[label] = env.reward_terms(np.zeros(29))["track_lin_vel_xy"]
+    assert terms["with"] > 0.9 > terms["still"] > terms["against"]
+
+
+def test_reward_terms_match_their_formulas():
+    assert rewards.track_lin_vel_xy(np.array([1.0, 0.0]), np.array([0.5, 0.5])) == pytest.approx(math.exp(-0.5 / 0.25))
+    assert rewards.track_ang_vel_z(1.0, 0.0) == pytest.approx(math.exp(-4.0))
+    assert rewards.squared_norm(np.array([3.0, 4.0])) == 25.0
+    assert rewards.l1_deviation(np.array([1.0, -2.0]), np.array([0.5, 0.0])) == 2.5
+    assert rewards.dof_pos_limits(np.array([1.5, -2.0, 0.0]), np.array([-1.0, -1.0, -1.0]), np.array([1.0, 1.0, 1.0])) == 1.5
+    assert rewards.energy(np.array([2.0, -3.0]), np.array([-1.0, 0.5])) == 3.5
+    assert rewards.base_height(0.7, 0.78) == pytest.approx(0.0064)
+    np.testing.assert_allclose(rewards.gait_phases(0.8, np.array([0.0, 0.5])), [0.8, 0.3])
+    # stance when phi < 0.55: foot 0 in swing (0.8), foot 1 in stance (0.3)
+    phases = np.array([0.8, 0.3])
+    assert rewards.gait(np.array([0.0, 1.0]), phases, np.array([0.5, 0.0, 0.0])) == 2.0
+    assert rewards.gait(np.array([1.0, 1.0]), phases, np.array([0.5, 0.0, 0.0])) == 1.0
+    assert rewards.gait(np.array([0.0, 1.0]), phases, np.array([0.05, 0.0, 0.0])) == 0.0  # no command
+    velocity = np.array([[0.3, 0.4], [1.0, 0.0]])
+    assert rewards.feet_slide(np.array([1.0, 0.0]), velocity) == pytest.approx(0.5)
+    expected = math.exp(-((0.05 - 0.1) ** 2 * math.tanh(1.0) + (0.1 - 0.1) ** 2 * math.tanh(2.0)) / 0.05)
+    assert rewards.feet_clearance(np.array([0.05, 0.1]), velocity) == pytest.approx(expected)
+    assert rewards.undesired_contacts(np.array([0.5, 1.5, 20.0])) == 2.0
+
+
+def test_g1_weighted_terms_use_paper_coefficients_and_dt():
+    env = HumanoidVelocityEnv(resample_commands=False)
+    env.reset(seed=1)
+    action = np.full(29, 0.1)
+    _, reward, _, _, info = env.step(action)
+    raw = env.reward_terms(action)  # same state; action_rate now compares with the stored action
+    for name in ("track_lin_vel_xy", "alive", "flat_orientation", "base_height", "energy"):
+        assert info["reward_terms"][name] == pytest.approx(G1_REWARD_COEFFICIENTS[name] * raw[name] * 0.02)
+    assert info["reward_terms"]["action_rate"] == pytest.approx(-0.01 * 0.29 * 0.02)
