@@ -48,20 +48,22 @@ def test_inverse_of_forward_is_identity(dtype, tol, trained_pendulum, trained_ch
         policy.to(th.float32)
 
 
+def rough_cheetah_batch(seed: int, scale: float, n: int):
+    """A float64 HalfCheetah flow roughened by ``scale``, with n random observations and latents."""
+    policy = make_genpo("HalfCheetah-v5", seed=seed).policy.double()
+    roughen(policy, scale=scale)
+    obs = th.randn(n, policy.observation_space.shape[0], dtype=th.float64)
+    return policy, obs, th.randn(n, policy.latent_dim, dtype=th.float64)
+
+
 def test_float64_inverse_of_very_rough_flow():
-    policy = make_genpo("HalfCheetah-v5", seed=4).policy.double()
-    roughen(policy, scale=3.0)
-    obs = th.randn(2000, policy.observation_space.shape[0], dtype=th.float64)
-    z = th.randn(2000, policy.latent_dim, dtype=th.float64)
+    policy, obs, z = rough_cheetah_batch(seed=4, scale=3.0, n=2000)
     with th.no_grad():
         assert (policy.invert(obs, policy.generate(obs, z)) - z).abs().max().item() < 1e-8
 
 
 def test_factorised_velocity_equals_paper_form():
-    policy = make_genpo("HalfCheetah-v5", seed=5).policy.double()
-    roughen(policy, scale=1.0)
-    obs = th.randn(256, policy.observation_space.shape[0], dtype=th.float64)
-    z = th.randn(256, policy.latent_dim, dtype=th.float64)
+    policy, obs, z = rough_cheetah_batch(seed=5, scale=1.0, n=256)
     with th.no_grad():
         fast = policy.flow.generate(obs, z)
         paper = reference_generate(policy.flow, obs, z)
