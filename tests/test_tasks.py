@@ -14,11 +14,25 @@ from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.humanoid_velocity import G1_REWARD_COEFFICIENTS, HumanoidVelocityEnv
 
 G1 = "sgpo_envs/Velocity-Flat-G1-v0"
+H1 = "sgpo_envs/Velocity-Flat-H1-v0"
+TASKS = [G1, H1]
 
 
-def test_g1_env_checkers():
-    gym_check_env(gym.make(G1).unwrapped, skip_render_check=True)
-    sb3_check_env(gym.make(G1), warn=False)
+@pytest.mark.parametrize("env_id", TASKS)
+def test_env_checkers(env_id):
+    gym_check_env(gym.make(env_id).unwrapped, skip_render_check=True)
+    sb3_check_env(gym.make(env_id), warn=False)
+
+
+def test_h1_layout_and_standing():
+    """H1's default pose (a = 0) stands for the whole 20 s episode with zero command."""
+    env = gym.make(H1, resample_commands=False)
+    assert env.observation_space.shape == (73,) and env.action_space.shape == (19,)
+    env.reset(seed=0, options={"command": (0.0, 0.0, 0.0)})
+    for step in range(1000):
+        _, _, terminated, truncated, info = env.step(np.zeros(19))
+        assert not terminated, f"fell at step {step}"
+    assert truncated and info["base_position"][2] > 0.9
 
 
 def test_g1_layout_and_conventions():
@@ -31,10 +45,11 @@ def test_g1_layout_and_conventions():
     assert len(G1_REWARD_COEFFICIENTS) == 19
 
 
-def test_g1_seeded_resets_are_reproducible():
+@pytest.mark.parametrize("env_id", TASKS)
+def test_seeded_resets_are_reproducible(env_id):
     runs = []
     for _ in range(2):
-        env = gym.make(G1)
+        env = gym.make(env_id)
         obs, _ = env.reset(seed=5)
         env.action_space.seed(5)
         trajectory = [obs]
@@ -45,8 +60,9 @@ def test_g1_seeded_resets_are_reproducible():
     np.testing.assert_array_equal(runs[0], runs[1])
 
 
-def test_g1_long_random_rollout_stays_finite():
-    env = gym.make(G1)
+@pytest.mark.parametrize("env_id", TASKS)
+def test_long_random_rollout_stays_finite_and_falls(env_id):
+    env = gym.make(env_id)
     env.reset(seed=0)
     env.action_space.seed(0)
     falls = 0
@@ -79,6 +95,8 @@ def test_g1_commands_and_info():
         env.step(np.zeros(12))
     with pytest.raises(ValueError, match="NaN"):
         env.step(np.full(29, np.nan))
+    with pytest.raises(ValueError, match="unknown robot"):
+        HumanoidVelocityEnv(robot="Atlas")
 
 
 def test_g1_tracking_reward_rises_when_base_moves_with_command():

@@ -134,3 +134,24 @@ sgpo_envs/Velocity-Flat-G1-v0:  # paper table "Agent and training hyperparameter
   compress_coef: 0.01
   compress_norm: 'l2'
   policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, time_net_arch=[64, 64], time_embed_dim=32, flow_steps=5, mixing=0.95)"
+
+sgpo_envs/Velocity-Flat-H1-v0:  # paper table "Isaaclab-Unitree-H1-v0"
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256  # paper: 24 steps per env with 2,048 envs
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  desired_kl: 0.01
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.9)"

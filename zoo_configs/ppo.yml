@@ -122,3 +122,23 @@ sgpo_envs/Velocity-Flat-G1-v0:  # paper table "Agent and training hyperparameter
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
+
+sgpo_envs/Velocity-Flat-H1-v0:  # paper table "Isaaclab-Unitree-H1-v0"
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01

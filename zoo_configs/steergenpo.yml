@@ -152,3 +152,27 @@ sgpo_envs/Velocity-Flat-G1-v0:  # paper table "Agent and training hyperparameter
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
+
+sgpo_envs/Velocity-Flat-H1-v0:  # table column "Unitree-H1"
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 3
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 2e-4
+  clip_range: 0.2
+  ent_coef: 0.008
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[1024, 512, 256], vf=[1024, 512, 256]), activation_fn=nn.ELU, log_std_init=-6.908)"  # std 0.001
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.005

@@ -7,3 +7,10 @@ register(
     entry_point="sgpo_envs.tasks.humanoid_velocity:HumanoidVelocityEnv",
     max_episode_steps=1000,  # 20 s at 50 Hz
 )
+
+register(
+    id="sgpo_envs/Velocity-Flat-H1-v0",
+    entry_point="sgpo_envs.tasks.humanoid_velocity:HumanoidVelocityEnv",
+    kwargs={"robot": "H1"},
+    max_episode_steps=1000,
+)

@@ -1,4 +1,4 @@
-"""Humanoid velocity tracking on MuJoCo (the paper's Unitree G1 task), Gymnasium MujocoEnv conventions.
+"""Humanoid velocity tracking on MuJoCo (the paper's Unitree G1 task; H1), Gymnasium MujocoEnv conventions.
 
 Policy at 50 Hz: the action a (one entry per actuated joint, in [-action_bound, action_bound]) sets
 joint-position targets q_default + action_scale * a, tracked by the model's position actuators (PD:
@@ -16,7 +16,8 @@ Observation (float32), in this order:
     joint velocities                                  n_joints
     previous action                                   n_joints
     gait phase (cos, sin) per foot                    4
-G1: 29 joints -> 103 dims (the paper's Isaac Lab G1 version differs in the terms its sensors give).
+G1: 29 joints -> 103 dims; H1: 19 joints -> 73 dims (the paper's Isaac Lab versions differ in the
+terms their sensors give).
 
 Reward: the weighted sum of the paper's 19 terms (table "Reward terms, formulae, and coefficients"),
 each scaled by the policy step dt as Isaac Lab does; ``info["reward_terms"]`` holds every weighted term.
@@ -71,7 +72,7 @@ class HumanoidSpec:
     action_bound: float
     base_body: str
     feet_sites: tuple[str, ...]
-    foot_contact_sensors: tuple[str, ...]
+    foot_contact_sensors: tuple[tuple[str, ...], ...]  # per foot: touch sensors, any one found = contact
     foot_velocity_sensors: tuple[str, ...]
     gyro_sensor: str
     local_velocity_sensor: str
@@ -106,7 +107,7 @@ def g1_flat_spec() -> HumanoidSpec:
         action_bound=2.0,
         base_body="pelvis",
         feet_sites=("left_foot", "right_foot"),
-        foot_contact_sensors=("left_foot_floor_found", "right_foot_floor_found"),
+        foot_contact_sensors=(("left_foot_floor_found",), ("right_foot_floor_found",)),
         foot_velocity_sensors=("left_foot_global_linvel", "right_foot_global_linvel"),
         gyro_sensor="gyro_pelvis",
         local_velocity_sensor="local_linvel_pelvis",
@@ -123,10 +124,51 @@ def g1_flat_spec() -> HumanoidSpec:
     )
 
 
+def h1_flat_spec() -> HumanoidSpec:
+    """Unitree H1 (19 joints), MuJoCo Menagerie model as MuJoCo Playground's feet-only flat scene.
+
+    Sources: the scene's "home" keyframe and position actuators (kp 800 legs, 400 torso and arms) and
+    timestep 0.004 s; the same 19 humanoid reward terms and coefficients as G1 (the paper's only
+    humanoid reward table), with H1's standing base height 0.98 from the keyframe; Isaac Lab's action
+    scale 0.5; command ranges and gait as for G1.
+    """
+    return HumanoidSpec(
+        name="H1",
+        scene=playground_humanoid_scene("h1", "scene_mjx_feetonly.xml"),
+        keyframe="home",
+        physics_dt=0.004,
+        frame_skip=5,
+        action_scale=0.5,
+        action_bound=2.0,
+        base_body="pelvis",
+        feet_sites=("left_foot", "right_foot"),
+        foot_contact_sensors=(
+            ("left_foot1_floor_found", "left_foot2_floor_found", "left_foot3_floor_found"),
+            ("right_foot1_floor_found", "right_foot2_floor_found", "right_foot3_floor_found"),
+        ),
+        foot_velocity_sensors=("left_foot_global_linvel", "right_foot_global_linvel"),
+        gyro_sensor="gyro",
+        local_velocity_sensor="local_linvel",
+        joint_groups={"legs": ("hip", "knee", "ankle"), "waists": ("torso",), "arms": ("shoulder", "elbow")},
+        undesired_contact_geoms=("head", "torso", "hip", "left_shoulder", "right_shoulder"),
+        target_height=0.98,
+        foot_clearance=0.1,
+        gait_frequency=1.25,
+        gait_offsets=(0.0, 0.5),
+        command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
+        command_resample_s=10.0,
+        termination_height=0.5,
+        reward_coefficients=dict(G1_REWARD_COEFFICIENTS),
+    )
+
+
+ROBOTS = {"G1": g1_flat_spec, "H1": h1_flat_spec}
+
+
 class HumanoidVelocityEnv(MujocoEnv):
     """Velocity tracking for a humanoid described by a :class:`HumanoidSpec`.
 
-    :param spec_factory: builds the robot's spec (default: G1 on flat ground)
+    :param robot: a name in ``ROBOTS`` ("G1", "H1") or a :class:`HumanoidSpec`
     :param resample_commands: resample commands every ``command_resample_s``; False holds them
         fixed (set them with ``set_command`` or ``reset(options={"command": (vx, vy, wz)})``)
     :param render_mode: ``"rgb_array"`` works headless with ``MUJOCO_GL=egl``
@@ -134,8 +176,10 @@ class HumanoidVelocityEnv(MujocoEnv):
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
 
-    def __init__(self, spec_factory=g1_flat_spec, resample_commands: bool = True, render_mode: str | None = None, **kwargs: Any):
-        self.robot = spec_factory()
+    def __init__(self, robot: "str | HumanoidSpec" = "G1", resample_commands: bool = True, render_mode: str | None = None, **kwargs: Any):
+        if isinstance(robot, str) and robot not in ROBOTS:
+            raise ValueError(f"unknown robot {robot!r}; choose one of {sorted(ROBOTS)} or pass a HumanoidSpec")
+        self.robot = ROBOTS[robot]() if isinstance(robot, str) else robot
         self.resample_commands = resample_commands
         super().__init__(
             str(self.robot.scene),
@@ -201,15 +245,15 @@ class HumanoidVelocityEnv(MujocoEnv):
         return self.data.sensordata[self.sensor_slices[name]]
 
     def _projected_gravity(self) -> np.ndarray:
-        rotation = self.data.xmat[self.base_id].reshape(3, 3)
-        return rotation.T @ np.array([0.0, 0.0, -1.0])
+        """R^T (0, 0, -1): minus the last row of the base rotation matrix."""
+        return -self.data.xmat[self.base_id][6:9]
 
     def _base_yaw(self) -> float:
         rotation = self.data.xmat[self.base_id].reshape(3, 3)
         return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
 
     def _foot_contacts(self) -> np.ndarray:
-        return np.array([float(self._sensor(name)[0] > 0) for name in self.robot.foot_contact_sensors])
+        return np.array([float(any(self._sensor(name)[0] > 0 for name in foot)) for foot in self.robot.foot_contact_sensors])
 
     def _foot_velocity_xy(self) -> np.ndarray:
         return np.stack([self._sensor(name)[:2] for name in self.robot.foot_velocity_sensors])

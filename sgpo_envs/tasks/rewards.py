@@ -21,7 +21,7 @@ def track_ang_vel_z(command_wz: float, wz: float, sigma: float = 0.5) -> float:
 def squared_norm(x: np.ndarray) -> float:
     """||x||^2: base_linear_velocity (v_z), base_angular_velocity (w_xy), joint_vel, joint_acc,
     action_rate (a_t - a_t-1), flat_orientation (projected gravity g_xy)."""
-    x = np.ravel(x)
+    x = x.ravel()
     return float(x @ x)
 
 
@@ -45,6 +45,11 @@ def base_height(height: float, target: float) -> float:
     return float((height - target) ** 2)
 
 
+def planar_speed(velocity_xy: np.ndarray) -> np.ndarray:
+    """||v_xy|| per foot: (n_feet, 2) -> (n_feet,)."""
+    return np.sqrt((velocity_xy * velocity_xy).sum(axis=-1))
+
+
 def gait_phases(phase: float, offsets: np.ndarray) -> np.ndarray:
     """phi_i = (phi + Delta_i) mod 1 for each foot."""
     return np.mod(phase + offsets, 1.0)
@@ -52,22 +57,22 @@ def gait_phases(phase: float, offsets: np.ndarray) -> np.ndarray:
 
 def gait(contacts: np.ndarray, foot_phases: np.ndarray, command: np.ndarray, stance_fraction: float = 0.55) -> float:
     """sum_i 1[c_i == 1(phi_i < 0.55)] * 1[||v_cmd|| > 0.1]."""
-    if np.linalg.norm(command) <= 0.1:
+    if float(command @ command) <= 0.01:  # ||v_cmd|| <= 0.1
         return 0.0
-    return float(np.sum(contacts.astype(bool) == (foot_phases < stance_fraction)))
+    return float((contacts.astype(bool) == (foot_phases < stance_fraction)).sum())
 
 
 def feet_slide(contacts: np.ndarray, foot_velocity_xy: np.ndarray) -> float:
     """sum_i ||v_foot_i_xy|| 1[c_i = 1]; foot_velocity_xy has shape (n_feet, 2)."""
-    return float(np.sum(np.linalg.norm(foot_velocity_xy, axis=-1) * contacts))
+    return float(planar_speed(foot_velocity_xy) @ contacts)
 
 
 def feet_clearance(foot_height: np.ndarray, foot_velocity_xy: np.ndarray, target: float = 0.1, scale: float = 0.05) -> float:
     """exp(-sum_i (z_i - z*)^2 tanh(2 ||v_foot_i_xy||) / 0.05)."""
-    weights = np.tanh(2.0 * np.linalg.norm(foot_velocity_xy, axis=-1))
-    return float(np.exp(-np.sum((foot_height - target) ** 2 * weights) / scale))
+    weights = np.tanh(2.0 * planar_speed(foot_velocity_xy))
+    return float(np.exp(-(((foot_height - target) ** 2) @ weights) / scale))
 
 
 def undesired_contacts(contact_forces: np.ndarray, threshold: float = 1.0) -> float:
     """sum_j 1[F_j > 1] over the non-ankle bodies' contact-force magnitudes."""
-    return float(np.sum(contact_forces > threshold))
+    return float((contact_forces > threshold).sum())
