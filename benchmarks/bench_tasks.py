@@ -35,12 +35,13 @@ def raw_rate(env_id: str, steps: int, seed: int) -> float:
     unwrapped.reset(seed=seed)
     low, high = model.actuator_ctrlrange.T
     controls = np.random.default_rng(seed).uniform(low, high, size=(steps, model.nu))
+    floating_base = model.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
     start = time.perf_counter()
     for control in controls:
         data.ctrl[:] = control
         for _ in range(unwrapped.frame_skip):
             mujoco.mj_step(model, data)
-        if data.qpos[2] < 0.2:  # fallen: start again, as the env does
+        if floating_base and data.qpos[2] < 0.2:  # fallen: start again, as the env does
             mujoco.mj_resetData(model, data)
     return steps / (time.perf_counter() - start)
 

@@ -11,11 +11,13 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sgpo_envs  # noqa: F401
 from sgpo_envs.tasks import rewards
+from sgpo_envs.tasks.franka_lift import LIFT_REWARD_COEFFICIENTS, MINIMAL_HEIGHT, FrankaLiftEnv
 from sgpo_envs.tasks.humanoid_velocity import G1_REWARD_COEFFICIENTS, HumanoidVelocityEnv
 
 G1 = "sgpo_envs/Velocity-Flat-G1-v0"
 H1 = "sgpo_envs/Velocity-Flat-H1-v0"
-TASKS = [G1, H1]
+LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
+TASKS = [G1, H1, LIFT]
 
 
 @pytest.mark.parametrize("env_id", TASKS)
@@ -69,12 +71,13 @@ def test_long_random_rollout_stays_finite_and_falls(env_id):
     for _ in range(1500):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert np.all(np.isfinite(obs)) and np.isfinite(reward)
-        assert not info["simulation_diverged"]
+        assert not info.get("simulation_diverged", False)
         assert math.isclose(reward, sum(info["reward_terms"].values()), rel_tol=1e-9, abs_tol=1e-12)
         if terminated or truncated:
             falls += int(terminated)
             env.reset()
-    assert falls > 0  # a random policy falls
+    if env_id != LIFT:
+        assert falls > 0  # a random policy falls
 
 
 def test_g1_commands_and_info():
@@ -142,3 +145,42 @@ def test_g1_weighted_terms_use_paper_coefficients_and_dt():
     for name in ("track_lin_vel_xy", "alive", "flat_orientation", "base_height", "energy"):
         assert info["reward_terms"][name] == pytest.approx(G1_REWARD_COEFFICIENTS[name] * raw[name] * 0.02)
     assert info["reward_terms"]["action_rate"] == pytest.approx(-0.01 * 0.29 * 0.02)
+
+
+def test_lift_layout_and_terms():
+    env = gym.make(LIFT)
+    assert env.observation_space.shape == (32,) and env.action_space.shape == (8,)
+    assert env.spec.max_episode_steps == 250 and math.isclose(env.unwrapped.dt, 0.02)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(8))
+    assert set(info["reward_terms"]) == set(LIFT_REWARD_COEFFICIENTS)
+
+
+def test_lift_rewards_respond_to_the_cube():
+    """Reaching rises as the gripper nears the cube; lifting and goal tracking switch on above 1.5 cm."""
+    env = FrankaLiftEnv()
+    env.reset(seed=0)
+    qpos = env.data.qpos.copy()
+    cube = env.cube_qpos
+    action = np.zeros(8)
+
+    def terms_with_cube_at(position):
+        qpos[cube : cube + 3] = position
+        env.set_state(qpos, np.zeros(env.model.nv))
+        return env.reward_terms(action)
+
+    gripper = env.data.site_xpos[env.gripper_site].copy()
+    near, far = terms_with_cube_at(gripper + [0.0, 0.0, -0.02]), terms_with_cube_at([0.5, 0.2, 0.03])
+    assert near["reaching_object"] > 0.7 > far["reaching_object"]
+    assert far["lifting_object"] == 0.0 and far["object_goal_tracking"] == 0.0
+    at_goal = terms_with_cube_at(env.target)
+    assert at_goal["lifting_object"] == 1.0 and at_goal["object_goal_tracking_fine_grained"] > 0.99
+    just_above = terms_with_cube_at([0.5, 0.0, MINIMAL_HEIGHT + 0.001])
+    assert just_above["lifting_object"] == 1.0
+
+
+def test_manipulation_reward_formulas():
+    assert rewards.reaching(0.1, 0.1) == pytest.approx(1 - math.tanh(1.0))
+    assert rewards.lifted(0.05, 0.04) == 1.0 and rewards.lifted(0.03, 0.04) == 0.0
+    assert rewards.goal_tracking(0.05, 0.3, std=0.3, minimal_height=0.04) == pytest.approx(1 - math.tanh(1.0))
+    assert rewards.goal_tracking(0.03, 0.0, std=0.3, minimal_height=0.04) == 0.0

@@ -142,3 +142,23 @@ sgpo_envs/Velocity-Flat-H1-v0:  # paper table "Isaaclab-Unitree-H1-v0"
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
+
+sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256  # paper: 24 steps per env with 2,048 envs
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.98
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-4
+  clip_range: 0.2
+  ent_coef: 0.006
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 128, 64], vf=[256, 128, 64]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01

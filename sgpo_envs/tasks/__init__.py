@@ -14,3 +14,9 @@ register(
     kwargs={"robot": "H1"},
     max_episode_steps=1000,
 )
+
+register(
+    id="sgpo_envs/Lift-Cube-Franka-v0",
+    entry_point="sgpo_envs.tasks.franka_lift:FrankaLiftEnv",
+    max_episode_steps=250,  # 5 s at 50 Hz, Isaac Lab's episode length
+)

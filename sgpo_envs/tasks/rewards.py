@@ -76,3 +76,21 @@ def feet_clearance(foot_height: np.ndarray, foot_velocity_xy: np.ndarray, target
 def undesired_contacts(contact_forces: np.ndarray, threshold: float = 1.0) -> float:
     """sum_j 1[F_j > 1] over the non-ankle bodies' contact-force magnitudes."""
     return float((contact_forces > threshold).sum())
+
+
+# ----- manipulation (Isaac Lab's lift task) -----
+
+
+def reaching(distance: float, std: float) -> float:
+    """1 - tanh(d / std): end-effector to object (reaching_object) or object to goal (tracking)."""
+    return float(1.0 - np.tanh(distance / std))
+
+
+def lifted(object_height: float, minimal_height: float) -> float:
+    """1[z_object > minimal_height] (lifting_object)."""
+    return float(object_height > minimal_height)
+
+
+def goal_tracking(object_height: float, goal_distance: float, std: float, minimal_height: float) -> float:
+    """1[z_object > minimal_height] * (1 - tanh(||goal - object|| / std)) (object_goal_tracking)."""
+    return lifted(object_height, minimal_height) * reaching(goal_distance, std)

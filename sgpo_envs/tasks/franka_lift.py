@@ -1,0 +1,141 @@
+"""Franka Panda lifts a cube to a sampled target position (Isaac Lab's ``Isaac-Lift-Cube-Franka-v0`` on MuJoCo).
+
+Model: MuJoCo Menagerie's Panda in MuJoCo Playground's single-cube scene (position actuators, kp
+from the model), timestep 0.005 s, 4 substeps: 50 Hz. Isaac Lab's task definition otherwise:
+arm joint-position targets q_default + 0.5 a (7 joints), a binary gripper (a_8 > 0 opens to 0.04,
+else closes), cube reset within x +/- 0.1, y +/- 0.25 of (0.5, 0, table), target position
+x in [0.4, 0.6], y in [-0.25, 0.25], z in [0.25, 0.5] resampled every 5 s, 5 s episodes,
+"lifted" meaning 1.5 cm above the resting height (Isaac Lab's 0.04 m for its smaller cube),
+termination when the cube drops below the table.
+
+Observation (32, float32): joint positions - default (9: 7 arm + 2 fingers), joint velocities (9),
+cube position in the robot base frame (3), target position (3), previous action (8). Isaac Lab's
+has 36 dims (its command is a 7-D pose; the orientation part is unused by its rewards).
+
+Reward (Isaac Lab weights, scaled by dt): reaching_object 1.0 * (1 - tanh(d_ee,cube / 0.1)),
+lifting_object 15.0 * 1[z > 0.045], object_goal_tracking 16.0 (std 0.3), object_goal_tracking_fine
+5.0 (std 0.05), action_rate -1e-4, joint_vel -1e-4. ``info["reward_terms"]`` holds the weighted terms.
+"""
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.envs.mujoco import MujocoEnv
+
+from sgpo_envs.tasks import rewards
+from sgpo_envs.tasks.assets import playground_manipulation_scene
+
+LIFT_REWARD_COEFFICIENTS = {
+    "reaching_object": 1.0,
+    "lifting_object": 15.0,
+    "object_goal_tracking": 16.0,
+    "object_goal_tracking_fine_grained": 5.0,
+    "action_rate": -1e-4,
+    "joint_vel": -1e-4,
+}
+ARM_JOINTS = 7
+ACTION_SCALE = 0.5
+GRIPPER_OPEN, GRIPPER_CLOSED = 0.04, 0.0
+CUBE_REST = np.array([0.5, 0.0, 0.03])  # Isaac Lab's (0.5, 0) on the table; this cube's half height is 0.03
+MINIMAL_HEIGHT = 0.045  # Isaac Lab: 0.04 for a cube resting at ~0.025, i.e. lifted by ~1.5 cm
+CUBE_RANGE = np.array([[-0.1, 0.1], [-0.25, 0.25]])
+TARGET_RANGE = np.array([[0.4, 0.6], [-0.25, 0.25], [0.25, 0.5]])
+TARGET_RESAMPLE_S = 5.0
+
+
+class FrankaLiftEnv(MujocoEnv):
+    """Lift a cube to a target position with a Franka Panda (see the module docstring)."""
+
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any):
+        super().__init__(
+            str(playground_manipulation_scene("franka_emika_panda", "mjx_single_cube.xml")),
+            4,
+            observation_space=None,
+            render_mode=render_mode,
+            default_camera_config={"distance": 1.8, "elevation": -25.0, "lookat": np.array([0.4, 0.0, 0.2])},
+            **kwargs,
+        )
+        model = self.model
+        self.home = model.key("home")
+        self.default_arm = self.home.qpos[:ARM_JOINTS].copy()
+        self.default_joints = self.home.qpos[:9].copy()
+        self.cube_qpos = model.jnt_qposadr[model.body("box").jntadr[0]]
+        self.gripper_site = model.site("gripper").id
+        self.cube_body = model.body("box").id
+        self.base_body = model.body("link0").id
+        self.mocap = model.body_mocapid[model.body("mocap_target").id]
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(ARM_JOINTS + 1,), dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(32,), dtype=np.float32)
+        self.target = TARGET_RANGE.mean(axis=1)
+        self.last_action = np.zeros(ARM_JOINTS + 1)
+        self.elapsed = 0.0
+
+    def _cube_position(self) -> np.ndarray:
+        return self.data.xpos[self.cube_body]
+
+    def _cube_in_base_frame(self) -> np.ndarray:
+        rotation = self.data.xmat[self.base_body].reshape(3, 3)
+        return rotation.T @ (self._cube_position() - self.data.xpos[self.base_body])
+
+    def _get_obs(self) -> np.ndarray:
+        return np.concatenate(
+            [
+                self.data.qpos[:9] - self.default_joints,
+                self.data.qvel[:9],
+                self._cube_in_base_frame(),
+                self.target,
+                self.last_action,
+            ]
+        ).astype(np.float32)
+
+    def reward_terms(self, action: np.ndarray) -> dict[str, float]:
+        """Unweighted reward terms in the current state (after a step with ``action``)."""
+        cube = self._cube_position()
+        reach = float(np.linalg.norm(self.data.site_xpos[self.gripper_site] - cube))
+        goal = float(np.linalg.norm(self.target - cube))
+        return {
+            "reaching_object": rewards.reaching(reach, std=0.1),
+            "lifting_object": rewards.lifted(float(cube[2]), MINIMAL_HEIGHT),
+            "object_goal_tracking": rewards.goal_tracking(float(cube[2]), goal, std=0.3, minimal_height=MINIMAL_HEIGHT),
+            "object_goal_tracking_fine_grained": rewards.goal_tracking(float(cube[2]), goal, std=0.05, minimal_height=MINIMAL_HEIGHT),
+            "action_rate": rewards.squared_norm(action - self.last_action),
+            "joint_vel": rewards.squared_norm(self.data.qvel[:9]),
+        }
+
+    def step(self, action: np.ndarray):
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
+        if not np.all(np.isfinite(action)):
+            raise ValueError("action contains NaN or inf")
+        action = np.clip(action, -1.0, 1.0)
+        gripper = GRIPPER_OPEN if action[-1] > 0 else GRIPPER_CLOSED
+        self.do_simulation(np.append(self.default_arm + ACTION_SCALE * action[:ARM_JOINTS], gripper), self.frame_skip)
+        dt = self.dt
+        self.elapsed += dt
+        weighted = {name: LIFT_REWARD_COEFFICIENTS[name] * value * dt for name, value in self.reward_terms(action).items()}
+        self.last_action = action
+        terminated = bool(self._cube_position()[2] < -0.05)
+        info = {"reward_terms": weighted, "target": self.target.copy(), "cube_position": self._cube_position().copy()}
+        if self.elapsed >= TARGET_RESAMPLE_S:
+            self._sample_target()
+        if self.render_mode == "human":
+            self.render()
+        return self._get_obs(), float(sum(weighted.values())), terminated, False, info
+
+    def _sample_target(self) -> None:
+        self.target = self.np_random.uniform(TARGET_RANGE[:, 0], TARGET_RANGE[:, 1])
+        self.data.mocap_pos[self.mocap] = self.target
+        self.elapsed = 0.0
+
+    def reset_model(self) -> np.ndarray:
+        qpos = self.home.qpos.copy()
+        qpos[self.cube_qpos : self.cube_qpos + 2] = CUBE_REST[:2] + self.np_random.uniform(CUBE_RANGE[:, 0], CUBE_RANGE[:, 1])
+        self.set_state(qpos, np.zeros(self.model.nv))
+        self.data.ctrl[:] = self.home.ctrl
+        self.last_action = np.zeros(ARM_JOINTS + 1)
+        self._sample_target()
+        return self._get_obs()
