@@ -12,12 +12,13 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import sgpo_envs  # noqa: F401
 from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.franka_lift import LIFT_REWARD_COEFFICIENTS, MINIMAL_HEIGHT, FrankaLiftEnv
-from sgpo_envs.tasks.humanoid_velocity import G1_REWARD_COEFFICIENTS, HumanoidVelocityEnv
+from sgpo_envs.tasks.legged_velocity import G1_REWARD_COEFFICIENTS, ISAAC_LAB_QUADRUPED_COEFFICIENTS, LeggedVelocityEnv
 
 G1 = "sgpo_envs/Velocity-Flat-G1-v0"
 H1 = "sgpo_envs/Velocity-Flat-H1-v0"
+SPOT = "sgpo_envs/Velocity-Flat-Spot-v0"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
-TASKS = [G1, H1, LIFT]
+TASKS = [G1, H1, SPOT, LIFT]
 
 
 @pytest.mark.parametrize("env_id", TASKS)
@@ -26,15 +27,32 @@ def test_env_checkers(env_id):
     sb3_check_env(gym.make(env_id), warn=False)
 
 
-def test_h1_layout_and_standing():
-    """H1's default pose (a = 0) stands for the whole 20 s episode with zero command."""
-    env = gym.make(H1, resample_commands=False)
-    assert env.observation_space.shape == (73,) and env.action_space.shape == (19,)
+@pytest.mark.parametrize("env_id,obs_dim,n_joints,height", [(H1, 73, 19, 0.9), (SPOT, 56, 12, 0.4)])
+def test_default_pose_stands_a_full_episode(env_id, obs_dim, n_joints, height):
+    """The default pose (a = 0) stands for the whole 20 s episode with zero command (H1, Spot)."""
+    env = gym.make(env_id, resample_commands=False)
+    assert env.observation_space.shape == (obs_dim,) and env.action_space.shape == (n_joints,)
     env.reset(seed=0, options={"command": (0.0, 0.0, 0.0)})
     for step in range(1000):
-        _, _, terminated, truncated, info = env.step(np.zeros(19))
+        _, _, terminated, truncated, info = env.step(np.zeros(n_joints))
         assert not terminated, f"fell at step {step}"
-    assert truncated and info["base_position"][2] > 0.9
+    assert truncated and info["base_position"][2] > height
+
+
+def test_spot_uses_isaac_lab_velocity_terms_and_air_time():
+    env = gym.make(SPOT).unwrapped
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(12))
+    assert set(info["reward_terms"]) == set(ISAAC_LAB_QUADRUPED_COEFFICIENTS)
+    assert rewards.feet_air_time(np.array([0.0, 0.7, 0.0, 0.2]), np.array([0.5, 0.0])) == pytest.approx(0.2 - 0.3)
+    assert rewards.feet_air_time(np.array([0.0, 0.7, 0.0, 0.2]), np.array([0.05, 0.0])) == 0.0
+    env.last_contacts[:] = False  # all feet were in the air for 0.3 s; those in contact now have landed
+    env.air_time[:] = 0.3
+    contacts = env._foot_contacts().astype(bool)
+    assert contacts.any()
+    env._update_air_time()
+    np.testing.assert_allclose(env.landing_air_time, np.where(contacts, 0.3 + env.dt, 0.0))
+    np.testing.assert_allclose(env.air_time, np.where(contacts, 0.0, 0.3 + env.dt))
 
 
 def test_g1_layout_and_conventions():
@@ -99,11 +117,11 @@ def test_g1_commands_and_info():
     with pytest.raises(ValueError, match="NaN"):
         env.step(np.full(29, np.nan))
     with pytest.raises(ValueError, match="unknown robot"):
-        HumanoidVelocityEnv(robot="Atlas")
+        LeggedVelocityEnv(robot="Atlas")
 
 
 def test_g1_tracking_reward_rises_when_base_moves_with_command():
-    env = HumanoidVelocityEnv(resample_commands=False)
+    env = LeggedVelocityEnv(resample_commands=False)
     env.reset(seed=0)
     env.set_command(0.8, 0.0, 0.0)
     qvel = np.zeros(env.model.nv)
@@ -137,7 +155,7 @@ def test_reward_terms_match_their_formulas():
 
 
 def test_g1_weighted_terms_use_paper_coefficients_and_dt():
-    env = HumanoidVelocityEnv(resample_commands=False)
+    env = LeggedVelocityEnv(resample_commands=False)
     env.reset(seed=1)
     action = np.full(29, 0.1)
     _, reward, _, _, info = env.step(action)

@@ -200,3 +200,27 @@ sgpo_envs/Lift-Cube-Franka-v0:  # table column "Franka Arm"
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.005
+
+sgpo_envs/Velocity-Flat-Spot-v0:  # table column "Anymal-D" (Spot stands in for ANYmal-D)
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 3
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 3e-4
+  clip_range: 0.2
+  ent_coef: 0.005
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128, 128], vf=[128, 128, 128]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.005

@@ -4,13 +4,13 @@ from gymnasium.envs.registration import register
 
 register(
     id="sgpo_envs/Velocity-Flat-G1-v0",
-    entry_point="sgpo_envs.tasks.humanoid_velocity:HumanoidVelocityEnv",
+    entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv",
     max_episode_steps=1000,  # 20 s at 50 Hz
 )
 
 register(
     id="sgpo_envs/Velocity-Flat-H1-v0",
-    entry_point="sgpo_envs.tasks.humanoid_velocity:HumanoidVelocityEnv",
+    entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv",
     kwargs={"robot": "H1"},
     max_episode_steps=1000,
 )
@@ -19,4 +19,11 @@ register(
     id="sgpo_envs/Lift-Cube-Franka-v0",
     entry_point="sgpo_envs.tasks.franka_lift:FrankaLiftEnv",
     max_episode_steps=250,  # 5 s at 50 Hz, Isaac Lab's episode length
+)
+
+register(
+    id="sgpo_envs/Velocity-Flat-Spot-v0",  # stands in for the paper's ANYmal-D
+    entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv",
+    kwargs={"robot": "Spot"},
+    max_episode_steps=1000,
 )

@@ -73,6 +73,14 @@ def feet_clearance(foot_height: np.ndarray, foot_velocity_xy: np.ndarray, target
     return float(np.exp(-(((foot_height - target) ** 2) @ weights) / scale))
 
 
+def feet_air_time(landing_air_time: np.ndarray, command_xy: np.ndarray, threshold: float = 0.5) -> float:
+    """Isaac Lab's feet_air_time: sum_i (t_air_i - 0.5) * 1[foot i lands now], when ||v_cmd_xy|| > 0.1."""
+    if float(command_xy @ command_xy) <= 0.01:
+        return 0.0
+    landed = landing_air_time > 0.0
+    return float(((landing_air_time - threshold) * landed).sum())
+
+
 def undesired_contacts(contact_forces: np.ndarray, threshold: float = 1.0) -> float:
     """sum_j 1[F_j > 1] over the non-ankle bodies' contact-force magnitudes."""
     return float((contact_forces > threshold).sum())

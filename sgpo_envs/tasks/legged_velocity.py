@@ -1,4 +1,4 @@
-"""Humanoid velocity tracking on MuJoCo (the paper's Unitree G1 task; H1), Gymnasium MujocoEnv conventions.
+"""Legged velocity tracking on MuJoCo (the paper's Unitree G1 task; H1; Spot for ANYmal-D), Gymnasium MujocoEnv conventions.
 
 Policy at 50 Hz: the action a (one entry per actuated joint, in [-action_bound, action_bound]) sets
 joint-position targets q_default + action_scale * a, tracked by the model's position actuators (PD:
@@ -16,11 +16,12 @@ Observation (float32), in this order:
     joint velocities                                  n_joints
     previous action                                   n_joints
     gait phase (cos, sin) per foot                    4
-G1: 29 joints -> 103 dims; H1: 19 joints -> 73 dims (the paper's Isaac Lab versions differ in the
-terms their sensors give).
+G1: 29 joints -> 103 dims; H1: 19 joints -> 73 dims; Spot: 12 joints and 4 feet -> 56 dims (the
+paper's Isaac Lab versions differ in the terms their sensors give).
 
-Reward: the weighted sum of the paper's 19 terms (table "Reward terms, formulae, and coefficients"),
-each scaled by the policy step dt as Isaac Lab does; ``info["reward_terms"]`` holds every weighted term.
+Reward: the weighted sum of the robot's terms (humanoids: the paper's 19 terms, table "Reward terms,
+formulae, and coefficients"; quadrupeds: Isaac Lab's velocity-task terms), each scaled by the policy
+step dt as Isaac Lab does; ``info["reward_terms"]`` holds every weighted term.
 """
 
 from dataclasses import dataclass, field
@@ -33,7 +34,7 @@ from gymnasium import spaces
 from gymnasium.envs.mujoco import MujocoEnv
 
 from sgpo_envs.tasks import rewards
-from sgpo_envs.tasks.assets import playground_humanoid_scene
+from sgpo_envs.tasks.assets import PLAYGROUND_LOCOMOTION, asset_file, playground_humanoid_scene
 
 # The paper's table: term -> coefficient (G1).
 G1_REWARD_COEFFICIENTS = {
@@ -60,7 +61,7 @@ G1_REWARD_COEFFICIENTS = {
 
 
 @dataclass(frozen=True)
-class HumanoidSpec:
+class LeggedSpec:
     """Everything robot-specific of a humanoid velocity task, in one place per robot."""
 
     name: str
@@ -77,7 +78,7 @@ class HumanoidSpec:
     gyro_sensor: str
     local_velocity_sensor: str
     joint_groups: dict[str, tuple[str, ...]]  # group -> substrings of joint names
-    undesired_contact_geoms: tuple[str, ...]
+    undesired_contact_geoms: tuple[str, ...] | None  # None: every colliding robot geom except the feet
     target_height: float
     foot_clearance: float
     gait_frequency: float  # Hz
@@ -88,7 +89,7 @@ class HumanoidSpec:
     reward_coefficients: dict[str, float] = field(default_factory=dict)
 
 
-def g1_flat_spec() -> HumanoidSpec:
+def g1_flat_spec() -> LeggedSpec:
     """Unitree G1 (29 joints), MuJoCo Menagerie model as MuJoCo Playground's feet-only flat scene.
 
     Sources: the scene's "knees_bent" keyframe and position actuators (kp 75 hips/knees/waist and
@@ -97,7 +98,7 @@ def g1_flat_spec() -> HumanoidSpec:
     gait frequency; Isaac Lab's action scale 0.5; the paper for target height 0.78, clearance 0.1
     and the reward coefficients.
     """
-    return HumanoidSpec(
+    return LeggedSpec(
         name="G1",
         scene=playground_humanoid_scene("g1", "scene_mjx_feetonly_flat_terrain.xml"),
         keyframe="knees_bent",
@@ -124,7 +125,7 @@ def g1_flat_spec() -> HumanoidSpec:
     )
 
 
-def h1_flat_spec() -> HumanoidSpec:
+def h1_flat_spec() -> LeggedSpec:
     """Unitree H1 (19 joints), MuJoCo Menagerie model as MuJoCo Playground's feet-only flat scene.
 
     Sources: the scene's "home" keyframe and position actuators (kp 800 legs, 400 torso and arms) and
@@ -132,7 +133,7 @@ def h1_flat_spec() -> HumanoidSpec:
     humanoid reward table), with H1's standing base height 0.98 from the keyframe; Isaac Lab's action
     scale 0.5; command ranges and gait as for G1.
     """
-    return HumanoidSpec(
+    return LeggedSpec(
         name="H1",
         scene=playground_humanoid_scene("h1", "scene_mjx_feetonly.xml"),
         keyframe="home",
@@ -162,13 +163,64 @@ def h1_flat_spec() -> HumanoidSpec:
     )
 
 
-ROBOTS = {"G1": g1_flat_spec, "H1": h1_flat_spec}
+# Isaac Lab's locomotion velocity terms (LocomotionVelocityRoughEnvCfg with the flat-terrain overrides of
+# its ANYmal-D flat task: flat_orientation -5.0, feet_air_time 0.25; dof_pos_limits weight 0 left out).
+ISAAC_LAB_QUADRUPED_COEFFICIENTS = {
+    "track_lin_vel_xy": 1.0,
+    "track_ang_vel_z": 0.5,
+    "base_linear_velocity": -2.0,
+    "base_angular_velocity": -0.05,
+    "joint_torques": -1e-5,
+    "joint_acc": -2.5e-7,
+    "action_rate": -0.01,
+    "feet_air_time": 0.25,
+    "undesired_contacts": -1.0,
+    "flat_orientation": -5.0,
+}
 
 
-class HumanoidVelocityEnv(MujocoEnv):
-    """Velocity tracking for a humanoid described by a :class:`HumanoidSpec`.
+def spot_flat_spec() -> LeggedSpec:
+    """Boston Dynamics Spot (12 joints) standing in for the paper's ANYmal-D, on flat ground.
 
-    :param robot: a name in ``ROBOTS`` ("G1", "H1") or a :class:`HumanoidSpec`
+    Sources: MuJoCo Menagerie's model in MuJoCo Playground's flat scene ("home" keyframe, position
+    actuators kp 400, timestep 0.004 s); Isaac Lab's Spot action scale 0.2; Isaac Lab's ANYmal-D
+    flat velocity rewards (ISAAC_LAB_QUADRUPED_COEFFICIENTS) and command ranges (+/-1 m/s, +/-1 rad/s);
+    undesired contacts on every robot geom but the feet; trot phase offsets for the phase observation.
+    """
+    return LeggedSpec(
+        name="Spot",
+        scene=asset_file("envpool_assets_mujoco_large", f"{PLAYGROUND_LOCOMOTION}/spot/xmls/scene_mjx_flat_terrain.xml"),
+        keyframe="home",
+        physics_dt=0.004,
+        frame_skip=5,
+        action_scale=0.2,
+        action_bound=2.0,
+        base_body="body",
+        feet_sites=("FL", "FR", "HL", "HR"),
+        foot_contact_sensors=(("FL_floor_found",), ("FR_floor_found",), ("HL_floor_found",), ("HR_floor_found",)),
+        foot_velocity_sensors=("FL_global_linvel", "FR_global_linvel", "HL_global_linvel", "HR_global_linvel"),
+        gyro_sensor="gyro",
+        local_velocity_sensor="local_linvel",
+        joint_groups={},
+        undesired_contact_geoms=None,
+        target_height=0.44,
+        foot_clearance=0.1,
+        gait_frequency=1.25,
+        gait_offsets=(0.0, 0.5, 0.5, 0.0),
+        command_ranges=((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0)),
+        command_resample_s=10.0,
+        termination_height=0.2,
+        reward_coefficients=dict(ISAAC_LAB_QUADRUPED_COEFFICIENTS),
+    )
+
+
+ROBOTS = {"G1": g1_flat_spec, "H1": h1_flat_spec, "Spot": spot_flat_spec}
+
+
+class LeggedVelocityEnv(MujocoEnv):
+    """Velocity tracking for a humanoid described by a :class:`LeggedSpec`.
+
+    :param robot: a name in ``ROBOTS`` ("G1", "H1") or a :class:`LeggedSpec`
     :param resample_commands: resample commands every ``command_resample_s``; False holds them
         fixed (set them with ``set_command`` or ``reset(options={"command": (vx, vy, wz)})``)
     :param render_mode: ``"rgb_array"`` works headless with ``MUJOCO_GL=egl``
@@ -176,9 +228,9 @@ class HumanoidVelocityEnv(MujocoEnv):
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}
 
-    def __init__(self, robot: "str | HumanoidSpec" = "G1", resample_commands: bool = True, render_mode: str | None = None, **kwargs: Any):
+    def __init__(self, robot: "str | LeggedSpec" = "G1", resample_commands: bool = True, render_mode: str | None = None, **kwargs: Any):
         if isinstance(robot, str) and robot not in ROBOTS:
-            raise ValueError(f"unknown robot {robot!r}; choose one of {sorted(ROBOTS)} or pass a HumanoidSpec")
+            raise ValueError(f"unknown robot {robot!r}; choose one of {sorted(ROBOTS)} or pass a LeggedSpec")
         self.robot = ROBOTS[robot]() if isinstance(robot, str) else robot
         self.resample_commands = resample_commands
         super().__init__(
@@ -207,9 +259,15 @@ class HumanoidVelocityEnv(MujocoEnv):
         self.sensor_slices = {
             model.sensor(i).name: slice(model.sensor_adr[i], model.sensor_adr[i] + model.sensor_dim[i]) for i in range(model.nsensor)
         }
+        contact_sensors = [[self.sensor_slices[name].start for name in foot] for foot in self.robot.foot_contact_sensors]
+        self.contact_index = np.concatenate(contact_sensors)
+        self.contact_starts = np.cumsum([0] + [len(foot) for foot in contact_sensors[:-1]])
+        self.foot_velocity_index = np.concatenate(
+            [np.arange(self.sensor_slices[name].start, self.sensor_slices[name].start + 2) for name in self.robot.foot_velocity_sensors]
+        )
         self.base_id = model.body(self.robot.base_body).id
         self.feet_site_ids = np.array([model.site(name).id for name in self.robot.feet_sites])
-        self.undesired_geom_ids = {model.geom(name).id for name in self.robot.undesired_contact_geoms}
+        self.undesired_geom_ids = self._undesired_geoms()
         self.gait_offsets = np.array(self.robot.gait_offsets)
         self.command_low = np.array([r[0] for r in self.robot.command_ranges])
         self.command_high = np.array([r[1] for r in self.robot.command_ranges])
@@ -221,6 +279,20 @@ class HumanoidVelocityEnv(MujocoEnv):
         self.last_action = np.zeros(self.n_joints)
         self.phase = 0.0
         self.elapsed = 0.0
+        self._reset_air_time()
+
+    def _reset_air_time(self) -> None:
+        n_feet = len(self.robot.feet_sites)
+        self.air_time, self.landing_air_time = np.zeros(n_feet), np.zeros(n_feet)
+        self.last_contacts = np.ones(n_feet, dtype=bool)
+
+    def _undesired_geoms(self) -> set[int]:
+        """The spec's named geoms, or (None) every colliding robot geom that is not a foot."""
+        model = self.model
+        if self.robot.undesired_contact_geoms is not None:
+            return {model.geom(name).id for name in self.robot.undesired_contact_geoms}
+        feet = {model.geom(name).id for name in self.robot.feet_sites}
+        return {g for g in range(model.ngeom) if model.geom_bodyid[g] != 0 and g not in feet and (model.geom_contype[g] or model.geom_conaffinity[g])}
 
     def _initialize_simulation(self):
         model, data = super()._initialize_simulation()
@@ -253,10 +325,11 @@ class HumanoidVelocityEnv(MujocoEnv):
         return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
 
     def _foot_contacts(self) -> np.ndarray:
-        return np.array([float(any(self._sensor(name)[0] > 0 for name in foot)) for foot in self.robot.foot_contact_sensors])
+        found = (self.data.sensordata[self.contact_index] > 0).astype(np.float64)
+        return np.maximum.reduceat(found, self.contact_starts)
 
     def _foot_velocity_xy(self) -> np.ndarray:
-        return np.stack([self._sensor(name)[:2] for name in self.robot.foot_velocity_sensors])
+        return self.data.sensordata[self.foot_velocity_index].reshape(-1, 2)
 
     def _undesired_contact_forces(self) -> np.ndarray:
         forces, wrench = [], np.zeros(6)
@@ -284,35 +357,48 @@ class HumanoidVelocityEnv(MujocoEnv):
         ).astype(np.float32)
 
     def reward_terms(self, action: np.ndarray) -> dict[str, float]:
-        """The unweighted value of every reward term in the current state (after a step with ``action``)."""
+        """The unweighted value of each of the robot's reward terms in the current state (after a step with ``action``)."""
         q = self.data.qpos[self.qpos_index]
         joint_velocity = self.data.qvel[self.qvel_index]
         gyro = self._sensor(self.robot.gyro_sensor)
         velocity = self._sensor(self.robot.local_velocity_sensor)
         foot_velocity = self._foot_velocity_xy()
         contacts = self._foot_contacts()
-        deviation = {group: rewards.l1_deviation(q[idx], self.default_joint_pos[idx]) for group, idx in self.joint_groups.items()}
-        return {
-            "track_lin_vel_xy": rewards.track_lin_vel_xy(self.command[:2], velocity[:2]),
-            "track_ang_vel_z": rewards.track_ang_vel_z(self.command[2], gyro[2]),
-            "alive": 1.0,
-            "base_linear_velocity": rewards.squared_norm(velocity[2:3]),
-            "base_angular_velocity": rewards.squared_norm(gyro[:2]),
-            "joint_vel": rewards.squared_norm(joint_velocity),
-            "joint_acc": rewards.squared_norm(self.data.qacc[self.qvel_index]),
-            "action_rate": rewards.squared_norm(action - self.last_action),
-            "dof_pos_limits": rewards.dof_pos_limits(q, self.joint_lower, self.joint_upper),
-            "energy": rewards.energy(self.data.actuator_force, joint_velocity),
-            "joint_deviation_arms": deviation["arms"],
-            "joint_deviation_waists": deviation["waists"],
-            "joint_deviation_legs": deviation["legs"],
-            "flat_orientation": rewards.squared_norm(self._projected_gravity()[:2]),
-            "base_height": rewards.base_height(float(self.data.xpos[self.base_id][2]), self.robot.target_height),
-            "gait": rewards.gait(contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
-            "feet_slide": rewards.feet_slide(contacts, foot_velocity),
-            "feet_clearance": rewards.feet_clearance(self.data.site_xpos[self.feet_site_ids][:, 2], foot_velocity, self.robot.foot_clearance),
-            "undesired_contacts": rewards.undesired_contacts(self._undesired_contact_forces()),
+        group = self.joint_groups
+        terms = {  # evaluated lazily: each robot uses its own subset (its reward_coefficients)
+            "track_lin_vel_xy": lambda: rewards.track_lin_vel_xy(self.command[:2], velocity[:2]),
+            "track_ang_vel_z": lambda: rewards.track_ang_vel_z(self.command[2], gyro[2]),
+            "alive": lambda: 1.0,
+            "base_linear_velocity": lambda: rewards.squared_norm(velocity[2:3]),
+            "base_angular_velocity": lambda: rewards.squared_norm(gyro[:2]),
+            "joint_vel": lambda: rewards.squared_norm(joint_velocity),
+            "joint_acc": lambda: rewards.squared_norm(self.data.qacc[self.qvel_index]),
+            "joint_torques": lambda: rewards.squared_norm(self.data.actuator_force),
+            "action_rate": lambda: rewards.squared_norm(action - self.last_action),
+            "dof_pos_limits": lambda: rewards.dof_pos_limits(q, self.joint_lower, self.joint_upper),
+            "energy": lambda: rewards.energy(self.data.actuator_force, joint_velocity),
+            "joint_deviation_arms": lambda: rewards.l1_deviation(q[group["arms"]], self.default_joint_pos[group["arms"]]),
+            "joint_deviation_waists": lambda: rewards.l1_deviation(q[group["waists"]], self.default_joint_pos[group["waists"]]),
+            "joint_deviation_legs": lambda: rewards.l1_deviation(q[group["legs"]], self.default_joint_pos[group["legs"]]),
+            "flat_orientation": lambda: rewards.squared_norm(self._projected_gravity()[:2]),
+            "base_height": lambda: rewards.base_height(float(self.data.xpos[self.base_id][2]), self.robot.target_height),
+            "gait": lambda: rewards.gait(contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
+            "feet_slide": lambda: rewards.feet_slide(contacts, foot_velocity),
+            "feet_clearance": lambda: rewards.feet_clearance(
+                self.data.site_xpos[self.feet_site_ids][:, 2], foot_velocity, self.robot.foot_clearance
+            ),
+            "feet_air_time": lambda: rewards.feet_air_time(self.landing_air_time, self.command[:2]),
+            "undesired_contacts": lambda: rewards.undesired_contacts(self._undesired_contact_forces()),
         }
+        return {name: terms[name]() for name in self.robot.reward_coefficients}
+
+    def _update_air_time(self) -> None:
+        """Per-foot time in the air; ``landing_air_time`` holds it for feet touching down this step (else 0)."""
+        contacts = self._foot_contacts().astype(bool)
+        self.air_time += self.dt
+        self.landing_air_time = np.where(contacts & ~self.last_contacts, self.air_time, 0.0)
+        self.air_time[contacts] = 0.0
+        self.last_contacts = contacts
 
     def _fallen(self) -> bool:
         return bool(self.data.xpos[self.base_id][2] < self.robot.termination_height or self._projected_gravity()[2] > -0.5)
@@ -335,6 +421,7 @@ class HumanoidVelocityEnv(MujocoEnv):
         dt = self.dt
         self.elapsed += dt
         self.phase = (self.phase + self.robot.gait_frequency * dt) % 1.0
+        self._update_air_time()
 
         terms = self.reward_terms(action)
         coefficients = self.robot.reward_coefficients
@@ -365,6 +452,7 @@ class HumanoidVelocityEnv(MujocoEnv):
         self.data.ctrl[:] = self.default_joint_pos
         self.last_action = np.zeros(self.n_joints)
         self.phase, self.elapsed = 0.0, 0.0
+        self._reset_air_time()
         if self.resample_commands:
             self._sample_command()
         return self._get_obs()
