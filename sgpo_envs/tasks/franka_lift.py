@@ -24,6 +24,7 @@ from gymnasium import spaces
 from gymnasium.envs.mujoco import MujocoEnv
 
 from sgpo_envs.tasks import rewards
+from sgpo_envs.tasks.actions import checked_action
 from sgpo_envs.tasks.assets import playground_manipulation_scene
 
 LIFT_REWARD_COEFFICIENTS = {
@@ -106,12 +107,7 @@ class FrankaLiftEnv(MujocoEnv):
         }
 
     def step(self, action: np.ndarray):
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError("action contains NaN or inf")
-        action = np.clip(action, -1.0, 1.0)
+        action = checked_action(action, self.action_space)
         gripper = GRIPPER_OPEN if action[-1] > 0 else GRIPPER_CLOSED
         self.do_simulation(np.append(self.default_arm + ACTION_SCALE * action[:ARM_JOINTS], gripper), self.frame_skip)
         dt = self.dt

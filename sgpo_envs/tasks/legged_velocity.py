@@ -24,7 +24,7 @@ formulae, and coefficients"; quadrupeds: Isaac Lab's velocity-task terms), each 
 step dt as Isaac Lab does; ``info["reward_terms"]`` holds every weighted term.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +34,7 @@ from gymnasium import spaces
 from gymnasium.envs.mujoco import MujocoEnv
 
 from sgpo_envs.tasks import rewards
+from sgpo_envs.tasks.actions import checked_action
 from sgpo_envs.tasks.assets import PLAYGROUND_LOCOMOTION, asset_file, playground_humanoid_scene
 
 # The paper's table: term -> coefficient (G1).
@@ -130,36 +131,24 @@ def h1_flat_spec() -> LeggedSpec:
 
     Sources: the scene's "home" keyframe and position actuators (kp 800 legs, 400 torso and arms) and
     timestep 0.004 s; the same 19 humanoid reward terms and coefficients as G1 (the paper's only
-    humanoid reward table), with H1's standing base height 0.98 from the keyframe; Isaac Lab's action
-    scale 0.5; command ranges and gait as for G1.
+    humanoid reward table), with H1's standing base height 0.98 from the keyframe; everything else
+    (timing, action scale 0.5, command ranges, gait) as for G1.
     """
-    return LeggedSpec(
+    return replace(
+        g1_flat_spec(),
         name="H1",
         scene=playground_humanoid_scene("h1", "scene_mjx_feetonly.xml"),
         keyframe="home",
-        physics_dt=0.004,
-        frame_skip=5,
-        action_scale=0.5,
-        action_bound=2.0,
-        base_body="pelvis",
-        feet_sites=("left_foot", "right_foot"),
         foot_contact_sensors=(
             ("left_foot1_floor_found", "left_foot2_floor_found", "left_foot3_floor_found"),
             ("right_foot1_floor_found", "right_foot2_floor_found", "right_foot3_floor_found"),
         ),
-        foot_velocity_sensors=("left_foot_global_linvel", "right_foot_global_linvel"),
         gyro_sensor="gyro",
         local_velocity_sensor="local_linvel",
         joint_groups={"legs": ("hip", "knee", "ankle"), "waists": ("torso",), "arms": ("shoulder", "elbow")},
         undesired_contact_geoms=("head", "torso", "hip", "left_shoulder", "right_shoulder"),
         target_height=0.98,
-        foot_clearance=0.1,
-        gait_frequency=1.25,
-        gait_offsets=(0.0, 0.5),
-        command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
-        command_resample_s=10.0,
         termination_height=0.5,
-        reward_coefficients=dict(G1_REWARD_COEFFICIENTS),
     )
 
 
@@ -411,12 +400,7 @@ class LeggedVelocityEnv(MujocoEnv):
         return bool(diverged)
 
     def step(self, action: np.ndarray):
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        if not np.all(np.isfinite(action)):
-            raise ValueError("action contains NaN or inf")
-        action = np.clip(action, self.action_space.low, self.action_space.high)
+        action = checked_action(action, self.action_space)
         self.do_simulation(self.default_joint_pos + self.robot.action_scale * action, self.frame_skip)
         dt = self.dt
         self.elapsed += dt
