@@ -18,7 +18,7 @@ import torch as th
 from sgpo_sb3.zoo.configs import config_path, env_config, register_algorithms
 from sgpo_sb3.zoo.evaluation import format_table, run_episodes, verdict, write_results
 from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
-from sgpo_sb3.zoo.steering import controller_from_steer_run, saved_latent_wrapper, wrappers_with_base
+from sgpo_sb3.zoo.steering import controller_from_steer_run, wrappers_with_base
 
 # The README's main job: a MuJoCo task whose two stages and evaluation fit in about 4 minutes on 2 cores.
 DEFAULT_ENV = "Hopper-v5"
@@ -97,9 +97,12 @@ def steer(env_id: str, base_run: Path, rest: list[str], resume: Path | None = No
     return zoo_train("steergenpo", env_id, rest, resume=resume, extra_params=[f"vec_env_wrapper:{wrappers!r}"])
 
 
-def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Path | None = None) -> dict:
-    """Figures of the three latent rules on one frozen generator (and of a PPO run), printed and written."""
-    controller = controller_from_steer_run(steer_run, env_id)
+def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Path | None = None, loaded=None) -> dict:
+    """Figures of the three latent rules on one frozen generator (and of a PPO run), printed and written.
+
+    ``loaded``: the (controller, wrapper arguments) of ``controller_from_steer_run``, if already loaded.
+    """
+    controller, wrapper = loaded if loaded is not None else controller_from_steer_run(steer_run, env_id)
     results = {}
     threads = th.get_num_threads()
     th.set_num_threads(1)  # single-observation inference: more threads only add synchronisation
@@ -111,8 +114,8 @@ def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Pa
             results["ppo"] = _evaluate_ppo(Path(ppo_run), env_id, episodes, seed)
     finally:
         th.set_num_threads(threads)
-    base = saved_latent_wrapper(steer_run, env_id)["base"]
-    print(format_table(results, f"{env_id}: {episodes} episodes per rule (seeds {seed}..{seed + episodes - 1}), frozen generator {base}"))
+    title = f"{env_id}: {episodes} episodes per rule (seeds {seed}..{seed + episodes - 1}), frozen generator {wrapper['base']}"
+    print(format_table(results, title))
     for line in verdict(results):
         print(line)
     json_path, csv_path = write_results(results, Path(steer_run))
@@ -123,14 +126,14 @@ def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Pa
 def _evaluate_ppo(run: Path, env_id: str, episodes: int, seed: int) -> dict:
     from stable_baselines3 import PPO
 
-    from sgpo_sb3.common.normalization import ObservationNormalizer
+    from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
 
     model_path = run_model(run, env_id)
     model = PPO.load(model_path, device="cpu")
     normalizer = ObservationNormalizer.from_vecnormalize(run_vecnormalize(run, env_id, model_path))
 
     def controller(obs):
-        return model.predict(normalizer(obs) if normalizer is not None else obs, deterministic=True)[0]
+        return model.predict(normalize_observation(normalizer, obs), deterministic=True)[0]
 
     return run_episodes(controller, env_id, episodes, seed)
 
@@ -140,11 +143,11 @@ def pipeline(args: argparse.Namespace) -> dict:
     common = ["--seed", str(args.seed), "-f", str(args.log_folder), *(["--no-progress"] if args.no_progress else [])]
     base_run = zoo_train("genpo", args.env, [*common, "-n", str(args.n_timesteps)])
     steer_run = steer(args.env, base_run, [*common, "-n", str(args.steer_timesteps)])
-    controller = controller_from_steer_run(steer_run, args.env)
+    loaded = controller_from_steer_run(steer_run, args.env)
     bundle = steer_run / "steergenpo.zip"
-    controller.save(bundle)
+    loaded[0].save(bundle)
     print(f"SteerGenPO bundle: {bundle}")
-    return evaluate(args.env, steer_run, args.episodes, args.eval_seed)
+    return evaluate(args.env, steer_run, args.episodes, args.eval_seed, loaded=loaded)
 
 
 def _passthrough(module: str, rest: list[str]) -> None:

@@ -29,10 +29,11 @@ class ObservationNormalizer:
         return normalized.astype(np.float32)
 
     @classmethod
-    def from_vecnormalize(cls, source: "VecNormalize | str | Path | None") -> "ObservationNormalizer | None":
-        """Statistics of a VecNormalize (object or ``vecnormalize.pkl`` path); None when it does not normalise observations."""
-        if source is None:
-            return None
+    def from_vecnormalize(cls, source: "ObservationNormalizer | VecNormalize | str | Path | None") -> "ObservationNormalizer | None":
+        """Statistics of a VecNormalize (object or ``vecnormalize.pkl`` path); None when there are none or it
+        does not normalise observations. An ObservationNormalizer is returned as it is."""
+        if source is None or isinstance(source, ObservationNormalizer):
+            return source
         if isinstance(source, (str, Path)):
             source = load_vecnormalize_statistics(Path(source))
         if not isinstance(source, VecNormalize):
@@ -50,6 +51,11 @@ class ObservationNormalizer:
     @classmethod
     def from_arrays(cls, arrays) -> "ObservationNormalizer":
         return cls(np.array(arrays["mean"]), np.array(arrays["var"]), float(arrays["clip_obs"]), float(arrays["epsilon"]))
+
+
+def normalize_observation(normalizer: ObservationNormalizer | None, obs: np.ndarray) -> np.ndarray:
+    """``normalizer(obs)``, or ``obs`` unchanged when there is no normaliser."""
+    return obs if normalizer is None else normalizer(obs)
 
 
 def load_vecnormalize_statistics(path: Path) -> VecNormalize:

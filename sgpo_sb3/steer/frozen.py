@@ -11,7 +11,7 @@ from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sgpo_sb3.common.flow.policies import GenPOPolicy
-from sgpo_sb3.common.normalization import ObservationNormalizer
+from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
 
 BaseSource = BaseAlgorithm | GenPOPolicy | str | Path
 
@@ -87,11 +87,7 @@ class LatentSteering:
         self.policy = load_frozen_genpo(base, device)
         self.latent_penalty = float(latent_penalty)
         self.latent_bound = float(latent_bound)
-        self.normalizer = (
-            base_normalization
-            if isinstance(base_normalization, ObservationNormalizer) or base_normalization is None
-            else ObservationNormalizer.from_vecnormalize(base_normalization)
-        )
+        self.normalizer = ObservationNormalizer.from_vecnormalize(base_normalization)
         self.latent_dim = self.policy.latent_dim
         self.latent_space = spaces.Box(-self.latent_bound, self.latent_bound, shape=(self.latent_dim,), dtype=np.float32)
 
@@ -114,8 +110,7 @@ class LatentSteering:
 
     def generator_input(self, obs: np.ndarray) -> th.Tensor:
         """Raw observations (n, *obs_shape) -> the frozen policy's (normalised) input tensor."""
-        if self.normalizer is not None:
-            obs = self.normalizer(obs)
+        obs = normalize_observation(self.normalizer, obs)
         return th.as_tensor(np.asarray(obs, dtype=np.float32), device=self.policy.device)
 
     @th.no_grad()

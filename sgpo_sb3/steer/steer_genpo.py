@@ -15,7 +15,7 @@ from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sgpo_sb3.common.flow.policies import GenPOPolicy
-from sgpo_sb3.common.normalization import ObservationNormalizer
+from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
 from sgpo_sb3.steer.frozen import BaseSource, LatentSteering, check_same_space
 
 LatentMode = Literal["steer", "zero", "random"]
@@ -23,10 +23,6 @@ LATENT_MODES = ("steer", "zero", "random")
 BUNDLE_FORMAT = "sgpo-steergenpo-bundle"
 BUNDLE_VERSION = 1
 NormalizationSource = VecNormalize | ObservationNormalizer | str | Path | None
-
-
-def _normalizer(source: NormalizationSource) -> ObservationNormalizer | None:
-    return source if isinstance(source, ObservationNormalizer) or source is None else ObservationNormalizer.from_vecnormalize(source)
 
 
 def _load_latent_policy(latent: BaseAlgorithm | ActorCriticPolicy | str | Path, device: th.device) -> ActorCriticPolicy:
@@ -80,10 +76,10 @@ class SteerGenPO:
         self.latent_policy = _load_latent_policy(latent, self.device)
         if latent_bound is None:
             latent_bound = float(np.max(self.latent_policy.action_space.high))
-        self.generator = LatentSteering(base, 0.0, latent_bound, _normalizer(base_normalization), self.device)
+        self.generator = LatentSteering(base, 0.0, latent_bound, base_normalization, self.device)
         check_same_space(self.generator.latent_space, self.latent_policy.action_space, "latent action")
         check_same_space(self.generator.policy.observation_space, self.latent_policy.observation_space, "observation")
-        self.latent_normalizer = _normalizer(latent_normalization)
+        self.latent_normalizer = ObservationNormalizer.from_vecnormalize(latent_normalization)
         self.latent_mode = latent_mode  # validated by the setter
         self._latent_std = th.exp(self.latent_policy.log_std).detach()
 
@@ -130,7 +126,7 @@ class SteerGenPO:
             return th.zeros((n, dim), device=self.device)
         if self.latent_mode == "random":
             return th.randn((n, dim), device=self.device)
-        latent_obs = self.latent_normalizer(obs) if self.latent_normalizer is not None else obs
+        latent_obs = normalize_observation(self.latent_normalizer, obs)
         if not np.all(np.isfinite(latent_obs)):
             raise ValueError("observation contains NaN or inf")
         policy = self.latent_policy

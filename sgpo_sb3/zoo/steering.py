@@ -40,12 +40,13 @@ def saved_latent_wrapper(steer_run: Path, env_id: str) -> dict[str, Any]:
     raise ValueError(f"{steer_run} is not a steer run: its config.yml has no {LATENT_WRAPPER}")
 
 
-def controller_from_steer_run(steer_run: Path, env_id: str) -> SteerGenPO:
-    """The SteerGenPO controller of a finished (or checkpointed) steer run: its latent PPO and its frozen base."""
+def controller_from_steer_run(steer_run: Path, env_id: str) -> tuple[SteerGenPO, dict[str, Any]]:
+    """The SteerGenPO controller of a finished (or checkpointed) steer run (its latent PPO and its frozen
+    base), and the latent wrapper's recorded arguments (``base``, ``base_normalization``, ...)."""
     steer_run = Path(steer_run)
     wrapper = saved_latent_wrapper(steer_run, env_id)
     latent_model = run_model(steer_run, env_id)
-    return SteerGenPO(
+    controller = SteerGenPO(
         base=wrapper["base"],
         latent=latent_model,
         base_normalization=wrapper.get("base_normalization"),
@@ -53,3 +54,4 @@ def controller_from_steer_run(steer_run: Path, env_id: str) -> SteerGenPO:
         latent_bound=wrapper.get("latent_bound"),
         device="cpu",
     )
+    return controller, wrapper
