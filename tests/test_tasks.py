@@ -12,7 +12,12 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import sgpo_envs  # noqa: F401
 from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.franka_lift import LIFT_REWARD_COEFFICIENTS, MINIMAL_HEIGHT, FrankaLiftEnv
-from sgpo_envs.tasks.legged_velocity import G1_REWARD_COEFFICIENTS, ISAAC_LAB_QUADRUPED_COEFFICIENTS, LeggedVelocityEnv
+from sgpo_envs.tasks.legged_velocity import (
+    G1_REWARD_COEFFICIENTS,
+    ISAAC_LAB_H1_COEFFICIENTS,
+    ISAAC_LAB_QUADRUPED_COEFFICIENTS,
+    LeggedVelocityEnv,
+)
 
 G1 = "sgpo_envs/Velocity-Flat-G1-v0"
 H1 = "sgpo_envs/Velocity-Flat-H1-v0"
@@ -48,11 +53,40 @@ def test_spot_uses_isaac_lab_velocity_terms_and_air_time():
     assert rewards.feet_air_time(np.array([0.0, 0.7, 0.0, 0.2]), np.array([0.05, 0.0])) == 0.0
     env.last_contacts[:] = False  # all feet were in the air for 0.3 s; those in contact now have landed
     env.air_time[:] = 0.3
+    env.contact_time[:] = 0.1
     contacts = env._foot_contacts().astype(bool)
     assert contacts.any()
     env._update_air_time()
     np.testing.assert_allclose(env.landing_air_time, np.where(contacts, 0.3 + env.dt, 0.0))
     np.testing.assert_allclose(env.air_time, np.where(contacts, 0.0, 0.3 + env.dt))
+    np.testing.assert_allclose(env.contact_time, np.where(contacts, 0.1 + env.dt, 0.0))
+
+
+def test_h1_uses_isaac_lab_h1_terms():
+    env = gym.make(H1, resample_commands=False).unwrapped
+    env.reset(seed=0, options={"command": (0.5, 0.0, 0.0)})
+    _, _, _, _, info = env.step(np.zeros(19))
+    assert set(info["reward_terms"]) == set(ISAAC_LAB_H1_COEFFICIENTS)
+    with pytest.raises(ValueError, match="outside the ranges"):
+        env.set_command(0.5, 0.1, 0.0)  # Isaac Lab's H1 commands have v_y = 0
+    # joint groups by name: hip yaw/roll (not pitch), ankles, torso
+    names = [env.model.joint(j).name for j in env.model.actuator_trnid[:, 0]]
+    assert sorted(names[i] for i in env.joint_groups["hips"]) == sorted(n for n in names if "hip_yaw" in n or "hip_roll" in n)
+    assert [names[i] for i in env.joint_groups["torso"]] == ["torso"]
+    q = env.data.qpos[env.qpos_index].copy()
+    q[env.joint_groups["hips"][0]] += 0.3
+    env.data.qpos[env.qpos_index] = q
+    raw = env.reward_terms(np.zeros(19))
+    assert raw["joint_deviation_hips"] == pytest.approx(np.abs(q - env.default_joint_pos)[env.joint_groups["hips"]].sum())
+    assert env.reward_terms(np.zeros(19), terminated=True)["termination"] == 1.0 and raw["termination"] == 0.0
+    # the heading-frame velocity ignores the base's yaw: turn the base by 90 degrees and move along world +y
+    qpos, qvel = env.data.qpos.copy(), np.zeros(env.model.nv)
+    qpos[3:7] = [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)]
+    qvel[1], qvel[5] = 0.5, 0.3  # world +y; body-frame yaw rate (upright: the world one)
+    env.set_state(qpos, qvel)
+    np.testing.assert_allclose(env._yaw_frame_velocity_xy(), [0.5, 0.0], atol=1e-9)
+    assert env._world_yaw_rate() == pytest.approx(0.3)
+    assert env.reward_terms(np.zeros(19))["track_lin_vel_xy_yaw_frame"] == pytest.approx(1.0)
 
 
 def test_g1_layout_and_conventions():
@@ -152,6 +186,12 @@ def test_reward_terms_match_their_formulas():
     expected = math.exp(-((0.05 - 0.1) ** 2 * math.tanh(1.0) + (0.1 - 0.1) ** 2 * math.tanh(2.0)) / 0.05)
     assert rewards.feet_clearance(np.array([0.05, 0.1]), velocity) == pytest.approx(expected)
     assert rewards.undesired_contacts(np.array([0.5, 1.5, 20.0])) == 2.0
+    # biped air time: single stance only, the smaller in-mode time, capped at the threshold
+    command = np.array([0.5, 0.0])
+    assert rewards.feet_air_time_biped(np.array([0.3, 0.0]), np.array([0.0, 0.2]), np.array([1, 0]), command) == pytest.approx(0.2)
+    assert rewards.feet_air_time_biped(np.array([0.9, 0.0]), np.array([0.0, 0.7]), np.array([1, 0]), command, 0.6) == 0.6
+    assert rewards.feet_air_time_biped(np.array([0.3, 0.3]), np.array([0.0, 0.0]), np.array([1, 1]), command) == 0.0
+    assert rewards.feet_air_time_biped(np.array([0.3, 0.0]), np.array([0.0, 0.2]), np.array([1, 0]), command * 0.1) == 0.0
 
 
 def test_g1_weighted_terms_use_paper_coefficients_and_dt():

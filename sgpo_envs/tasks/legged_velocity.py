@@ -19,9 +19,11 @@ Observation (float32), in this order:
 G1: 29 joints -> 103 dims; H1: 19 joints -> 73 dims; Spot: 12 joints and 4 feet -> 56 dims (the
 paper's Isaac Lab versions differ in the terms their sensors give).
 
-Reward: the weighted sum of the robot's terms (humanoids: the paper's 19 terms, table "Reward terms,
-formulae, and coefficients"; quadrupeds: Isaac Lab's velocity-task terms), each scaled by the policy
-step dt as Isaac Lab does; ``info["reward_terms"]`` holds every weighted term.
+Reward: the weighted sum of the robot's terms (G1: the paper's 19 terms, table "Reward terms,
+formulae, and coefficients"; H1: Isaac Lab's H1 flat terms; quadrupeds: Isaac Lab's velocity-task
+terms), each scaled by the policy step dt as Isaac Lab does; ``info["reward_terms"]`` holds every
+weighted term. Terms named ``joint_deviation_<group>`` and ``dof_pos_limits_<group>`` act on the
+spec's joint group of that name.
 """
 
 from dataclasses import dataclass, field, replace
@@ -88,6 +90,7 @@ class LeggedSpec:
     command_resample_s: float
     termination_height: float
     reward_coefficients: dict[str, float] = field(default_factory=dict)
+    air_time_threshold: float = 0.5  # s, of feet_air_time (quadrupeds) and feet_air_time_biped
 
 
 def g1_flat_spec() -> LeggedSpec:
@@ -126,13 +129,33 @@ def g1_flat_spec() -> LeggedSpec:
     )
 
 
+# Isaac Lab's H1 flat velocity task (H1Rewards with the H1RoughEnvCfg and H1FlatEnvCfg overrides):
+# undesired contacts, v_z and torque penalties off; air time weight 1.0 with threshold 0.6 s.
+ISAAC_LAB_H1_COEFFICIENTS = {
+    "termination": -200.0,
+    "track_lin_vel_xy_yaw_frame": 1.0,
+    "track_ang_vel_z_world": 1.0,
+    "base_angular_velocity": -0.05,
+    "joint_acc": -1.25e-7,
+    "action_rate": -0.005,
+    "feet_air_time_biped": 1.0,
+    "feet_slide": -0.25,
+    "dof_pos_limits_ankles": -1.0,
+    "joint_deviation_hips": -0.2,
+    "joint_deviation_arms": -0.2,
+    "joint_deviation_torso": -0.1,
+    "flat_orientation": -1.0,
+}
+
+
 def h1_flat_spec() -> LeggedSpec:
     """Unitree H1 (19 joints), MuJoCo Menagerie model as MuJoCo Playground's feet-only flat scene.
 
     Sources: the scene's "home" keyframe and position actuators (kp 800 legs, 400 torso and arms) and
-    timestep 0.004 s; the same 19 humanoid reward terms and coefficients as G1 (the paper's only
-    humanoid reward table), with H1's standing base height 0.98 from the keyframe; everything else
-    (timing, action scale 0.5, command ranges, gait) as for G1.
+    timestep 0.004 s; Isaac Lab's H1 flat task for the reward terms (ISAAC_LAB_H1_COEFFICIENTS, the
+    paper benchmarks H1 on Isaac Lab), their joint groups and the command ranges (v_x in [0, 1],
+    v_y = 0, w_z in [-1, 1]); H1's standing base height 0.98 from the keyframe; everything else
+    (timing, action scale 0.5, gait phase) as for G1.
     """
     return replace(
         g1_flat_spec(),
@@ -145,10 +168,13 @@ def h1_flat_spec() -> LeggedSpec:
         ),
         gyro_sensor="gyro",
         local_velocity_sensor="local_linvel",
-        joint_groups={"legs": ("hip", "knee", "ankle"), "waists": ("torso",), "arms": ("shoulder", "elbow")},
+        joint_groups={"hips": ("hip_yaw", "hip_roll"), "arms": ("shoulder", "elbow"), "torso": ("torso",), "ankles": ("ankle",)},
         undesired_contact_geoms=("head", "torso", "hip", "left_shoulder", "right_shoulder"),
         target_height=0.98,
+        command_ranges=((0.0, 1.0), (0.0, 0.0), (-1.0, 1.0)),
         termination_height=0.5,
+        reward_coefficients=dict(ISAAC_LAB_H1_COEFFICIENTS),
+        air_time_threshold=0.6,
     )
 
 
@@ -272,7 +298,7 @@ class LeggedVelocityEnv(MujocoEnv):
 
     def _reset_air_time(self) -> None:
         n_feet = len(self.robot.feet_sites)
-        self.air_time, self.landing_air_time = np.zeros(n_feet), np.zeros(n_feet)
+        self.air_time, self.landing_air_time, self.contact_time = np.zeros(n_feet), np.zeros(n_feet), np.zeros(n_feet)
         self.last_contacts = np.ones(n_feet, dtype=bool)
 
     def _undesired_geoms(self) -> set[int]:
@@ -308,6 +334,17 @@ class LeggedVelocityEnv(MujocoEnv):
     def _projected_gravity(self) -> np.ndarray:
         """R^T (0, 0, -1): minus the last row of the base rotation matrix."""
         return -self.data.xmat[self.base_id][6:9]
+
+    def _yaw_frame_velocity_xy(self) -> np.ndarray:
+        """Base linear velocity in the heading (yaw-only) frame: R_z(-yaw) v_world_xy."""
+        yaw = self._base_yaw()
+        vx, vy = self.data.qvel[0:2]  # a free joint's linear velocity is in the world frame
+        cos, sin = np.cos(yaw), np.sin(yaw)
+        return np.array([cos * vx + sin * vy, -sin * vx + cos * vy])
+
+    def _world_yaw_rate(self) -> float:
+        """World-frame w_z: the last row of the base rotation times the base-frame angular velocity."""
+        return float(self.data.xmat[self.base_id][6:9] @ self.data.qvel[3:6])
 
     def _base_yaw(self) -> float:
         rotation = self.data.xmat[self.base_id].reshape(3, 3)
@@ -345,19 +382,22 @@ class LeggedVelocityEnv(MujocoEnv):
             ]
         ).astype(np.float32)
 
-    def reward_terms(self, action: np.ndarray) -> dict[str, float]:
-        """The unweighted value of each of the robot's reward terms in the current state (after a step with ``action``)."""
+    def reward_terms(self, action: np.ndarray, terminated: bool = False) -> dict[str, float]:
+        """The unweighted value of each of the robot's reward terms in the current state (after a step with ``action``,
+        which ended the episode by a fall when ``terminated``)."""
         q = self.data.qpos[self.qpos_index]
         joint_velocity = self.data.qvel[self.qvel_index]
         gyro = self._sensor(self.robot.gyro_sensor)
         velocity = self._sensor(self.robot.local_velocity_sensor)
         foot_velocity = self._foot_velocity_xy()
         contacts = self._foot_contacts()
-        group = self.joint_groups
         terms = {  # evaluated lazily: each robot uses its own subset (its reward_coefficients)
             "track_lin_vel_xy": lambda: rewards.track_lin_vel_xy(self.command[:2], velocity[:2]),
+            "track_lin_vel_xy_yaw_frame": lambda: rewards.track_lin_vel_xy(self.command[:2], self._yaw_frame_velocity_xy()),
             "track_ang_vel_z": lambda: rewards.track_ang_vel_z(self.command[2], gyro[2]),
+            "track_ang_vel_z_world": lambda: rewards.track_ang_vel_z(self.command[2], self._world_yaw_rate()),
             "alive": lambda: 1.0,
+            "termination": lambda: float(terminated),
             "base_linear_velocity": lambda: rewards.squared_norm(velocity[2:3]),
             "base_angular_velocity": lambda: rewards.squared_norm(gyro[:2]),
             "joint_vel": lambda: rewards.squared_norm(joint_velocity),
@@ -366,9 +406,6 @@ class LeggedVelocityEnv(MujocoEnv):
             "action_rate": lambda: rewards.squared_norm(action - self.last_action),
             "dof_pos_limits": lambda: rewards.dof_pos_limits(q, self.joint_lower, self.joint_upper),
             "energy": lambda: rewards.energy(self.data.actuator_force, joint_velocity),
-            "joint_deviation_arms": lambda: rewards.l1_deviation(q[group["arms"]], self.default_joint_pos[group["arms"]]),
-            "joint_deviation_waists": lambda: rewards.l1_deviation(q[group["waists"]], self.default_joint_pos[group["waists"]]),
-            "joint_deviation_legs": lambda: rewards.l1_deviation(q[group["legs"]], self.default_joint_pos[group["legs"]]),
             "flat_orientation": lambda: rewards.squared_norm(self._projected_gravity()[:2]),
             "base_height": lambda: rewards.base_height(float(self.data.xpos[self.base_id][2]), self.robot.target_height),
             "gait": lambda: rewards.gait(contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
@@ -376,17 +413,26 @@ class LeggedVelocityEnv(MujocoEnv):
             "feet_clearance": lambda: rewards.feet_clearance(
                 self.data.site_xpos[self.feet_site_ids][:, 2], foot_velocity, self.robot.foot_clearance
             ),
-            "feet_air_time": lambda: rewards.feet_air_time(self.landing_air_time, self.command[:2]),
+            "feet_air_time": lambda: rewards.feet_air_time(self.landing_air_time, self.command[:2], self.robot.air_time_threshold),
+            "feet_air_time_biped": lambda: rewards.feet_air_time_biped(
+                self.contact_time, self.air_time, contacts, self.command[:2], self.robot.air_time_threshold
+            ),
             "undesired_contacts": lambda: rewards.undesired_contacts(self._undesired_contact_forces()),
         }
+        for name, index in self.joint_groups.items():  # bind the group now, not when the lambda runs
+            terms[f"joint_deviation_{name}"] = lambda i=index: rewards.l1_deviation(q[i], self.default_joint_pos[i])
+            terms[f"dof_pos_limits_{name}"] = lambda i=index: rewards.dof_pos_limits(q[i], self.joint_lower[i], self.joint_upper[i])
         return {name: terms[name]() for name in self.robot.reward_coefficients}
 
     def _update_air_time(self) -> None:
-        """Per-foot time in the air; ``landing_air_time`` holds it for feet touching down this step (else 0)."""
+        """Per-foot time in the air and in contact; ``landing_air_time`` holds the air time of feet touching
+        down this step (else 0)."""
         contacts = self._foot_contacts().astype(bool)
         self.air_time += self.dt
+        self.contact_time += self.dt
         self.landing_air_time = np.where(contacts & ~self.last_contacts, self.air_time, 0.0)
         self.air_time[contacts] = 0.0
+        self.contact_time[~contacts] = 0.0
         self.last_contacts = contacts
 
     def _fallen(self) -> bool:
@@ -407,12 +453,12 @@ class LeggedVelocityEnv(MujocoEnv):
         self.phase = (self.phase + self.robot.gait_frequency * dt) % 1.0
         self._update_air_time()
 
-        terms = self.reward_terms(action)
+        diverged = self._diverged()
+        terminated = diverged or self._fallen()
+        terms = self.reward_terms(action, terminated)
         coefficients = self.robot.reward_coefficients
         weighted = {name: coefficients[name] * value * dt for name, value in terms.items()}
         self.last_action = action
-        diverged = self._diverged()
-        terminated = diverged or self._fallen()
         info = {**self._info(weighted), "simulation_diverged": diverged}
         if self.resample_commands and self.elapsed >= self.robot.command_resample_s:
             self._sample_command()

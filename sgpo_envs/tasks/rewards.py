@@ -81,6 +81,19 @@ def feet_air_time(landing_air_time: np.ndarray, command_xy: np.ndarray, threshol
     return float(((landing_air_time - threshold) * landed).sum())
 
 
+def feet_air_time_biped(contact_time: np.ndarray, air_time: np.ndarray, contacts: np.ndarray, command_xy: np.ndarray, threshold: float = 0.4) -> float:
+    """Isaac Lab's feet_air_time_positive_biped: min(t_mode_i, threshold) in single stance, else 0.
+
+    t_mode_i is foot i's time in its current mode (contact time if in contact, else air time); the
+    reward is the smaller of the two feet's, only while exactly one foot touches and ||v_cmd_xy|| > 0.1.
+    """
+    in_contact = contacts.astype(bool)
+    if float(command_xy @ command_xy) <= 0.01 or in_contact.sum() != 1:
+        return 0.0
+    in_mode_time = np.where(in_contact, contact_time, air_time)
+    return float(min(in_mode_time.min(), threshold))
+
+
 def undesired_contacts(contact_forces: np.ndarray, threshold: float = 1.0) -> float:
     """sum_j 1[F_j > 1] over the non-ankle bodies' contact-force magnitudes."""
     return float((contact_forces > threshold).sum())
