@@ -12,6 +12,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import sgpo_envs  # noqa: F401
 from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.franka_lift import LIFT_REWARD_COEFFICIENTS, MINIMAL_HEIGHT, FrankaLiftEnv
+from sgpo_envs.tasks.terrain import HeightScanner, RoughTerrain, add_height_field
 from sgpo_envs.tasks.legged_velocity import (
     G1_REWARD_COEFFICIENTS,
     ISAAC_LAB_H1_COEFFICIENTS,
@@ -22,8 +23,10 @@ from sgpo_envs.tasks.legged_velocity import (
 G1 = "sgpo_envs/Velocity-Flat-G1-v0"
 H1 = "sgpo_envs/Velocity-Flat-H1-v0"
 SPOT = "sgpo_envs/Velocity-Flat-Spot-v0"
+H1_ROUGH = "sgpo_envs/Velocity-Rough-H1-v0"
+GO1_ROUGH = "sgpo_envs/Velocity-Rough-Go1-v0"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
-TASKS = [G1, H1, SPOT, LIFT]
+TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, LIFT]
 
 
 @pytest.mark.parametrize("env_id", TASKS)
@@ -32,9 +35,9 @@ def test_env_checkers(env_id):
     sb3_check_env(gym.make(env_id), warn=False)
 
 
-@pytest.mark.parametrize("env_id,obs_dim,n_joints,height", [(H1, 73, 19, 0.9), (SPOT, 56, 12, 0.4)])
+@pytest.mark.parametrize("env_id,obs_dim,n_joints,height", [(H1, 73, 19, 0.9), (H1_ROUGH, 260, 19, 0.9), (SPOT, 56, 12, 0.4)])
 def test_default_pose_stands_a_full_episode(env_id, obs_dim, n_joints, height):
-    """The default pose (a = 0) stands for the whole 20 s episode with zero command (H1, Spot)."""
+    """The default pose (a = 0) stands for the whole 20 s episode with zero command (H1 flat and rough, Spot)."""
     env = gym.make(env_id, resample_commands=False)
     assert env.observation_space.shape == (obs_dim,) and env.action_space.shape == (n_joints,)
     env.reset(seed=0, options={"command": (0.0, 0.0, 0.0)})
@@ -242,3 +245,63 @@ def test_manipulation_reward_formulas():
     assert rewards.lifted(0.05, 0.04) == 1.0 and rewards.lifted(0.03, 0.04) == 0.0
     assert rewards.goal_tracking(0.05, 0.3, std=0.3, minimal_height=0.04) == pytest.approx(1 - math.tanh(1.0))
     assert rewards.goal_tracking(0.03, 0.0, std=0.3, minimal_height=0.04) == 0.0
+
+
+def test_height_scan_matches_mujoco_ray_casts():
+    """The scanner's heights equal MuJoCo's own ray casts on a generated and on a shipped height field."""
+    for env_id in (H1_ROUGH, GO1_ROUGH):
+        env = gym.make(env_id).unwrapped
+        env.reset(seed=0)
+        model, data = env.model, env.data
+        floor = model.geom("floor").id
+        group = np.zeros(6, np.uint8)
+        group[model.geom_group[floor]] = 1
+        half = model.hfield_size[0][:2]
+        points = np.random.default_rng(0).uniform(-half + 0.05, half - 0.05, size=(500, 2))
+        geom = np.zeros(1, np.int32)
+        ray = [10.0 - mujoco.mj_ray(model, data, np.array([x, y, 10.0]), np.array([0.0, 0.0, -1.0]), group, 1, -1, geom) for x, y in points]
+        np.testing.assert_allclose(env.scanner.height_at(points), ray, atol=1e-9)
+        assert np.ptp(ray) > 0.03  # the ground is rough
+
+
+def test_rough_terrain_and_scan_layout():
+    terrain = RoughTerrain(size=4.0, noise_range=(0.02, 0.10), noise_step=0.02, flat_half_size=0.5, seed=3)
+    heights = terrain.heights()
+    assert heights.shape == (41, 41)
+    np.testing.assert_array_equal(heights, RoughTerrain(size=4.0, noise_range=(0.02, 0.10), noise_step=0.02, flat_half_size=0.5, seed=3).heights())
+    assert heights.min() >= 0.02 - 1e-12 and heights.max() <= 0.10 + 1e-12
+    assert np.all(heights[15:26, 15:26] == 0.02)  # the flat start
+    env = gym.make(H1_ROUGH).unwrapped
+    env.reset(seed=0)
+    scanner = env.scanner
+    assert scanner.n_points == 17 * 11  # Isaac Lab's 1.6 m x 1.0 m grid every 0.1 m
+    points = scanner.points(np.array([1.0, 2.0, 0.9]), math.pi / 2)  # facing +y: the grid's length lies along y
+    np.testing.assert_allclose(np.ptp(points, axis=0), [1.0, 1.6], atol=1e-9)
+    base = env.data.xpos[env.base_id]
+    obs = env._get_obs()
+    expected = np.clip(base[2] - scanner.height_at(scanner.points(base, env._base_yaw())) - 0.5, -1.0, 1.0)
+    np.testing.assert_allclose(obs[-187:], expected, rtol=1e-6)
+    spec = mujoco.MjSpec.from_file(str(env.robot.scene))
+    spec.geom("floor").type = mujoco.mjtGeom.mjGEOM_BOX
+    spec.geom("floor").size = [5.0, 5.0, 0.1]
+    with pytest.raises(ValueError, match="plane or a height field"):
+        HeightScanner(spec.compile())
+
+
+def test_rough_episode_truncates_when_the_base_leaves_the_terrain():
+    env = gym.make(GO1_ROUGH).unwrapped
+    env.reset(seed=0)
+    qpos = env.data.qpos.copy()
+    qpos[0] = 10.5  # the shipped height field spans +/-10 m
+    env.set_state(qpos, np.zeros(env.model.nv))
+    _, _, terminated, truncated, info = env.step(np.zeros(12))
+    assert info["out_of_terrain"] and truncated and not terminated
+    assert not env.scanner.contains(np.array([10.5, 0.0])) and env.scanner.contains(np.array([9.0, -9.0]))
+
+
+def test_add_height_field_keeps_floor_sensors():
+    spec = mujoco.MjSpec.from_file(str(gym.make(H1).unwrapped.robot.scene))
+    add_height_field(spec, RoughTerrain(size=2.0, flat_half_size=0.2))
+    model = spec.compile()
+    assert model.geom("floor").type[0] == mujoco.mjtGeom.mjGEOM_HFIELD and model.nhfield == 1
+    assert model.sensor("left_foot1_floor_found").objid[0] >= 0

@@ -135,7 +135,7 @@ sgpo_envs/Velocity-Flat-G1-v0:  # paper table "Agent and training hyperparameter
   compress_norm: 'l2'
   policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, time_net_arch=[64, 64], time_embed_dim=32, flow_steps=5, mixing=0.95)"
 
-sgpo_envs/Velocity-Flat-H1-v0:  # paper table "Isaaclab-Unitree-H1-v0"
+sgpo_envs/Velocity-Flat-H1-v0: &h1_genpo  # paper table "Isaaclab-Unitree-H1-v0"
   n_envs: 8
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
@@ -145,11 +145,14 @@ sgpo_envs/Velocity-Flat-H1-v0:  # paper table "Isaaclab-Unitree-H1-v0"
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: !!float 1e-3
-  desired_kl: 0.01
+  # CPU adaptation: with 2,048-step rollouts the per-minibatch KL estimate of the 38-dimensional latent stays
+  # above 0.01 at any step size, so the paper's adaptive schedule (1e-3, desired_kl 0.01) sank to ~3e-5 and
+  # episode lengths stayed flat over 95k steps (measured); a fixed rate instead, chosen for this budget
+  learning_rate: !!float 3e-4
+  desired_kl: null
   clip_range: 0.2
   clip_range_vf: 0.2
-  ent_coef: 0.01
+  ent_coef: 0.0  # CPU adaptation: no entropy bonus while the robot still falls within a second
   vf_coef: 1.0
   max_grad_norm: 1.0
   compress_coef: 0.01
@@ -197,3 +200,27 @@ sgpo_envs/Velocity-Flat-Spot-v0:  # paper table "Isaaclab-Anymal-D-v0" (Spot sta
   compress_coef: 0.01
   compress_norm: 'l2'
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128, 128], vf=[128, 128, 128]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.95)"
+
+sgpo_envs/Velocity-Rough-H1-v0:  # the paper's H1 task is Isaac Lab's rough one: the flat H1 settings above
+  <<: *h1_genpo
+
+sgpo_envs/Velocity-Rough-Go1-v0:  # paper table "Isaaclab-Unitree-Go2-v0" (Go1 stands in for Go2)
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256  # paper: 24 steps per env with 2,048 envs
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  desired_kl: 0.01
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.9)"

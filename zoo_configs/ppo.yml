@@ -123,7 +123,7 @@ sgpo_envs/Velocity-Flat-G1-v0:  # paper table "Agent and training hyperparameter
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
 
-sgpo_envs/Velocity-Flat-H1-v0:  # paper table "Isaaclab-Unitree-H1-v0"
+sgpo_envs/Velocity-Flat-H1-v0: &h1_ppo  # paper table "Isaaclab-Unitree-H1-v0"
   n_envs: 8
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
@@ -133,15 +133,15 @@ sgpo_envs/Velocity-Flat-H1-v0:  # paper table "Isaaclab-Unitree-H1-v0"
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: !!float 1e-3
+  # CPU adaptation: with 2,048-step rollouts the KL-adaptive schedule (1e-3, desired_kl 0.01) sank to ~9e-5
+  # within 250k steps while the policy std stayed 0.985 and episodes ~53 steps (measured); a fixed rate, a
+  # smaller initial std (0.37 instead of 1.0) and no entropy bonus, chosen for this budget
+  learning_rate: !!float 3e-4
   clip_range: 0.2
-  ent_coef: 0.01
+  ent_coef: 0.0
   vf_coef: 1.0
   max_grad_norm: 1.0
-  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, log_std_init=0.0)"
-  callback:
-    - sgpo_sb3.KLAdaptiveLR:
-        desired_kl: 0.01
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, log_std_init=-1.0)"
 
 sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
   n_envs: 8
@@ -179,6 +179,29 @@ sgpo_envs/Velocity-Flat-Spot-v0:  # paper table "Isaaclab-Anymal-D-v0" (Spot sta
   vf_coef: 1.0
   max_grad_norm: 1.0
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128, 128], vf=[128, 128, 128]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+sgpo_envs/Velocity-Rough-H1-v0:  # the paper's H1 task is Isaac Lab's rough one: the flat H1 settings above
+  <<: *h1_ppo
+
+sgpo_envs/Velocity-Rough-Go1-v0:  # paper table "Isaaclab-Unitree-Go2-v0" (Go1 stands in for Go2)
+  n_envs: 8
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256  # paper: 24 steps per env with 2,048 envs
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, log_std_init=0.0)"
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01

@@ -153,7 +153,7 @@ sgpo_envs/Velocity-Flat-G1-v0:  # paper table "Agent and training hyperparameter
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
 
-sgpo_envs/Velocity-Flat-H1-v0:  # table column "Unitree-H1"
+sgpo_envs/Velocity-Flat-H1-v0: &h1_steergenpo  # table column "Unitree-H1"
   n_envs: 8
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
@@ -221,6 +221,33 @@ sgpo_envs/Velocity-Flat-Spot-v0:  # table column "Anymal-D" (Spot stands in for 
   vf_coef: 1.0
   max_grad_norm: 1.0
   policy_kwargs: "dict(net_arch=dict(pi=[128, 128, 128], vf=[128, 128, 128]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.005
+
+sgpo_envs/Velocity-Rough-H1-v0:  # the paper's H1 task is Isaac Lab's rough one: the flat H1 settings above
+  <<: *h1_steergenpo
+
+sgpo_envs/Velocity-Rough-Go1-v0:  # table column "Unitree-Go2" (Go1 stands in for Go2)
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 3
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 2e-4
+  clip_range: 0.2
+  ent_coef: 0.008
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, log_std_init=-6.908)"  # std 0.001
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.005

@@ -27,3 +27,17 @@ register(
     kwargs={"robot": "Spot"},
     max_episode_steps=1000,
 )
+
+register(
+    id="sgpo_envs/Velocity-Rough-H1-v0",
+    entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv",
+    kwargs={"robot": "H1-rough"},
+    max_episode_steps=1000,
+)
+
+register(
+    id="sgpo_envs/Velocity-Rough-Go1-v0",  # stands in for the paper's Go2
+    entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv",
+    kwargs={"robot": "Go1-rough"},
+    max_episode_steps=1000,
+)

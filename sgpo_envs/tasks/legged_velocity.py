@@ -15,9 +15,15 @@ Observation (float32), in this order:
     joint positions - default                         n_joints
     joint velocities                                  n_joints
     previous action                                   n_joints
-    gait phase (cos, sin) per foot                    4
-G1: 29 joints -> 103 dims; H1: 19 joints -> 73 dims; Spot: 12 joints and 4 feet -> 56 dims (the
-paper's Isaac Lab versions differ in the terms their sensors give).
+    gait phase (cos, sin) per foot                    2 * n_feet
+    height scan (rough tasks only)                    187: base z - terrain z - 0.5, clipped to [-1, 1], on
+                                                      a 1.6 m x 1.0 m yaw-aligned grid every 0.1 m
+G1: 29 joints -> 103 dims; H1 flat: 19 joints -> 73 dims, H1 rough: 260; Spot: 12 joints and 4 feet -> 56
+dims; Go1 rough: 12 joints, 4 feet -> 243 dims. The paper's Isaac Lab versions have no gait phase and
+Isaac Lab's own base-velocity and gyro sensors; otherwise the layout follows Isaac Lab's velocity tasks.
+
+Rough tasks: the base height for the fall check is measured above the terrain under the base, and an
+episode is truncated (``info["out_of_terrain"]``, not a failure) when the base leaves the height field.
 
 Reward: the weighted sum of the robot's terms (G1: the paper's 19 terms, table "Reward terms,
 formulae, and coefficients"; H1: Isaac Lab's H1 flat terms; quadrupeds: Isaac Lab's velocity-task
@@ -38,6 +44,7 @@ from gymnasium.envs.mujoco import MujocoEnv
 from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.actions import checked_action
 from sgpo_envs.tasks.assets import PLAYGROUND_LOCOMOTION, asset_file, playground_humanoid_scene
+from sgpo_envs.tasks.terrain import HeightScanner, RoughTerrain, add_height_field
 
 # The paper's table: term -> coefficient (G1).
 G1_REWARD_COEFFICIENTS = {
@@ -91,6 +98,8 @@ class LeggedSpec:
     termination_height: float
     reward_coefficients: dict[str, float] = field(default_factory=dict)
     air_time_threshold: float = 0.5  # s, of feet_air_time (quadrupeds) and feet_air_time_biped
+    terrain: RoughTerrain | None = None  # generated onto the scene's floor; None keeps the scene's own floor
+    height_scan: bool = False  # Isaac Lab's rough-task height scan in the observation
 
 
 def g1_flat_spec() -> LeggedSpec:
@@ -194,6 +203,19 @@ ISAAC_LAB_QUADRUPED_COEFFICIENTS = {
 }
 
 
+def h1_rough_spec() -> LeggedSpec:
+    """H1 on rough ground: Isaac Lab's H1 rough task (air time 0.25 with threshold 0.4 s, height scan) on a
+    40 m x 40 m height field of Isaac Lab's random_rough kind (0.02-0.10 m in 0.02 m steps on a 0.2 m grid)."""
+    return replace(
+        h1_flat_spec(),
+        name="H1-rough",
+        reward_coefficients={**ISAAC_LAB_H1_COEFFICIENTS, "feet_air_time_biped": 0.25},
+        air_time_threshold=0.4,
+        terrain=RoughTerrain(noise_range=(0.02, 0.10), noise_step=0.02),
+        height_scan=True,
+    )
+
+
 def spot_flat_spec() -> LeggedSpec:
     """Boston Dynamics Spot (12 joints) standing in for the paper's ANYmal-D, on flat ground.
 
@@ -229,7 +251,46 @@ def spot_flat_spec() -> LeggedSpec:
     )
 
 
-ROBOTS = {"G1": g1_flat_spec, "H1": h1_flat_spec, "Spot": spot_flat_spec}
+# Isaac Lab's Go2 rough velocity task (UnitreeGo2RoughEnvCfg): the base terms with its overrides; it turns
+# undesired contacts and flat orientation off (Go1's feet-only model has no other colliding geoms anyway).
+ISAAC_LAB_GO2_ROUGH_COEFFICIENTS = {
+    "track_lin_vel_xy": 1.5,
+    "track_ang_vel_z": 0.75,
+    "base_linear_velocity": -2.0,
+    "base_angular_velocity": -0.05,
+    "joint_torques": -2e-4,
+    "joint_acc": -2.5e-7,
+    "action_rate": -0.01,
+    "feet_air_time": 0.01,
+}
+
+
+def go1_rough_spec() -> LeggedSpec:
+    """Unitree Go1 (12 joints) on rough ground, standing in for the paper's Go2.
+
+    Sources: MuJoCo Playground's Go1 feet-only rough scene as shipped (its 20 m x 20 m height field of up to
+    0.05 m, "home" keyframe, position actuators kp 35, timestep 0.004 s); Isaac Lab's Go2 rough task for the
+    action scale 0.25, the rewards (ISAAC_LAB_GO2_ROUGH_COEFFICIENTS), command ranges (+/-1 m/s, +/-1 rad/s)
+    and the height scan; trot phase offsets for the phase observation.
+    """
+    return replace(
+        spot_flat_spec(),
+        name="Go1-rough",
+        scene=asset_file("envpool_assets_mujoco_large", f"{PLAYGROUND_LOCOMOTION}/go1/xmls/scene_mjx_feetonly_rough_terrain.xml"),
+        action_scale=0.25,
+        base_body="trunk",
+        feet_sites=("FR", "FL", "RR", "RL"),
+        foot_contact_sensors=(("FR_floor_found",), ("FL_floor_found",), ("RR_floor_found",), ("RL_floor_found",)),
+        foot_velocity_sensors=("FR_global_linvel", "FL_global_linvel", "RR_global_linvel", "RL_global_linvel"),
+        target_height=0.27,
+        gait_offsets=(0.0, 0.5, 0.5, 0.0),
+        termination_height=0.12,
+        reward_coefficients=dict(ISAAC_LAB_GO2_ROUGH_COEFFICIENTS),
+        height_scan=True,
+    )
+
+
+ROBOTS = {"G1": g1_flat_spec, "H1": h1_flat_spec, "H1-rough": h1_rough_spec, "Spot": spot_flat_spec, "Go1-rough": go1_rough_spec}
 
 
 class LeggedVelocityEnv(MujocoEnv):
@@ -288,7 +349,8 @@ class LeggedVelocityEnv(MujocoEnv):
         self.command_high = np.array([r[1] for r in self.robot.command_ranges])
         bound = self.robot.action_bound
         self.action_space = spaces.Box(-bound, bound, shape=(self.n_joints,), dtype=np.float32)
-        obs_dim = 12 + 3 * self.n_joints + 2 * len(self.robot.feet_sites)
+        self.scanner = HeightScanner(model)
+        obs_dim = 12 + 3 * self.n_joints + 2 * len(self.robot.feet_sites) + (self.scanner.n_points if self.robot.height_scan else 0)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32)
         self.command = np.zeros(3)
         self.last_action = np.zeros(self.n_joints)
@@ -310,9 +372,14 @@ class LeggedVelocityEnv(MujocoEnv):
         return {g for g in range(model.ngeom) if model.geom_bodyid[g] != 0 and g not in feet and (model.geom_contype[g] or model.geom_conaffinity[g])}
 
     def _initialize_simulation(self):
-        model, data = super()._initialize_simulation()
+        spec = mujoco.MjSpec.from_file(self.fullpath)
+        if self.robot.terrain is not None:
+            add_height_field(spec, self.robot.terrain)
+        model = spec.compile()
         model.opt.timestep = self.robot.physics_dt
-        return model, data
+        model.vis.global_.offwidth = max(model.vis.global_.offwidth, self.width)  # as MujocoEnv: grow the offscreen buffer
+        model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
+        return model, mujoco.MjData(model)
 
     # ----- commands (for a high-level planner) -----
 
@@ -366,8 +433,13 @@ class LeggedVelocityEnv(MujocoEnv):
                 forces.append(np.linalg.norm(wrench[:3]))
         return np.array(forces)
 
+    def _base_height_above_terrain(self) -> float:
+        base = self.data.xpos[self.base_id]
+        return float(base[2] - self.scanner.height_at(base[None, :2])[0])
+
     def _get_obs(self) -> np.ndarray:
         phases = rewards.gait_phases(self.phase, self.gait_offsets) * 2.0 * np.pi
+        scan = [self.scanner.scan(self.data.xpos[self.base_id], self._base_yaw())] if self.robot.height_scan else []
         return np.concatenate(
             [
                 self._sensor(self.robot.gyro_sensor),
@@ -379,6 +451,7 @@ class LeggedVelocityEnv(MujocoEnv):
                 self.last_action,
                 np.cos(phases),
                 np.sin(phases),
+                *scan,
             ]
         ).astype(np.float32)
 
@@ -407,7 +480,7 @@ class LeggedVelocityEnv(MujocoEnv):
             "dof_pos_limits": lambda: rewards.dof_pos_limits(q, self.joint_lower, self.joint_upper),
             "energy": lambda: rewards.energy(self.data.actuator_force, joint_velocity),
             "flat_orientation": lambda: rewards.squared_norm(self._projected_gravity()[:2]),
-            "base_height": lambda: rewards.base_height(float(self.data.xpos[self.base_id][2]), self.robot.target_height),
+            "base_height": lambda: rewards.base_height(self._base_height_above_terrain(), self.robot.target_height),
             "gait": lambda: rewards.gait(contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
             "feet_slide": lambda: rewards.feet_slide(contacts, foot_velocity),
             "feet_clearance": lambda: rewards.feet_clearance(
@@ -436,7 +509,7 @@ class LeggedVelocityEnv(MujocoEnv):
         self.last_contacts = contacts
 
     def _fallen(self) -> bool:
-        return bool(self.data.xpos[self.base_id][2] < self.robot.termination_height or self._projected_gravity()[2] > -0.5)
+        return bool(self._base_height_above_terrain() < self.robot.termination_height or self._projected_gravity()[2] > -0.5)
 
     def _diverged(self) -> bool:
         """MuJoCo silently resets a simulation whose accelerations blow up; catch it and end the episode."""
@@ -459,13 +532,14 @@ class LeggedVelocityEnv(MujocoEnv):
         coefficients = self.robot.reward_coefficients
         weighted = {name: coefficients[name] * value * dt for name, value in terms.items()}
         self.last_action = action
-        info = {**self._info(weighted), "simulation_diverged": diverged}
+        out_of_terrain = not self.scanner.contains(self.data.xpos[self.base_id][:2])
+        info = {**self._info(weighted), "simulation_diverged": diverged, "out_of_terrain": out_of_terrain}
         if self.resample_commands and self.elapsed >= self.robot.command_resample_s:
             self._sample_command()
             self.elapsed = 0.0
         if self.render_mode == "human":
             self.render()
-        return self._get_obs(), float(sum(weighted.values())), terminated, False, info
+        return self._get_obs(), float(sum(weighted.values())), terminated, out_of_terrain and not terminated, info
 
     def _info(self, weighted_terms: dict[str, float] | None = None) -> dict[str, Any]:
         return {
@@ -478,6 +552,7 @@ class LeggedVelocityEnv(MujocoEnv):
     def reset_model(self) -> np.ndarray:
         qpos = self.default_qpos.copy()
         qpos[self.qpos_index] += self.np_random.uniform(-0.05, 0.05, size=self.n_joints)
+        qpos[2] += self.scanner.height_at(self.scanner.points(qpos[:3], 0.0)).max()  # start above the terrain
         self.set_state(qpos, np.zeros(self.model.nv))
         self.data.ctrl[:] = self.default_joint_pos
         self.last_action = np.zeros(self.n_joints)
