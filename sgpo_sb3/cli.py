@@ -4,6 +4,7 @@
     sgpo steer --env ENV --base RUN_DIR [--resume RUN_DIR] [rl-zoo3 train flags]
     sgpo pipeline [--env ENV (Hopper-v5)] [--seed S] [--n-timesteps N] [--steer-timesteps M] [--log-folder DIR]
     sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
+    sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (velocity tasks, held command)
     sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
 """
 
@@ -16,9 +17,10 @@ from pathlib import Path
 import torch as th
 
 from sgpo_sb3.zoo.configs import config_path, env_config, register_algorithms
-from sgpo_sb3.zoo.evaluation import format_table, run_episodes, verdict, write_results
+from sgpo_sb3.zoo.evaluation import controller_from_run, format_table, run_episodes, verdict, write_results
 from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import controller_from_steer_run, wrappers_with_base
+from sgpo_sb3.zoo.velocity import format_tracking, track_command, write_tracking
 
 # The README's main job: a MuJoCo task whose two stages and evaluation fit in about 4 minutes on 2 cores.
 DEFAULT_ENV = "Hopper-v5"
@@ -111,7 +113,7 @@ def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Pa
             controller.latent_mode = rule
             results[rule] = run_episodes(lambda obs: controller.predict(obs, deterministic=True)[0], env_id, episodes, seed)
         if ppo_run is not None:
-            results["ppo"] = _evaluate_ppo(Path(ppo_run), env_id, episodes, seed)
+            results["ppo"] = run_episodes(controller_from_run(Path(ppo_run), env_id, "ppo"), env_id, episodes, seed)
     finally:
         th.set_num_threads(threads)
     title = f"{env_id}: {episodes} episodes per rule (seeds {seed}..{seed + episodes - 1}), frozen generator {wrapper['base']}"
@@ -123,19 +125,26 @@ def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Pa
     return results
 
 
-def _evaluate_ppo(run: Path, env_id: str, episodes: int, seed: int) -> dict:
-    from stable_baselines3 import PPO
-
-    from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
-
-    model_path = run_model(run, env_id)
-    model = PPO.load(model_path, device="cpu")
-    normalizer = ObservationNormalizer.from_vecnormalize(run_vecnormalize(run, env_id, model_path))
-
-    def controller(obs):
-        return model.predict(normalize_observation(normalizer, obs), deterministic=True)[0]
-
-    return run_episodes(controller, env_id, episodes, seed)
+def track(env_id: str, run: Path, command: tuple[float, float, float], episodes: int, seed: int) -> dict:
+    """Hold ``command`` on a velocity task and measure the run's base velocity; printed and written to the run."""
+    run = Path(run)
+    algo = run.parent.name  # rl-zoo3 runs live in <log>/<algo>/<ENV>_<id>
+    if algo == "steergenpo":
+        steered = controller_from_steer_run(run, env_id)[0]
+        controller = lambda obs: steered.predict(obs, deterministic=True)[0]  # noqa: E731
+    elif algo in ("ppo", "genpo"):
+        controller = controller_from_run(run, env_id, algo)
+    else:
+        raise ValueError(f"{run} is not inside a ppo, genpo or steergenpo folder of an rl-zoo3 log (<log>/<algo>/<ENV>_<id>)")
+    threads = th.get_num_threads()
+    th.set_num_threads(1)  # single-observation inference
+    try:
+        results = {"algo": algo, "run": str(run), **track_command(controller, env_id, command, episodes, seed)}
+    finally:
+        th.set_num_threads(threads)
+    print(format_tracking(results, f"{env_id}: {algo} run {run}, {episodes} episodes (seeds {seed}..{seed + episodes - 1})"))
+    print(f"wrote {write_tracking(results, run)}")
+    return results
 
 
 def pipeline(args: argparse.Namespace) -> dict:
@@ -194,6 +203,13 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--seed", type=int, default=1000)
     evaluation.add_argument("--ppo-run", type=Path, default=None)
 
+    tracking = commands.add_parser("track", help="hold a velocity command on a velocity task and measure the base")
+    tracking.add_argument("--env", required=True)
+    tracking.add_argument("--run", required=True, type=Path, help="a ppo, genpo or steergenpo run folder")
+    tracking.add_argument("--command", dest="velocity_command", type=float, nargs=3, default=(1.0, 0.0, 0.0), metavar=("VX", "VY", "WZ"))
+    tracking.add_argument("--episodes", type=int, default=5)
+    tracking.add_argument("--seed", type=int, default=1000)
+
     for name in ("enjoy", "record-video"):
         commands.add_parser(name, help=f"rl-zoo3 {name} for ppo, genpo and steergenpo runs", add_help=False)
     return parser
@@ -203,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     args, rest = parser.parse_known_args(argv)
-    if rest and args.command in ("pipeline", "eval"):
+    if rest and args.command in ("pipeline", "eval", "track"):
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         if args.command == "train":
@@ -214,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
             pipeline(args)
         elif args.command == "eval":
             evaluate(args.env, args.run, args.episodes, args.seed, args.ppo_run)
+        elif args.command == "track":
+            track(args.env, args.run, tuple(args.velocity_command), args.episodes, args.seed)
         else:
             _passthrough("rl_zoo3.enjoy" if args.command == "enjoy" else "rl_zoo3.record_video", rest)
     except (ValueError, FileNotFoundError) as error:

@@ -10,6 +10,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sgpo_envs  # noqa: F401
+from sgpo_sb3.zoo.velocity import track_command
 from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.franka_lift import LIFT_REWARD_COEFFICIENTS, MINIMAL_HEIGHT, FrankaLiftEnv
 from sgpo_envs.tasks.terrain import HeightScanner, RoughTerrain, add_height_field
@@ -305,3 +306,10 @@ def test_add_height_field_keeps_floor_sensors():
     model = spec.compile()
     assert model.geom("floor").type[0] == mujoco.mjtGeom.mjGEOM_HFIELD and model.nhfield == 1
     assert model.sensor("left_foot1_floor_found").objid[0] >= 0
+
+
+def test_track_command_measures_the_base_velocity():
+    """The default pose stands still (H1): no falls, full episodes, base velocity ~0 under a forward command."""
+    results = track_command(lambda obs: np.zeros(19), H1, (0.5, 0.0, 0.0), episodes=1, seed=0)
+    assert results["falls"] == 0 and results["length_mean"] == 1000
+    assert abs(results["forward_velocity"]) < 0.02 and abs(results["yaw_rate"]) < 0.02

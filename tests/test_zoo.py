@@ -130,3 +130,22 @@ def test_clear_errors(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("SGPO_ZOO_CONFIGS", str(bad))
     assert main(["train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(tmp_path), "-n", "512"]) == 2
     assert "lerning_rate" in capsys.readouterr().err
+
+
+def test_track_holds_a_command_and_measures_the_base(tmp_path, capsys):
+    """``sgpo track`` on a velocity task: figures printed and written, never overwritten, clear errors."""
+    env_id = "sgpo_envs/Velocity-Flat-Spot-v0"
+    assert main(["train", "--algo", "ppo", "--env", env_id, "-f", str(tmp_path), "-n", "512", "--seed", "0", "--no-progress"]) == 0
+    run = tmp_path / "ppo" / "sgpo_envs-Velocity-Flat-Spot-v0_1"
+    track = ["track", "--env", env_id, "--run", str(run), "--episodes", "1", "--command", "0.5", "0", "0"]
+    assert main(track) == 0
+    assert "forward" in capsys.readouterr().out
+    results = yaml.safe_load((run / "command_tracking.json").read_text())
+    assert results["algo"] == "ppo" and results["command"] == [0.5, 0.0, 0.0] and results["episodes"] == 1
+    assert all(np.isfinite(results[key]) for key in ("return_mean", "forward_velocity", "lateral_velocity", "yaw_rate"))
+    assert main(track) == 0
+    assert (run / "command_tracking_2.json").is_file() and yaml.safe_load((run / "command_tracking.json").read_text()) == results
+    assert main([*track[:-3], "5.0", "0", "0"]) == 2
+    assert "outside the ranges" in capsys.readouterr().err
+    assert main(["track", "--env", env_id, "--run", str(tmp_path)]) == 2
+    assert "rl-zoo3 log" in capsys.readouterr().err

@@ -387,7 +387,7 @@ class LeggedVelocityEnv(MujocoEnv):
         """Set the velocity command; values outside the configured ranges raise a ValueError."""
         command = np.array([v_x, v_y, w_z], dtype=np.float64)
         if not np.all(np.isfinite(command)) or np.any(command < self.command_low) or np.any(command > self.command_high):
-            raise ValueError(f"command {tuple(command)} outside the ranges {self.robot.command_ranges} (v_x, v_y, w_z)")
+            raise ValueError(f"command {tuple(command.tolist())} outside the ranges {self.robot.command_ranges} (v_x, v_y, w_z)")
         self.command = command
 
     def _sample_command(self) -> None:

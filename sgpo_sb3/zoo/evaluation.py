@@ -8,7 +8,26 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+import sgpo_envs  # noqa: F401  (registers the project's tasks for gym.make)
+
+from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
+from sgpo_sb3.zoo.configs import ALGORITHMS
+from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
+
 Controller = Callable[[np.ndarray], np.ndarray]
+
+
+def controller_from_run(run: Path, env_id: str, algo: str) -> Controller:
+    """Deterministic actions of a ppo or genpo run's model on raw observations (GenPO: the zero latent).
+
+    The run's VecNormalize statistics, if it has them, normalise the observations first.
+    """
+    if algo not in ("ppo", "genpo"):
+        raise ValueError(f"controller_from_run loads ppo or genpo runs, not {algo!r} (steer runs: controller_from_steer_run)")
+    model_path = run_model(run, env_id)
+    model = ALGORITHMS[algo][0].load(model_path, device="cpu")
+    normalizer = ObservationNormalizer.from_vecnormalize(run_vecnormalize(run, env_id, model_path))
+    return lambda obs: model.predict(normalize_observation(normalizer, obs), deterministic=True)[0]
 
 
 def run_episodes(controller: Controller, env_id: str, episodes: int, seed: int) -> dict[str, float]:
