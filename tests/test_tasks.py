@@ -262,6 +262,7 @@ def test_height_scan_matches_mujoco_ray_casts():
         geom = np.zeros(1, np.int32)
         ray = [10.0 - mujoco.mj_ray(model, data, np.array([x, y, 10.0]), np.array([0.0, 0.0, -1.0]), group, 1, -1, geom) for x, y in points]
         np.testing.assert_allclose(env.scanner.height_at(points), ray, atol=1e-9)
+        np.testing.assert_allclose([env.scanner.height_under(x, y) for x, y in points[:50]], ray[:50], atol=1e-9)
         assert np.ptp(ray) > 0.03  # the ground is rough
 
 

@@ -434,8 +434,8 @@ class LeggedVelocityEnv(MujocoEnv):
         return np.array(forces)
 
     def _base_height_above_terrain(self) -> float:
-        base = self.data.xpos[self.base_id]
-        return float(base[2] - self.scanner.height_at(base[None, :2])[0])
+        x, y, z = self.data.xpos[self.base_id]
+        return float(z - self.scanner.height_under(x, y))
 
     def _get_obs(self) -> np.ndarray:
         phases = rewards.gait_phases(self.phase, self.gait_offsets) * 2.0 * np.pi

@@ -108,18 +108,39 @@ class HeightScanner:
         """Terrain height under world points, (n, 2) -> (n,); points beyond the edge take the edge's height.
 
         MuJoCo splits each grid cell into two triangles along the diagonal from (i, j) to (i+1, j+1).
+        (Plain ufuncs with ``out=``: at 187 points numpy's per-call overhead, not the arithmetic, is the cost.)
         """
         if self.is_plane:
             return np.zeros(len(xy))
-        grid = (xy - self.origin[:2] + self.half) * self.to_grid  # (column, row) coordinates
-        np.clip(grid, 0.0, self.grid_max, out=grid)
+        grid = xy - self.origin[:2]
+        grid += self.half
+        grid *= self.to_grid  # (column, row) coordinates
+        np.maximum(grid, 0.0, out=grid)
+        np.minimum(grid, self.grid_max, out=grid)
         cell = grid.astype(np.int64)
         fu, fv = (grid - cell).T
         k = cell[:, 1] * self.ncol + cell[:, 0]
         e = self.elevation
         z00, z01, z10, z11 = e[k], e[k + 1], e[k + self.ncol], e[k + self.ncol + 1]  # z01: next column
         z = np.where(fu >= fv, z00 + fu * (z01 - z00) + fv * (z11 - z01), z00 + fv * (z10 - z00) + fu * (z11 - z10))
-        return z + self.origin[2]
+        z += self.origin[2]
+        return z
+
+    def height_under(self, x: float, y: float) -> float:
+        """``height_at`` for one point in plain Python floats (the per-step base height: no array overhead)."""
+        if self.is_plane:
+            return 0.0
+        u = min(max((x - self.origin[0] + self.half[0]) * self.to_grid[0], 0.0), self.grid_max[0])
+        v = min(max((y - self.origin[1] + self.half[1]) * self.to_grid[1], 0.0), self.grid_max[1])
+        j, i = int(u), int(v)
+        fu, fv = u - j, v - i
+        k = i * self.ncol + j
+        e, n = self.elevation, self.ncol
+        if fu >= fv:
+            z = e[k] + fu * (e[k + 1] - e[k]) + fv * (e[k + n + 1] - e[k + 1])
+        else:
+            z = e[k] + fv * (e[k + n] - e[k]) + fu * (e[k + n + 1] - e[k + n])
+        return float(z + self.origin[2])
 
     def points(self, base_position: np.ndarray, yaw: float) -> np.ndarray:
         """World (x, y) of the grid around a base at ``base_position`` facing ``yaw``: (n_points, 2)."""
@@ -129,5 +150,7 @@ class HeightScanner:
 
     def scan(self, base_position: np.ndarray, yaw: float, offset: float = 0.5) -> np.ndarray:
         """Isaac Lab's height_scan observation: base z - terrain z - offset per point, clipped to [-1, 1]."""
-        heights = self.height_at(self.points(base_position, yaw))
-        return np.clip(base_position[2] - heights - offset, -1.0, 1.0)
+        scan = self.height_at(self.points(base_position, yaw))
+        np.subtract(base_position[2] - offset, scan, out=scan)
+        np.maximum(scan, -1.0, out=scan)
+        return np.minimum(scan, 1.0, out=scan)
