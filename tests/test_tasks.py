@@ -1,6 +1,9 @@
 """Benchmark tasks: env checkers, reproducibility, stability, reward terms against their formulas."""
 
 import math
+import os
+import subprocess
+import sys
 
 import gymnasium as gym
 import mujoco
@@ -314,3 +317,22 @@ def test_track_command_measures_the_base_velocity():
     results = track_command(lambda obs: np.zeros(19), H1, (0.5, 0.0, 0.0), episodes=1, seed=0)
     assert results["falls"] == 0 and results["length_mean"] == 1000
     assert abs(results["forward_velocity"]) < 0.02 and abs(results["yaw_rate"]) < 0.02
+
+
+def test_rgb_array_renders_headless_with_egl():
+    """render_mode="rgb_array" gives frames with no display (MUJOCO_GL=egl), for every task."""
+    script = """
+import gymnasium as gym, numpy as np, sgpo_envs
+for env_id in sorted(k for k in gym.registry if k.startswith("sgpo_envs/")):
+    env = gym.make(env_id, render_mode="rgb_array", width=96, height=64)
+    env.reset(seed=0)
+    env.step(np.zeros(env.action_space.shape))
+    frame = env.render()
+    env.close()
+    assert frame.shape == (64, 96, 3) and frame.dtype == np.uint8 and frame.std() > 1.0, env_id
+    print(env_id)
+"""
+    environment = {**os.environ, "MUJOCO_GL": "egl", "DISPLAY": ""}
+    done = subprocess.run([sys.executable, "-c", script], env=environment, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert set(done.stdout.split()) == {env_id for env_id in gym.registry if env_id.startswith("sgpo_envs/")}
