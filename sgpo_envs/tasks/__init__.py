@@ -2,42 +2,20 @@
 
 from gymnasium.envs.registration import register
 
-register(
-    id="sgpo_envs/Velocity-Flat-G1-v0",
-    entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv",
-    max_episode_steps=1000,  # 20 s at 50 Hz
-)
+# Velocity tracking, 20 s at 50 Hz: env id -> robot spec name in legged_velocity.ROBOTS
+LEGGED_VELOCITY_TASKS = {
+    "sgpo_envs/Velocity-Flat-G1-v0": "G1",
+    "sgpo_envs/Velocity-Flat-H1-v0": "H1",
+    "sgpo_envs/Velocity-Rough-H1-v0": "H1-rough",
+    "sgpo_envs/Velocity-Flat-Spot-v0": "Spot",  # stands in for the paper's ANYmal-D
+    "sgpo_envs/Velocity-Rough-Go1-v0": "Go1-rough",  # stands in for the paper's Go2
+}
 
-register(
-    id="sgpo_envs/Velocity-Flat-H1-v0",
-    entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv",
-    kwargs={"robot": "H1"},
-    max_episode_steps=1000,
-)
+for env_id, robot in LEGGED_VELOCITY_TASKS.items():
+    register(id=env_id, entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv", kwargs={"robot": robot}, max_episode_steps=1000)
 
 register(
     id="sgpo_envs/Lift-Cube-Franka-v0",
     entry_point="sgpo_envs.tasks.franka_lift:FrankaLiftEnv",
     max_episode_steps=250,  # 5 s at 50 Hz, Isaac Lab's episode length
-)
-
-register(
-    id="sgpo_envs/Velocity-Flat-Spot-v0",  # stands in for the paper's ANYmal-D
-    entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv",
-    kwargs={"robot": "Spot"},
-    max_episode_steps=1000,
-)
-
-register(
-    id="sgpo_envs/Velocity-Rough-H1-v0",
-    entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv",
-    kwargs={"robot": "H1-rough"},
-    max_episode_steps=1000,
-)
-
-register(
-    id="sgpo_envs/Velocity-Rough-Go1-v0",  # stands in for the paper's Go2
-    entry_point="sgpo_envs.tasks.legged_velocity:LeggedVelocityEnv",
-    kwargs={"robot": "Go1-rough"},
-    max_episode_steps=1000,
 )

@@ -72,7 +72,7 @@ G1_REWARD_COEFFICIENTS = {
 
 @dataclass(frozen=True)
 class LeggedSpec:
-    """Everything robot-specific of a humanoid velocity task, in one place per robot."""
+    """Everything robot-specific of a legged velocity task, in one place per robot."""
 
     name: str
     scene: Path
@@ -294,9 +294,9 @@ ROBOTS = {"G1": g1_flat_spec, "H1": h1_flat_spec, "H1-rough": h1_rough_spec, "Sp
 
 
 class LeggedVelocityEnv(MujocoEnv):
-    """Velocity tracking for a humanoid described by a :class:`LeggedSpec`.
+    """Velocity tracking for a legged robot described by a :class:`LeggedSpec`.
 
-    :param robot: a name in ``ROBOTS`` ("G1", "H1") or a :class:`LeggedSpec`
+    :param robot: a name in ``ROBOTS`` ("G1", "H1", "H1-rough", "Spot", "Go1-rough") or a :class:`LeggedSpec`
     :param resample_commands: resample commands every ``command_resample_s``; False holds them
         fixed (set them with ``set_command`` or ``reset(options={"command": (vx, vy, wz)})``)
     :param render_mode: ``"rgb_array"`` works headless with ``MUJOCO_GL=egl``
