@@ -63,7 +63,7 @@ def test_spot_uses_isaac_lab_velocity_terms_and_air_time():
     env.contact_time[:] = 0.1
     contacts = env._foot_contacts().astype(bool)
     assert contacts.any()
-    env._update_air_time()
+    env._update_air_time(env._foot_contacts())
     np.testing.assert_allclose(env.landing_air_time, np.where(contacts, 0.3 + env.dt, 0.0))
     np.testing.assert_allclose(env.air_time, np.where(contacts, 0.0, 0.3 + env.dt))
     np.testing.assert_allclose(env.contact_time, np.where(contacts, 0.1 + env.dt, 0.0))

@@ -455,15 +455,15 @@ class LeggedVelocityEnv(MujocoEnv):
             ]
         ).astype(np.float32)
 
-    def reward_terms(self, action: np.ndarray, terminated: bool = False) -> dict[str, float]:
+    def reward_terms(self, action: np.ndarray, terminated: bool = False, contacts: np.ndarray | None = None) -> dict[str, float]:
         """The unweighted value of each of the robot's reward terms in the current state (after a step with ``action``,
-        which ended the episode by a fall when ``terminated``)."""
+        which ended the episode by a fall when ``terminated``); ``contacts``: the feet's, if already read."""
         q = self.data.qpos[self.qpos_index]
         joint_velocity = self.data.qvel[self.qvel_index]
         gyro = self._sensor(self.robot.gyro_sensor)
         velocity = self._sensor(self.robot.local_velocity_sensor)
         foot_velocity = self._foot_velocity_xy()
-        contacts = self._foot_contacts()
+        contacts = self._foot_contacts() if contacts is None else contacts
         terms = {  # evaluated lazily: each robot uses its own subset (its reward_coefficients)
             "track_lin_vel_xy": lambda: rewards.track_lin_vel_xy(self.command[:2], velocity[:2]),
             "track_lin_vel_xy_yaw_frame": lambda: rewards.track_lin_vel_xy(self.command[:2], self._yaw_frame_velocity_xy()),
@@ -497,10 +497,10 @@ class LeggedVelocityEnv(MujocoEnv):
             terms[f"dof_pos_limits_{name}"] = lambda i=index: rewards.dof_pos_limits(q[i], self.joint_lower[i], self.joint_upper[i])
         return {name: terms[name]() for name in self.robot.reward_coefficients}
 
-    def _update_air_time(self) -> None:
+    def _update_air_time(self, contacts: np.ndarray) -> None:
         """Per-foot time in the air and in contact; ``landing_air_time`` holds the air time of feet touching
         down this step (else 0)."""
-        contacts = self._foot_contacts().astype(bool)
+        contacts = contacts.astype(bool)
         self.air_time += self.dt
         self.contact_time += self.dt
         self.landing_air_time = np.where(contacts & ~self.last_contacts, self.air_time, 0.0)
@@ -513,9 +513,9 @@ class LeggedVelocityEnv(MujocoEnv):
 
     def _diverged(self) -> bool:
         """MuJoCo silently resets a simulation whose accelerations blow up; catch it and end the episode."""
-        warning = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
-        diverged = warning.number > 0
-        warning.number = 0
+        counts = self.data.warning.number  # a view: reset in place
+        diverged = counts[mujoco.mjtWarning.mjWARN_BADQACC] > 0
+        counts[mujoco.mjtWarning.mjWARN_BADQACC] = 0
         return bool(diverged)
 
     def step(self, action: np.ndarray):
@@ -524,11 +524,12 @@ class LeggedVelocityEnv(MujocoEnv):
         dt = self.dt
         self.elapsed += dt
         self.phase = (self.phase + self.robot.gait_frequency * dt) % 1.0
-        self._update_air_time()
+        contacts = self._foot_contacts()
+        self._update_air_time(contacts)
 
         diverged = self._diverged()
         terminated = diverged or self._fallen()
-        terms = self.reward_terms(action, terminated)
+        terms = self.reward_terms(action, terminated, contacts)
         coefficients = self.robot.reward_coefficients
         weighted = {name: coefficients[name] * value * dt for name, value in terms.items()}
         self.last_action = action
