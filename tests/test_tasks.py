@@ -86,6 +86,10 @@ def test_h1_uses_isaac_lab_h1_terms():
     raw = env.reward_terms(np.zeros(19))
     assert raw["joint_deviation_hips"] == pytest.approx(np.abs(q - env.default_joint_pos)[env.joint_groups["hips"]].sum())
     assert env.reward_terms(np.zeros(19), terminated=True)["termination"] == 1.0 and raw["termination"] == 0.0
+    ankle = env.joint_groups["ankles"][0]
+    q[ankle] = env.joint_upper[ankle] + 0.1  # past the limit: only the ankle group's limit term sees it
+    env.data.qpos[env.qpos_index] = q
+    assert env.reward_terms(np.zeros(19))["dof_pos_limits_ankles"] == pytest.approx(0.1)
     # the heading-frame velocity ignores the base's yaw: turn the base by 90 degrees and move along world +y
     qpos, qvel = env.data.qpos.copy(), np.zeros(env.model.nv)
     qpos[3:7] = [math.cos(math.pi / 4), 0.0, 0.0, math.sin(math.pi / 4)]
