@@ -2,8 +2,10 @@
 
 The raw rate runs ``frame_skip`` mj_step calls per control step with the same (random) controls and
 nothing else; the env rate includes observations, rewards, termination and the Gymnasium wrappers.
+Both are measured back to back in each of ``--rounds`` rounds and the median ratio is printed, so a
+change in the machine's speed during the run (another process, clock scaling) does not skew it.
 
-    python benchmarks/bench_tasks.py --steps 3000
+    python benchmarks/bench_tasks.py --steps 3000 --rounds 3
 """
 
 import argparse
@@ -50,11 +52,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
-    print(f"# {args.steps} control steps each, one core, random actions")
+    print(f"# {args.steps} control steps each, one core, random actions; medians of {args.rounds} back-to-back rounds")
     for env_id in sorted(k for k in gym.registry if k.startswith("sgpo_envs/")):
-        env_sps, raw_sps = env_rate(env_id, args.steps, args.seed), raw_rate(env_id, args.steps, args.seed)
-        print(f"{env_id:40s} env {env_sps:8.0f} steps/s   raw MuJoCo {raw_sps:8.0f} steps/s   ratio {env_sps / raw_sps:.2f}")
+        rates = np.array([(env_rate(env_id, args.steps, args.seed), raw_rate(env_id, args.steps, args.seed)) for _ in range(args.rounds)])
+        env_sps, raw_sps = np.median(rates, axis=0)
+        ratios = rates[:, 0] / rates[:, 1]
+        print(
+            f"{env_id:40s} env {env_sps:8.0f} steps/s   raw MuJoCo {raw_sps:8.0f} steps/s   "
+            f"ratio {np.median(ratios):.2f} (rounds {ratios.min():.2f}..{ratios.max():.2f})"
+        )
 
 
 if __name__ == "__main__":

@@ -520,7 +520,10 @@ class LeggedVelocityEnv(MujocoEnv):
 
     def step(self, action: np.ndarray):
         action = checked_action(action, self.action_space)
-        self.do_simulation(self.default_joint_pos + self.robot.action_scale * action, self.frame_skip)
+        # MujocoEnv.do_simulation without its second shape check and mj_rnePostConstraint (no term reads
+        # cacc or cfrc_*): the same physics work as the raw control-step rate of bench_tasks.py
+        self.data.ctrl[:] = self.default_joint_pos + self.robot.action_scale * action
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         dt = self.dt
         self.elapsed += dt
         self.phase = (self.phase + self.robot.gait_frequency * dt) % 1.0
