@@ -147,7 +147,7 @@ sgpo_envs/Velocity-Flat-H1-v0: &h1_genpo  # paper table "Isaaclab-Unitree-H1-v0"
   gae_lambda: 0.95
   # CPU adaptation: with 2,048-step rollouts the per-minibatch KL estimate of the 38-dimensional latent stays
   # above 0.01 at any step size, so the paper's adaptive schedule (1e-3, desired_kl 0.01) sank to ~3e-5 and
-  # episode lengths stayed flat over 95k steps (measured); a fixed rate instead, chosen for this budget
+  # episode lengths stayed flat over 95k steps (measured); a fixed rate instead (1.5M steps: README)
   learning_rate: !!float 3e-4
   desired_kl: null
   clip_range: 0.2
