@@ -39,6 +39,17 @@ def _argv(argv: list[str]):
         sys.argv = saved
 
 
+@contextmanager
+def _one_thread():
+    """Single-observation inference: more torch threads only add synchronisation."""
+    threads = th.get_num_threads()
+    th.set_num_threads(1)
+    try:
+        yield
+    finally:
+        th.set_num_threads(threads)
+
+
 def _zoo_flags(rest: list[str]) -> tuple[argparse.Namespace, list[str]]:
     """The rl-zoo3 train flags sgpo sets defaults for; everything else passes through untouched."""
     parser = argparse.ArgumentParser(add_help=False)
@@ -106,16 +117,12 @@ def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Pa
     """
     controller, wrapper = loaded if loaded is not None else controller_from_steer_run(steer_run, env_id)
     results = {}
-    threads = th.get_num_threads()
-    th.set_num_threads(1)  # single-observation inference: more threads only add synchronisation
-    try:
+    with _one_thread():
         for rule in LATENT_RULES:
             controller.latent_mode = rule
             results[rule] = run_episodes(lambda obs: controller.predict(obs, deterministic=True)[0], env_id, episodes, seed)
         if ppo_run is not None:
             results["ppo"] = run_episodes(controller_from_run(Path(ppo_run), env_id, "ppo"), env_id, episodes, seed)
-    finally:
-        th.set_num_threads(threads)
     title = f"{env_id}: {episodes} episodes per rule (seeds {seed}..{seed + episodes - 1}), frozen generator {wrapper['base']}"
     print(format_table(results, title))
     for line in verdict(results):
@@ -136,12 +143,8 @@ def track(env_id: str, run: Path, command: tuple[float, float, float], episodes:
         controller = controller_from_run(run, env_id, algo)
     else:
         raise ValueError(f"{run} is not inside a ppo, genpo or steergenpo folder of an rl-zoo3 log (<log>/<algo>/<ENV>_<id>)")
-    threads = th.get_num_threads()
-    th.set_num_threads(1)  # single-observation inference
-    try:
+    with _one_thread():
         results = {"algo": algo, "run": str(run), **track_command(controller, env_id, command, episodes, seed)}
-    finally:
-        th.set_num_threads(threads)
     print(format_tracking(results, f"{env_id}: {algo} run {run}, {episodes} episodes (seeds {seed}..{seed + episodes - 1})"))
     print(f"wrote {write_tracking(results, run)}")
     return results
