@@ -182,7 +182,8 @@ def test_reward_terms_match_their_formulas():
     assert rewards.track_lin_vel_xy(np.array([1.0, 0.0]), np.array([0.5, 0.5])) == pytest.approx(math.exp(-0.5 / 0.25))
     assert rewards.track_ang_vel_z(1.0, 0.0) == pytest.approx(math.exp(-4.0))
     assert rewards.squared_norm(np.array([3.0, 4.0])) == 25.0
-    assert rewards.l1_deviation(np.array([1.0, -2.0]), np.array([0.5, 0.0])) == 2.5
+    groups = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])  # joint 2 in both groups
+    np.testing.assert_allclose(rewards.l1_deviation(np.array([1.0, -2.0, 0.25]), np.array([0.5, 0.0, 0.0]), groups), [0.75, 2.25])
     assert rewards.dof_pos_limits(np.array([1.5, -2.0, 0.0]), np.array([-1.0, -1.0, -1.0]), np.array([1.0, 1.0, 1.0])) == 1.5
     assert rewards.energy(np.array([2.0, -3.0]), np.array([-1.0, 0.5])) == 3.5
     assert rewards.base_height(0.7, 0.78) == pytest.approx(0.0064)

@@ -32,9 +32,10 @@ weighted term. Terms named ``joint_deviation_<group>`` and ``dof_pos_limits_<gro
 spec's joint group of that name.
 """
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable, NamedTuple
 
 import mujoco
 import numpy as np
@@ -293,6 +294,32 @@ def go1_rough_spec() -> LeggedSpec:
 ROBOTS = {"G1": g1_flat_spec, "H1": h1_flat_spec, "H1-rough": h1_rough_spec, "Spot": spot_flat_spec, "Go1-rough": go1_rough_spec}
 
 
+BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+NO_GROUPS = np.zeros(0)
+
+
+def _contiguous(addresses: np.ndarray, array: str) -> slice:
+    """The actuated joints' addresses in qpos or qvel as one slice (so reading them is a view, not a copy)."""
+    if not np.array_equal(addresses, np.arange(addresses[0], addresses[0] + len(addresses))):
+        raise ValueError(f"the actuated joints must be contiguous and in actuator order in {array}; got addresses {addresses.tolist()}")
+    return slice(int(addresses[0]), int(addresses[0]) + len(addresses))
+
+
+class StepState(NamedTuple):
+    """What the reward terms read from the state after one step (n = n_joints, f = n_feet)."""
+
+    q: np.ndarray  # joint positions, (n,)
+    joint_velocity: np.ndarray  # (n,)
+    gyro: np.ndarray  # base angular velocity, base frame, (3,)
+    velocity: np.ndarray  # base linear velocity, base frame, (3,)
+    foot_velocity: np.ndarray  # feet's planar world velocities, (f, 2)
+    contacts: np.ndarray  # 1.0 where a foot touches the floor, (f,)
+    action: np.ndarray  # the action of this step, (n,)
+    terminated: bool  # the step ended the episode by a fall
+    group_deviation: np.ndarray  # ||q - q_default||_1 per joint group, (g,)
+    group_limit_violation: np.ndarray  # joint-limit violation summed per joint group, (g,)
+
+
 class LeggedVelocityEnv(MujocoEnv):
     """Velocity tracking for a legged robot described by a :class:`LeggedSpec`.
 
@@ -309,6 +336,7 @@ class LeggedVelocityEnv(MujocoEnv):
             raise ValueError(f"unknown robot {robot!r}; choose one of {sorted(ROBOTS)} or pass a LeggedSpec")
         self.robot = ROBOTS[robot]() if isinstance(robot, str) else robot
         self.resample_commands = resample_commands
+        self._policy_dt = self.robot.physics_dt * self.robot.frame_skip  # MujocoEnv.dt reads model.opt at each call
         super().__init__(
             str(self.robot.scene),
             self.robot.frame_skip,
@@ -322,15 +350,19 @@ class LeggedVelocityEnv(MujocoEnv):
         self.default_qpos = key.qpos.copy()
         self.n_joints = model.nu
         joint_ids = model.actuator_trnid[:, 0]
-        self.qpos_index = model.jnt_qposadr[joint_ids]
-        self.qvel_index = model.jnt_dofadr[joint_ids]
-        self.default_joint_pos = self.default_qpos[self.qpos_index]
+        self.qpos_index = _contiguous(model.jnt_qposadr[joint_ids], "qpos")
+        self.qvel_index = _contiguous(model.jnt_dofadr[joint_ids], "qvel")
+        self.default_joint_pos = self.default_qpos[self.qpos_index].copy()
         self.joint_lower, self.joint_upper = model.jnt_range[joint_ids].T
         names = [model.joint(j).name for j in joint_ids]
         self.joint_groups = {
-            group: np.array([i for i, name in enumerate(names) if any(part in name for part in parts)])
+            group: np.array([i for i, name in enumerate(names) if any(part in name for part in parts)], dtype=int)
             for group, parts in self.robot.joint_groups.items()
         }
+        # (n_joints, n_groups) 0/1: one product gives every group's deviation (and limit violation) per step
+        self.group_membership = np.zeros((self.n_joints, len(self.joint_groups)))
+        for k, joints in enumerate(self.joint_groups.values()):
+            self.group_membership[joints, k] = 1.0
         # name lookups through data.sensor(name) cost more than the physics step: resolve them once
         self.sensor_slices = {
             model.sensor(i).name: slice(model.sensor_adr[i], model.sensor_adr[i] + model.sensor_dim[i]) for i in range(model.nsensor)
@@ -343,7 +375,18 @@ class LeggedVelocityEnv(MujocoEnv):
         )
         self.base_id = model.body(self.robot.base_body).id
         self.feet_site_ids = np.array([model.site(name).id for name in self.robot.feet_sites])
-        self.undesired_geom_ids = self._undesired_geoms()
+        # Views into MjData made once: each MjData attribute read costs about as much as the arithmetic done on it,
+        # and MujocoEnv resets and sets the state in place, so the views stay valid
+        data = self.data
+        self._joint_pos, self._joint_vel, self._joint_acc = data.qpos[self.qpos_index], data.qvel[self.qvel_index], data.qacc[self.qvel_index]
+        self._base_position, self._base_rotation = data.xpos[self.base_id], data.xmat[self.base_id]  # (3,), (9,) row-major
+        self._base_velocity = data.qvel[0:6]  # free joint: world-frame linear, then base-frame angular velocity
+        self._gyro = data.sensordata[self.sensor_slices[self.robot.gyro_sensor]]
+        self._local_velocity = data.sensordata[self.sensor_slices[self.robot.local_velocity_sensor]]
+        self._sensordata, self._site_xpos, self._actuator_force, self._ctrl = data.sensordata, data.site_xpos, data.actuator_force, data.ctrl
+        self._warning_counts = data.warning.number
+        self.undesired_geom_mask = np.zeros(model.ngeom, dtype=bool)
+        self.undesired_geom_mask[list(self._undesired_geoms())] = True
         self.gait_offsets = np.array(self.robot.gait_offsets)
         self.command_low = np.array([r[0] for r in self.robot.command_ranges])
         self.command_high = np.array([r[1] for r in self.robot.command_ranges])
@@ -357,6 +400,7 @@ class LeggedVelocityEnv(MujocoEnv):
         self.phase = 0.0
         self.elapsed = 0.0
         self._reset_air_time()
+        self.reward_functions = self._reward_functions()
 
     def _reset_air_time(self) -> None:
         n_feet = len(self.robot.feet_sites)
@@ -381,6 +425,11 @@ class LeggedVelocityEnv(MujocoEnv):
         model.vis.global_.offheight = max(model.vis.global_.offheight, self.height)
         return model, mujoco.MjData(model)
 
+    @property
+    def dt(self) -> float:
+        """Policy step in seconds: frame_skip physics steps of ``physics_dt``."""
+        return self._policy_dt
+
     # ----- commands (for a high-level planner) -----
 
     def set_command(self, v_x: float, v_y: float, w_z: float) -> None:
@@ -395,59 +444,58 @@ class LeggedVelocityEnv(MujocoEnv):
 
     # ----- state -----
 
-    def _sensor(self, name: str) -> np.ndarray:
-        return self.data.sensordata[self.sensor_slices[name]]
-
     def _projected_gravity(self) -> np.ndarray:
         """R^T (0, 0, -1): minus the last row of the base rotation matrix."""
-        return -self.data.xmat[self.base_id][6:9]
+        return -self._base_rotation[6:9]
 
     def _yaw_frame_velocity_xy(self) -> np.ndarray:
         """Base linear velocity in the heading (yaw-only) frame: R_z(-yaw) v_world_xy."""
         yaw = self._base_yaw()
-        vx, vy = self.data.qvel[0:2]  # a free joint's linear velocity is in the world frame
-        cos, sin = np.cos(yaw), np.sin(yaw)
+        vx, vy = self._base_velocity[0:2].tolist()  # a free joint's linear velocity is in the world frame
+        cos, sin = math.cos(yaw), math.sin(yaw)
         return np.array([cos * vx + sin * vy, -sin * vx + cos * vy])
 
     def _world_yaw_rate(self) -> float:
         """World-frame w_z: the last row of the base rotation times the base-frame angular velocity."""
-        return float(self.data.xmat[self.base_id][6:9] @ self.data.qvel[3:6])
+        return float(self._base_rotation[6:9] @ self._base_velocity[3:6])
 
     def _base_yaw(self) -> float:
-        rotation = self.data.xmat[self.base_id].reshape(3, 3)
-        return float(np.arctan2(rotation[1, 0], rotation[0, 0]))
+        rotation = self._base_rotation  # row-major 3x3: R[1, 0] at 3, R[0, 0] at 0
+        return math.atan2(rotation[3], rotation[0])
 
     def _foot_contacts(self) -> np.ndarray:
-        found = (self.data.sensordata[self.contact_index] > 0).astype(np.float64)
+        found = (self._sensordata[self.contact_index] > 0).astype(np.float64)
         return np.maximum.reduceat(found, self.contact_starts)
 
     def _foot_velocity_xy(self) -> np.ndarray:
-        return self.data.sensordata[self.foot_velocity_index].reshape(-1, 2)
+        return self._sensordata[self.foot_velocity_index].reshape(-1, 2)
 
     def _undesired_contact_forces(self) -> np.ndarray:
-        forces, wrench = [], np.zeros(6)
-        for index in range(self.data.ncon):
-            contact = self.data.contact[index]
-            if contact.geom1 in self.undesired_geom_ids or contact.geom2 in self.undesired_geom_ids:
-                mujoco.mj_contactForce(self.model, self.data, index, wrench)
-                forces.append(np.linalg.norm(wrench[:3]))
-        return np.array(forces)
+        """Force magnitudes of the contacts that touch an undesired geom, (n_contacts_found,)."""
+        if self.data.ncon == 0:
+            return np.zeros(0)
+        found = np.flatnonzero(self.undesired_geom_mask[self.data.contact.geom].any(axis=1))
+        forces, wrench = np.zeros(len(found)), np.zeros(6)
+        for k, index in enumerate(found):
+            mujoco.mj_contactForce(self.model, self.data, index, wrench)
+            forces[k] = math.sqrt(wrench[0] ** 2 + wrench[1] ** 2 + wrench[2] ** 2)
+        return forces
 
     def _base_height_above_terrain(self) -> float:
-        x, y, z = self.data.xpos[self.base_id]
+        x, y, z = self._base_position.tolist()
         return float(z - self.scanner.height_under(x, y))
 
     def _get_obs(self) -> np.ndarray:
         phases = rewards.gait_phases(self.phase, self.gait_offsets) * 2.0 * np.pi
-        scan = [self.scanner.scan(self.data.xpos[self.base_id], self._base_yaw())] if self.robot.height_scan else []
+        scan = [self.scanner.scan(self._base_position, self._base_yaw())] if self.robot.height_scan else []
         return np.concatenate(
             [
-                self._sensor(self.robot.gyro_sensor),
+                self._gyro,
                 self._projected_gravity(),
-                self._sensor(self.robot.local_velocity_sensor),
+                self._local_velocity,
                 self.command,
-                self.data.qpos[self.qpos_index] - self.default_joint_pos,
-                self.data.qvel[self.qvel_index],
+                self._joint_pos - self.default_joint_pos,
+                self._joint_vel,
                 self.last_action,
                 np.cos(phases),
                 np.sin(phases),
@@ -455,47 +503,66 @@ class LeggedVelocityEnv(MujocoEnv):
             ]
         ).astype(np.float32)
 
-    def reward_terms(self, action: np.ndarray, terminated: bool = False, contacts: np.ndarray | None = None) -> dict[str, float]:
-        """The unweighted value of each of the robot's reward terms in the current state (after a step with ``action``,
-        which ended the episode by a fall when ``terminated``); ``contacts``: the feet's, if already read."""
-        q = self.data.qpos[self.qpos_index]
-        joint_velocity = self.data.qvel[self.qvel_index]
-        gyro = self._sensor(self.robot.gyro_sensor)
-        velocity = self._sensor(self.robot.local_velocity_sensor)
-        foot_velocity = self._foot_velocity_xy()
-        contacts = self._foot_contacts() if contacts is None else contacts
-        terms = {  # evaluated lazily: each robot uses its own subset (its reward_coefficients)
-            "track_lin_vel_xy": lambda: rewards.track_lin_vel_xy(self.command[:2], velocity[:2]),
-            "track_lin_vel_xy_yaw_frame": lambda: rewards.track_lin_vel_xy(self.command[:2], self._yaw_frame_velocity_xy()),
-            "track_ang_vel_z": lambda: rewards.track_ang_vel_z(self.command[2], gyro[2]),
-            "track_ang_vel_z_world": lambda: rewards.track_ang_vel_z(self.command[2], self._world_yaw_rate()),
-            "alive": lambda: 1.0,
-            "termination": lambda: float(terminated),
-            "base_linear_velocity": lambda: rewards.squared_norm(velocity[2:3]),
-            "base_angular_velocity": lambda: rewards.squared_norm(gyro[:2]),
-            "joint_vel": lambda: rewards.squared_norm(joint_velocity),
-            "joint_acc": lambda: rewards.squared_norm(self.data.qacc[self.qvel_index]),
-            "joint_torques": lambda: rewards.squared_norm(self.data.actuator_force),
-            "action_rate": lambda: rewards.squared_norm(action - self.last_action),
-            "dof_pos_limits": lambda: rewards.dof_pos_limits(q, self.joint_lower, self.joint_upper),
-            "energy": lambda: rewards.energy(self.data.actuator_force, joint_velocity),
-            "flat_orientation": lambda: rewards.squared_norm(self._projected_gravity()[:2]),
-            "base_height": lambda: rewards.base_height(self._base_height_above_terrain(), self.robot.target_height),
-            "gait": lambda: rewards.gait(contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
-            "feet_slide": lambda: rewards.feet_slide(contacts, foot_velocity),
-            "feet_clearance": lambda: rewards.feet_clearance(
-                self.data.site_xpos[self.feet_site_ids][:, 2], foot_velocity, self.robot.foot_clearance
+    def _reward_functions(self) -> dict[str, Callable[[StepState], float]]:
+        """Every reward term as a function of one StepState; built once, as each robot uses its own subset."""
+        functions: dict[str, Callable[[StepState], float]] = {
+            "track_lin_vel_xy": lambda s: rewards.track_lin_vel_xy(self.command[:2], s.velocity[:2]),
+            "track_lin_vel_xy_yaw_frame": lambda s: rewards.track_lin_vel_xy(self.command[:2], self._yaw_frame_velocity_xy()),
+            "track_ang_vel_z": lambda s: rewards.track_ang_vel_z(self.command[2], s.gyro[2]),
+            "track_ang_vel_z_world": lambda s: rewards.track_ang_vel_z(self.command[2], self._world_yaw_rate()),
+            "alive": lambda s: 1.0,
+            "termination": lambda s: float(s.terminated),
+            "base_linear_velocity": lambda s: rewards.squared_norm(s.velocity[2:3]),
+            "base_angular_velocity": lambda s: rewards.squared_norm(s.gyro[:2]),
+            "joint_vel": lambda s: rewards.squared_norm(s.joint_velocity),
+            "joint_acc": lambda s: rewards.squared_norm(self._joint_acc),
+            "joint_torques": lambda s: rewards.squared_norm(self._actuator_force),
+            "action_rate": lambda s: rewards.squared_norm(s.action - self.last_action),
+            "dof_pos_limits": lambda s: rewards.dof_pos_limits(s.q, self.joint_lower, self.joint_upper),
+            "energy": lambda s: rewards.energy(self._actuator_force, s.joint_velocity),
+            "flat_orientation": lambda s: rewards.squared_norm(self._projected_gravity()[:2]),
+            "base_height": lambda s: rewards.base_height(self._base_height_above_terrain(), self.robot.target_height),
+            "gait": lambda s: rewards.gait(s.contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
+            "feet_slide": lambda s: rewards.feet_slide(s.contacts, s.foot_velocity),
+            "feet_clearance": lambda s: rewards.feet_clearance(
+                self._site_xpos[self.feet_site_ids, 2], s.foot_velocity, self.robot.foot_clearance
             ),
-            "feet_air_time": lambda: rewards.feet_air_time(self.landing_air_time, self.command[:2], self.robot.air_time_threshold),
-            "feet_air_time_biped": lambda: rewards.feet_air_time_biped(
-                self.contact_time, self.air_time, contacts, self.command[:2], self.robot.air_time_threshold
+            "feet_air_time": lambda s: rewards.feet_air_time(self.landing_air_time, self.command[:2], self.robot.air_time_threshold),
+            "feet_air_time_biped": lambda s: rewards.feet_air_time_biped(
+                self.contact_time, self.air_time, s.contacts, self.command[:2], self.robot.air_time_threshold
             ),
-            "undesired_contacts": lambda: rewards.undesired_contacts(self._undesired_contact_forces()),
+            "undesired_contacts": lambda s: rewards.undesired_contacts(self._undesired_contact_forces()),
         }
-        for name, index in self.joint_groups.items():  # bind the group now, not when the lambda runs
-            terms[f"joint_deviation_{name}"] = lambda i=index: rewards.l1_deviation(q[i], self.default_joint_pos[i])
-            terms[f"dof_pos_limits_{name}"] = lambda i=index: rewards.dof_pos_limits(q[i], self.joint_lower[i], self.joint_upper[i])
-        return {name: terms[name]() for name in self.robot.reward_coefficients}
+        for k, name in enumerate(self.joint_groups):  # bind the group now, not when the function runs
+            functions[f"joint_deviation_{name}"] = lambda s, k=k: float(s.group_deviation[k])
+            functions[f"dof_pos_limits_{name}"] = lambda s, k=k: float(s.group_limit_violation[k])
+        unknown = set(self.robot.reward_coefficients) - set(functions)
+        if unknown:
+            raise ValueError(f"{self.robot.name}: no reward term named {sorted(unknown)}; terms: {sorted(functions)}")
+        return {name: functions[name] for name in self.robot.reward_coefficients}
+
+    def step_state(self, action: np.ndarray, terminated: bool = False, contacts: np.ndarray | None = None) -> StepState:
+        """What the reward terms read after a step with ``action`` (which ended the episode by a fall when
+        ``terminated``); ``contacts``: the feet's, if already read."""
+        q, membership = self._joint_pos, self.group_membership
+        grouped = membership.shape[1] > 0
+        return StepState(
+            q=q,
+            joint_velocity=self._joint_vel,
+            gyro=self._gyro,
+            velocity=self._local_velocity,
+            foot_velocity=self._foot_velocity_xy(),
+            contacts=self._foot_contacts() if contacts is None else contacts,
+            action=action,
+            terminated=terminated,
+            group_deviation=rewards.l1_deviation(q, self.default_joint_pos, membership) if grouped else NO_GROUPS,
+            group_limit_violation=rewards.dof_pos_limit_violation(q, self.joint_lower, self.joint_upper) @ membership if grouped else NO_GROUPS,
+        )
+
+    def reward_terms(self, action: np.ndarray, terminated: bool = False, contacts: np.ndarray | None = None) -> dict[str, float]:
+        """The unweighted value of each of the robot's reward terms in the current state (arguments as ``step_state``)."""
+        state = self.step_state(action, terminated, contacts)
+        return {name: function(state) for name, function in self.reward_functions.items()}
 
     def _update_air_time(self, contacts: np.ndarray) -> None:
         """Per-foot time in the air and in contact; ``landing_air_time`` holds the air time of feet touching
@@ -503,9 +570,9 @@ class LeggedVelocityEnv(MujocoEnv):
         contacts = contacts.astype(bool)
         self.air_time += self.dt
         self.contact_time += self.dt
-        self.landing_air_time = np.where(contacts & ~self.last_contacts, self.air_time, 0.0)
-        self.air_time[contacts] = 0.0
-        self.contact_time[~contacts] = 0.0
+        self.landing_air_time = self.air_time * (contacts & ~self.last_contacts)
+        self.air_time *= ~contacts  # in-place products with the masks: cheaper than np.where on 2-4 feet
+        self.contact_time *= contacts
         self.last_contacts = contacts
 
     def _fallen(self) -> bool:
@@ -513,16 +580,16 @@ class LeggedVelocityEnv(MujocoEnv):
 
     def _diverged(self) -> bool:
         """MuJoCo silently resets a simulation whose accelerations blow up; catch it and end the episode."""
-        counts = self.data.warning.number  # a view: reset in place
-        diverged = counts[mujoco.mjtWarning.mjWARN_BADQACC] > 0
-        counts[mujoco.mjtWarning.mjWARN_BADQACC] = 0
+        counts = self._warning_counts  # a view: reset in place
+        diverged = counts[BADQACC] > 0
+        counts[BADQACC] = 0
         return bool(diverged)
 
     def step(self, action: np.ndarray):
         action = checked_action(action, self.action_space)
         # MujocoEnv.do_simulation without its second shape check and mj_rnePostConstraint (no term reads
         # cacc or cfrc_*): the same physics work as the raw control-step rate of bench_tasks.py
-        self.data.ctrl[:] = self.default_joint_pos + self.robot.action_scale * action
+        self._ctrl[:] = self.default_joint_pos + self.robot.action_scale * action
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         dt = self.dt
         self.elapsed += dt
@@ -536,7 +603,7 @@ class LeggedVelocityEnv(MujocoEnv):
         coefficients = self.robot.reward_coefficients
         weighted = {name: coefficients[name] * value * dt for name, value in terms.items()}
         self.last_action = action
-        out_of_terrain = not self.scanner.contains(self.data.xpos[self.base_id][:2])
+        out_of_terrain = not self.scanner.contains(self._base_position[:2])
         info = {**self._info(weighted), "simulation_diverged": diverged, "out_of_terrain": out_of_terrain}
         if self.resample_commands and self.elapsed >= self.robot.command_resample_s:
             self._sample_command()
@@ -547,7 +614,7 @@ class LeggedVelocityEnv(MujocoEnv):
 
     def _info(self, weighted_terms: dict[str, float] | None = None) -> dict[str, Any]:
         return {
-            "base_position": self.data.xpos[self.base_id].copy(),
+            "base_position": self._base_position.copy(),
             "base_yaw": self._base_yaw(),
             "command": self.command.copy(),
             "reward_terms": weighted_terms or {},

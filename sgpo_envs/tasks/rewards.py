@@ -4,18 +4,20 @@ Each takes numpy arrays of one state and returns the (unweighted) term; the task
 the coefficients of their robot's spec and, as Isaac Lab does, by the policy step dt.
 """
 
+import math
+
 import numpy as np
 
 
 def track_lin_vel_xy(command_xy: np.ndarray, velocity_xy: np.ndarray, sigma: float = 0.5) -> float:
     """exp(-||v_cmd_xy - v_xy||^2 / sigma^2), base-frame velocities."""
     error = command_xy - velocity_xy
-    return float(np.exp(-(error @ error) / sigma**2))
+    return math.exp(-float(error @ error) / sigma**2)
 
 
 def track_ang_vel_z(command_wz: float, wz: float, sigma: float = 0.5) -> float:
     """exp(-(w_cmd_z - w_z)^2 / sigma^2)."""
-    return float(np.exp(-((command_wz - wz) ** 2) / sigma**2))
+    return math.exp(-((command_wz - wz) ** 2) / sigma**2)
 
 
 def squared_norm(x: np.ndarray) -> float:
@@ -25,14 +27,20 @@ def squared_norm(x: np.ndarray) -> float:
     return float(x @ x)
 
 
-def l1_deviation(q: np.ndarray, q_default: np.ndarray) -> float:
-    """||q - q_default||_1 (joint_deviation_* for one joint group)."""
-    return float(np.abs(q - q_default).sum())
+def l1_deviation(q: np.ndarray, q_default: np.ndarray, membership: np.ndarray) -> np.ndarray:
+    """||q_G - q_default_G||_1 for every joint group G (joint_deviation_*): membership (n_joints, n_groups) of
+    0/1 -> (n_groups,)."""
+    return np.abs(q - q_default) @ membership
+
+
+def dof_pos_limit_violation(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0) per joint, (n_joints,)."""
+    return np.maximum(q - upper, 0.0) + np.maximum(lower - q, 0.0)
 
 
 def dof_pos_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
-    """sum_i max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0)."""
-    return float((np.maximum(q - upper, 0.0) + np.maximum(lower - q, 0.0)).sum())
+    """sum_i max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0); per joint group: the violation @ membership."""
+    return float(dof_pos_limit_violation(q, lower, upper).sum())
 
 
 def energy(torque: np.ndarray, joint_velocity: np.ndarray) -> float:
@@ -70,7 +78,7 @@ def feet_slide(contacts: np.ndarray, foot_velocity_xy: np.ndarray) -> float:
 def feet_clearance(foot_height: np.ndarray, foot_velocity_xy: np.ndarray, target: float = 0.1, scale: float = 0.05) -> float:
     """exp(-sum_i (z_i - z*)^2 tanh(2 ||v_foot_i_xy||) / 0.05)."""
     weights = np.tanh(2.0 * planar_speed(foot_velocity_xy))
-    return float(np.exp(-(((foot_height - target) ** 2) @ weights) / scale))
+    return math.exp(-float(((foot_height - target) ** 2) @ weights) / scale)
 
 
 def feet_air_time(landing_air_time: np.ndarray, command_xy: np.ndarray, threshold: float = 0.5) -> float:
@@ -104,7 +112,7 @@ def undesired_contacts(contact_forces: np.ndarray, threshold: float = 1.0) -> fl
 
 def reaching(distance: float, std: float) -> float:
     """1 - tanh(d / std): end-effector to object (reaching_object) or object to goal (tracking)."""
-    return float(1.0 - np.tanh(distance / std))
+    return 1.0 - math.tanh(distance / std)
 
 
 def lifted(object_height: float, minimal_height: float) -> float:
