@@ -1,7 +1,9 @@
 """Each registered sgpo_envs task's env steps/s next to the raw MuJoCo control-step rate of the same model.
 
-The raw rate runs ``frame_skip`` mj_step calls per control step with the same (random) controls and
-nothing else; the env rate includes observations, rewards, termination and the Gymnasium wrappers.
+The raw rate replays, with nothing but MuJoCo calls, the physics of the env's own rollout: the same
+controls at every control step (``frame_skip`` mj_step calls each) and, where the env reset, the
+same reset state (mj_setState and mj_forward). Both rates therefore integrate the same trajectory,
+and their ratio is what observations, rewards, termination checks and the Gymnasium wrappers cost.
 Both are measured back to back in each of ``--rounds`` rounds and the median ratio is printed, so a
 change in the machine's speed during the run (another process, clock scaling) does not skew it.
 
@@ -17,12 +19,18 @@ import numpy as np
 
 import sgpo_envs  # noqa: F401
 
+INTEGRATION_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+def random_actions(env: gym.Env, steps: int, seed: int) -> list[np.ndarray]:
+    env.action_space.seed(seed)
+    return [env.action_space.sample() for _ in range(steps)]
+
 
 def env_rate(env_id: str, steps: int, seed: int) -> float:
     env = gym.make(env_id)
     env.reset(seed=seed)
-    env.action_space.seed(seed)
-    actions = [env.action_space.sample() for _ in range(steps)]
+    actions = random_actions(env, steps, seed)
     start = time.perf_counter()
     for action in actions:
         _, _, terminated, truncated, _ = env.step(action)
@@ -31,20 +39,39 @@ def env_rate(env_id: str, steps: int, seed: int) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def record_physics(env_id: str, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+    """The env's rollout of ``env_rate`` as physics inputs: the initial integration state, the controls of
+    each control step (steps, nu) and, by step index, the state the env reset to after that step."""
+    env = gym.make(env_id)
+    env.reset(seed=seed)
+    model, data = env.unwrapped.model, env.unwrapped.data
+    state = np.empty(mujoco.mj_stateSize(model, INTEGRATION_STATE))
+    mujoco.mj_getState(model, data, state, INTEGRATION_STATE)
+    initial, controls, resets = state.copy(), np.empty((steps, model.nu)), {}
+    for index, action in enumerate(random_actions(env, steps, seed)):
+        _, _, terminated, truncated, _ = env.step(action)
+        controls[index] = data.ctrl
+        if terminated or truncated:
+            env.reset()
+            mujoco.mj_getState(model, data, state, INTEGRATION_STATE)
+            resets[index] = state.copy()
+    return initial, controls, resets
+
+
 def raw_rate(env_id: str, steps: int, seed: int) -> float:
+    initial, controls, resets = record_physics(env_id, steps, seed)
     unwrapped = gym.make(env_id).unwrapped
-    model, data = unwrapped.model, unwrapped.data
-    unwrapped.reset(seed=seed)
-    low, high = model.actuator_ctrlrange.T
-    controls = np.random.default_rng(seed).uniform(low, high, size=(steps, model.nu))
-    floating_base = model.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
+    model, data, frame_skip = unwrapped.model, unwrapped.data, unwrapped.frame_skip
+    mujoco.mj_setState(model, data, initial, INTEGRATION_STATE)
+    mujoco.mj_forward(model, data)
     start = time.perf_counter()
-    for control in controls:
+    for index, control in enumerate(controls):
         data.ctrl[:] = control
-        for _ in range(unwrapped.frame_skip):
-            mujoco.mj_step(model, data)
-        if floating_base and data.qpos[2] < 0.2:  # fallen: start again, as the env does
+        mujoco.mj_step(model, data, nstep=frame_skip)
+        if index in resets:
             mujoco.mj_resetData(model, data)
+            mujoco.mj_setState(model, data, resets[index], INTEGRATION_STATE)
+            mujoco.mj_forward(model, data)
     return steps / (time.perf_counter() - start)
 
 
