@@ -4,8 +4,9 @@ The raw rate replays, with nothing but MuJoCo calls, the physics of the env's ow
 controls at every control step (``frame_skip`` mj_step calls each) and, where the env reset, the
 same reset state (mj_setState and mj_forward). Both rates therefore integrate the same trajectory,
 and their ratio is what observations, rewards, termination checks and the Gymnasium wrappers cost.
-Both are measured back to back in each of ``--rounds`` rounds and the median ratio is printed, so a
-change in the machine's speed during the run (another process, clock scaling) does not skew it.
+The two alternate in chunks of ``--chunk`` control steps, so a change in the machine's speed (another
+process, clock scaling) hits both alike; each of ``--rounds`` rounds gives a ratio and the median is
+printed with the range.
 
     python benchmarks/bench_tasks.py --steps 3000 --rounds 3
 """
@@ -22,57 +23,59 @@ import sgpo_envs  # noqa: F401
 INTEGRATION_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
-def random_actions(env: gym.Env, steps: int, seed: int) -> list[np.ndarray]:
-    env.action_space.seed(seed)
-    return [env.action_space.sample() for _ in range(steps)]
+class Rollout:
+    """A seeded random-action rollout of a task, and the physics inputs that reproduce it without the env."""
 
+    def __init__(self, env_id: str, steps: int, seed: int):
+        self.env_id, self.seed = env_id, seed
+        env = self.make_env()
+        model, data = env.unwrapped.model, env.unwrapped.data
+        env.action_space.seed(seed)
+        self.actions = [env.action_space.sample() for _ in range(steps)]
+        size = mujoco.mj_stateSize(model, INTEGRATION_STATE)
+        self.states = np.empty((steps, size))  # before each control step
+        self.controls = np.empty((steps, model.nu))
+        self.resets: dict[int, np.ndarray] = {}  # step index -> the state the env reset to after it
+        for index, action in enumerate(self.actions):
+            mujoco.mj_getState(model, data, self.states[index], INTEGRATION_STATE)
+            _, _, terminated, truncated, _ = env.step(action)
+            self.controls[index] = data.ctrl
+            if terminated or truncated:
+                env.reset()
+                self.resets[index] = np.empty(size)
+                mujoco.mj_getState(model, data, self.resets[index], INTEGRATION_STATE)
 
-def env_rate(env_id: str, steps: int, seed: int) -> float:
-    env = gym.make(env_id)
-    env.reset(seed=seed)
-    actions = random_actions(env, steps, seed)
-    start = time.perf_counter()
-    for action in actions:
-        _, _, terminated, truncated, _ = env.step(action)
-        if terminated or truncated:
-            env.reset()
-    return steps / (time.perf_counter() - start)
+    def make_env(self) -> gym.Env:
+        env = gym.make(self.env_id)
+        env.reset(seed=self.seed)
+        return env
 
-
-def record_physics(env_id: str, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray, dict[int, np.ndarray]]:
-    """The env's rollout of ``env_rate`` as physics inputs: the initial integration state, the controls of
-    each control step (steps, nu) and, by step index, the state the env reset to after that step."""
-    env = gym.make(env_id)
-    env.reset(seed=seed)
-    model, data = env.unwrapped.model, env.unwrapped.data
-    state = np.empty(mujoco.mj_stateSize(model, INTEGRATION_STATE))
-    mujoco.mj_getState(model, data, state, INTEGRATION_STATE)
-    initial, controls, resets = state.copy(), np.empty((steps, model.nu)), {}
-    for index, action in enumerate(random_actions(env, steps, seed)):
-        _, _, terminated, truncated, _ = env.step(action)
-        controls[index] = data.ctrl
-        if terminated or truncated:
-            env.reset()
-            mujoco.mj_getState(model, data, state, INTEGRATION_STATE)
-            resets[index] = state.copy()
-    return initial, controls, resets
-
-
-def raw_rate(env_id: str, steps: int, seed: int) -> float:
-    initial, controls, resets = record_physics(env_id, steps, seed)
-    unwrapped = gym.make(env_id).unwrapped
-    model, data, frame_skip = unwrapped.model, unwrapped.data, unwrapped.frame_skip
-    mujoco.mj_setState(model, data, initial, INTEGRATION_STATE)
-    mujoco.mj_forward(model, data)
-    start = time.perf_counter()
-    for index, control in enumerate(controls):
-        data.ctrl[:] = control
-        mujoco.mj_step(model, data, nstep=frame_skip)
-        if index in resets:
-            mujoco.mj_resetData(model, data)
-            mujoco.mj_setState(model, data, resets[index], INTEGRATION_STATE)
+    def timed_ratio(self, chunk: int) -> tuple[float, float]:
+        """Seconds per control step of the env and of the raw replay, alternating chunk by chunk."""
+        env = self.make_env()
+        raw = gym.make(self.env_id).unwrapped
+        model, data, frame_skip = raw.model, raw.data, raw.frame_skip
+        env_seconds = raw_seconds = 0.0
+        for begin in range(0, len(self.actions), chunk):
+            steps = range(begin, min(begin + chunk, len(self.actions)))
+            start = time.perf_counter()
+            for index in steps:
+                _, _, terminated, truncated, _ = env.step(self.actions[index])
+                if terminated or truncated:
+                    env.reset()
+            env_seconds += time.perf_counter() - start
+            mujoco.mj_setState(model, data, self.states[begin], INTEGRATION_STATE)
             mujoco.mj_forward(model, data)
-    return steps / (time.perf_counter() - start)
+            start = time.perf_counter()
+            for index in steps:
+                data.ctrl[:] = self.controls[index]
+                mujoco.mj_step(model, data, nstep=frame_skip)
+                if index in self.resets:
+                    mujoco.mj_resetData(model, data)
+                    mujoco.mj_setState(model, data, self.resets[index], INTEGRATION_STATE)
+                    mujoco.mj_forward(model, data)
+            raw_seconds += time.perf_counter() - start
+        return env_seconds / len(self.actions), raw_seconds / len(self.actions)
 
 
 def main() -> None:
@@ -80,12 +83,15 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=3000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--chunk", type=int, default=100, help="control steps per env/raw alternation")
     args = parser.parse_args()
-    print(f"# {args.steps} control steps each, one core, random actions; medians of {args.rounds} back-to-back rounds")
+    print(f"# {args.steps} control steps each, one core, random actions, env and raw alternating every {args.chunk} steps; "
+          f"medians of {args.rounds} rounds")
     for env_id in sorted(k for k in gym.registry if k.startswith("sgpo_envs/")):
-        rates = np.array([(env_rate(env_id, args.steps, args.seed), raw_rate(env_id, args.steps, args.seed)) for _ in range(args.rounds)])
-        env_sps, raw_sps = np.median(rates, axis=0)
-        ratios = rates[:, 0] / rates[:, 1]
+        rollout = Rollout(env_id, args.steps, args.seed)
+        seconds = np.array([rollout.timed_ratio(args.chunk) for _ in range(args.rounds)])  # (rounds, [env, raw])
+        env_sps, raw_sps = np.median(1.0 / seconds, axis=0)
+        ratios = seconds[:, 1] / seconds[:, 0]
         print(
             f"{env_id:40s} env {env_sps:8.0f} steps/s   raw MuJoCo {raw_sps:8.0f} steps/s   "
             f"ratio {np.median(ratios):.2f} (rounds {ratios.min():.2f}..{ratios.max():.2f})"

@@ -184,7 +184,8 @@ def test_reward_terms_match_their_formulas():
     assert rewards.squared_norm(np.array([3.0, 4.0])) == 25.0
     groups = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])  # joint 2 in both groups
     np.testing.assert_allclose(rewards.l1_deviation(np.array([1.0, -2.0, 0.25]), np.array([0.5, 0.0, 0.0]), groups), [0.75, 2.25])
-    assert rewards.dof_pos_limits(np.array([1.5, -2.0, 0.0]), np.array([-1.0, -1.0, -1.0]), np.array([1.0, 1.0, 1.0])) == 1.5
+    violation = rewards.dof_pos_limit_violation(np.array([1.5, -2.0, 0.0]), np.array([-1.0, -1.0, -1.0]), np.array([1.0, 1.0, 1.0]))
+    np.testing.assert_allclose(violation, [0.5, 1.0, 0.0])
     assert rewards.energy(np.array([2.0, -3.0]), np.array([-1.0, 0.5])) == 3.5
     assert rewards.base_height(0.7, 0.78) == pytest.approx(0.0064)
     np.testing.assert_allclose(rewards.gait_phases(0.8, np.array([0.0, 0.5])), [0.8, 0.3])
@@ -194,9 +195,10 @@ def test_reward_terms_match_their_formulas():
     assert rewards.gait(np.array([1.0, 1.0]), phases, np.array([0.5, 0.0, 0.0])) == 1.0
     assert rewards.gait(np.array([0.0, 1.0]), phases, np.array([0.05, 0.0, 0.0])) == 0.0  # no command
     velocity = np.array([[0.3, 0.4], [1.0, 0.0]])
-    assert rewards.feet_slide(np.array([1.0, 0.0]), velocity) == pytest.approx(0.5)
+    np.testing.assert_allclose(rewards.planar_speed(velocity), [0.5, 1.0])
+    assert rewards.feet_slide(np.array([1.0, 0.0]), rewards.planar_speed(velocity)) == pytest.approx(0.5)
     expected = math.exp(-((0.05 - 0.1) ** 2 * math.tanh(1.0) + (0.1 - 0.1) ** 2 * math.tanh(2.0)) / 0.05)
-    assert rewards.feet_clearance(np.array([0.05, 0.1]), velocity) == pytest.approx(expected)
+    assert rewards.feet_clearance(np.array([0.05, 0.1]), rewards.planar_speed(velocity)) == pytest.approx(expected)
     assert rewards.undesired_contacts(np.array([0.5, 1.5, 20.0])) == 2.0
     # biped air time: single stance only, the smaller in-mode time, capped at the threshold
     command = np.array([0.5, 0.0])

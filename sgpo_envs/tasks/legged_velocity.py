@@ -295,7 +295,7 @@ ROBOTS = {"G1": g1_flat_spec, "H1": h1_flat_spec, "H1-rough": h1_rough_spec, "Sp
 
 
 BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
-NO_GROUPS = np.zeros(0)
+NO_FORCES = np.zeros(0)
 
 
 def _contiguous(addresses: np.ndarray, array: str) -> slice:
@@ -312,12 +312,13 @@ class StepState(NamedTuple):
     joint_velocity: np.ndarray  # (n,)
     gyro: np.ndarray  # base angular velocity, base frame, (3,)
     velocity: np.ndarray  # base linear velocity, base frame, (3,)
-    foot_velocity: np.ndarray  # feet's planar world velocities, (f, 2)
+    foot_speed: np.ndarray  # feet's planar world speeds ||v_foot_xy||, (f,)
     contacts: np.ndarray  # 1.0 where a foot touches the floor, (f,)
     action: np.ndarray  # the action of this step, (n,)
     terminated: bool  # the step ended the episode by a fall
+    limit_violation: np.ndarray  # how far each joint is past its limits, (n,)
     group_deviation: np.ndarray  # ||q - q_default||_1 per joint group, (g,)
-    group_limit_violation: np.ndarray  # joint-limit violation summed per joint group, (g,)
+    group_limit_violation: np.ndarray  # limit_violation summed per joint group, (g,)
 
 
 class LeggedVelocityEnv(MujocoEnv):
@@ -467,14 +468,12 @@ class LeggedVelocityEnv(MujocoEnv):
         found = (self._sensordata[self.contact_index] > 0).astype(np.float64)
         return np.maximum.reduceat(found, self.contact_starts)
 
-    def _foot_velocity_xy(self) -> np.ndarray:
-        return self._sensordata[self.foot_velocity_index].reshape(-1, 2)
-
     def _undesired_contact_forces(self) -> np.ndarray:
         """Force magnitudes of the contacts that touch an undesired geom, (n_contacts_found,)."""
-        if self.data.ncon == 0:
-            return np.zeros(0)
-        found = np.flatnonzero(self.undesired_geom_mask[self.data.contact.geom].any(axis=1))
+        touching = self.undesired_geom_mask[self.data.contact.geom]  # (n_contacts, 2)
+        if not touching.any():  # the common case: one check instead of the per-contact work
+            return NO_FORCES
+        found = np.flatnonzero(touching.any(axis=1))
         forces, wrench = np.zeros(len(found)), np.zeros(6)
         for k, index in enumerate(found):
             mujoco.mj_contactForce(self.model, self.data, index, wrench)
@@ -518,14 +517,14 @@ class LeggedVelocityEnv(MujocoEnv):
             "joint_acc": lambda s: rewards.squared_norm(self._joint_acc),
             "joint_torques": lambda s: rewards.squared_norm(self._actuator_force),
             "action_rate": lambda s: rewards.squared_norm(s.action - self.last_action),
-            "dof_pos_limits": lambda s: rewards.dof_pos_limits(s.q, self.joint_lower, self.joint_upper),
+            "dof_pos_limits": lambda s: float(s.limit_violation.sum()),
             "energy": lambda s: rewards.energy(self._actuator_force, s.joint_velocity),
             "flat_orientation": lambda s: rewards.squared_norm(self._projected_gravity()[:2]),
             "base_height": lambda s: rewards.base_height(self._base_height_above_terrain(), self.robot.target_height),
             "gait": lambda s: rewards.gait(s.contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
-            "feet_slide": lambda s: rewards.feet_slide(s.contacts, s.foot_velocity),
+            "feet_slide": lambda s: rewards.feet_slide(s.contacts, s.foot_speed),
             "feet_clearance": lambda s: rewards.feet_clearance(
-                self._site_xpos[self.feet_site_ids, 2], s.foot_velocity, self.robot.foot_clearance
+                self._site_xpos[self.feet_site_ids, 2], s.foot_speed, self.robot.foot_clearance
             ),
             "feet_air_time": lambda s: rewards.feet_air_time(self.landing_air_time, self.command[:2], self.robot.air_time_threshold),
             "feet_air_time_biped": lambda s: rewards.feet_air_time_biped(
@@ -545,18 +544,19 @@ class LeggedVelocityEnv(MujocoEnv):
         """What the reward terms read after a step with ``action`` (which ended the episode by a fall when
         ``terminated``); ``contacts``: the feet's, if already read."""
         q, membership = self._joint_pos, self.group_membership
-        grouped = membership.shape[1] > 0
+        violation = rewards.dof_pos_limit_violation(q, self.joint_lower, self.joint_upper)
         return StepState(
             q=q,
             joint_velocity=self._joint_vel,
             gyro=self._gyro,
             velocity=self._local_velocity,
-            foot_velocity=self._foot_velocity_xy(),
+            foot_speed=rewards.planar_speed(self._sensordata[self.foot_velocity_index].reshape(-1, 2)),
             contacts=self._foot_contacts() if contacts is None else contacts,
             action=action,
             terminated=terminated,
-            group_deviation=rewards.l1_deviation(q, self.default_joint_pos, membership) if grouped else NO_GROUPS,
-            group_limit_violation=rewards.dof_pos_limit_violation(q, self.joint_lower, self.joint_upper) @ membership if grouped else NO_GROUPS,
+            limit_violation=violation,
+            group_deviation=rewards.l1_deviation(q, self.default_joint_pos, membership),
+            group_limit_violation=violation @ membership,
         )
 
     def reward_terms(self, action: np.ndarray, terminated: bool = False, contacts: np.ndarray | None = None) -> dict[str, float]:

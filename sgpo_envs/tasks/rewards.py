@@ -34,13 +34,9 @@ def l1_deviation(q: np.ndarray, q_default: np.ndarray, membership: np.ndarray) -
 
 
 def dof_pos_limit_violation(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0) per joint, (n_joints,)."""
+    """max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0) per joint, (n_joints,): dof_pos_limits sums it over all
+    joints, dof_pos_limits_<group> over the group's."""
     return np.maximum(q - upper, 0.0) + np.maximum(lower - q, 0.0)
-
-
-def dof_pos_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> float:
-    """sum_i max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0); per joint group: the violation @ membership."""
-    return float(dof_pos_limit_violation(q, lower, upper).sum())
 
 
 def energy(torque: np.ndarray, joint_velocity: np.ndarray) -> float:
@@ -70,14 +66,14 @@ def gait(contacts: np.ndarray, foot_phases: np.ndarray, command: np.ndarray, sta
     return float((contacts.astype(bool) == (foot_phases < stance_fraction)).sum())
 
 
-def feet_slide(contacts: np.ndarray, foot_velocity_xy: np.ndarray) -> float:
-    """sum_i ||v_foot_i_xy|| 1[c_i = 1]; foot_velocity_xy has shape (n_feet, 2)."""
-    return float(planar_speed(foot_velocity_xy) @ contacts)
+def feet_slide(contacts: np.ndarray, foot_speed: np.ndarray) -> float:
+    """sum_i ||v_foot_i_xy|| 1[c_i = 1]; foot_speed = ||v_foot_i_xy|| per foot, (n_feet,)."""
+    return float(foot_speed @ contacts)
 
 
-def feet_clearance(foot_height: np.ndarray, foot_velocity_xy: np.ndarray, target: float = 0.1, scale: float = 0.05) -> float:
-    """exp(-sum_i (z_i - z*)^2 tanh(2 ||v_foot_i_xy||) / 0.05)."""
-    weights = np.tanh(2.0 * planar_speed(foot_velocity_xy))
+def feet_clearance(foot_height: np.ndarray, foot_speed: np.ndarray, target: float = 0.1, scale: float = 0.05) -> float:
+    """exp(-sum_i (z_i - z*)^2 tanh(2 ||v_foot_i_xy||) / 0.05); foot_speed = ||v_foot_i_xy||, (n_feet,)."""
+    weights = np.tanh(2.0 * foot_speed)
     return math.exp(-float(((foot_height - target) ** 2) @ weights) / scale)
 
 

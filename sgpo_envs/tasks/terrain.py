@@ -6,6 +6,7 @@ here or shipped with the scene) straight from the compiled model, with MuJoCo's 
 costs a few numpy operations instead of one ``mj_ray`` per point (a test checks it against ``mj_ray``).
 """
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -87,11 +88,19 @@ class HeightScanner:
             hfield = model.hfield(int(model.geom_dataid[geom.id]))
             self.nrow, self.ncol = int(hfield.nrow[0]), int(hfield.ncol[0])
             size = hfield.size
-            self.half = np.array([size[0], size[1]], dtype=np.float64)
-            self.elevation = (hfield.data.astype(np.float64) * float(size[2])).ravel()  # row-major, row = y
-            self.origin = geom.pos.copy()
-            self.to_grid = np.array([(self.ncol - 1) / (2 * size[0]), (self.nrow - 1) / (2 * size[1])])
-            self.grid_max = np.array([self.ncol - 1, self.nrow - 1]) - 1e-9
+            # (origin x, y, z) and half extents as plain floats: the per-step scalar paths read them
+            self.origin = tuple(float(c) for c in geom.pos)
+            self.half = (float(size[0]), float(size[1]))
+            self.to_grid = ((self.ncol - 1) / (2 * size[0]), (self.nrow - 1) / (2 * size[1]))  # metres -> cells
+            self.grid_max = (self.ncol - 1 - 1e-9, self.nrow - 1 - 1e-9)
+            self.grid_origin = np.array([self.origin[0] - self.half[0], self.origin[1] - self.half[1]])  # world xy of cell (0, 0)
+            # Per grid cell (row-major, row = y) its corner heights (z00, z01, z10, z11) in world z, z01 the next
+            # column: one gather per point instead of four
+            elevation = hfield.data.reshape(self.nrow, self.ncol).astype(np.float64) * float(size[2]) + self.origin[2]
+            self.corners = np.stack(
+                [elevation[:-1, :-1], elevation[:-1, 1:], elevation[1:, :-1], elevation[1:, 1:]], axis=-1
+            ).reshape(-1, 4)
+            self.cell_stride = np.array([1, self.ncol - 1])  # (column, row) -> cell index
 
     @property
     def n_points(self) -> int:
@@ -101,29 +110,30 @@ class HeightScanner:
         """Whether a world (x, y) lies over the terrain (always, for a plane)."""
         if self.is_plane:
             return True
-        local = xy - self.origin[:2]
-        return bool(np.all(np.abs(local) < self.half))
+        x, y = xy.tolist()
+        return abs(x - self.origin[0]) < self.half[0] and abs(y - self.origin[1]) < self.half[1]
 
     def height_at(self, xy: np.ndarray) -> np.ndarray:
         """Terrain height under world points, (n, 2) -> (n,); points beyond the edge take the edge's height.
 
-        MuJoCo splits each grid cell into two triangles along the diagonal from (i, j) to (i+1, j+1).
+        MuJoCo splits each grid cell into two triangles along the diagonal from (i, j) to (i+1, j+1); with
+        a = max(fu, fv), b = min(fu, fv) and the corner z_c on the point's side of it (z01 if fu >= fv,
+        else z10), both triangles read z = z00 + a (z_c - z00) + b (z11 - z_c).
         (Plain ufuncs with ``out=``: at 187 points numpy's per-call overhead, not the arithmetic, is the cost.)
         """
         if self.is_plane:
             return np.zeros(len(xy))
-        grid = xy - self.origin[:2]
-        grid += self.half
+        grid = xy - self.grid_origin
         grid *= self.to_grid  # (column, row) coordinates
         np.maximum(grid, 0.0, out=grid)
         np.minimum(grid, self.grid_max, out=grid)
         cell = grid.astype(np.int64)
         fu, fv = (grid - cell).T
-        k = cell[:, 1] * self.ncol + cell[:, 0]
-        e = self.elevation
-        z00, z01, z10, z11 = e[k], e[k + 1], e[k + self.ncol], e[k + self.ncol + 1]  # z01: next column
-        z = np.where(fu >= fv, z00 + fu * (z01 - z00) + fv * (z11 - z01), z00 + fv * (z10 - z00) + fu * (z11 - z10))
-        z += self.origin[2]
+        z00, z01, z10, z11 = self.corners[cell @ self.cell_stride].T
+        z_c = np.where(fu >= fv, z01, z10)
+        z = np.maximum(fu, fv) * (z_c - z00)
+        z += np.minimum(fu, fv) * (z11 - z_c)
+        z += z00
         return z
 
     def height_under(self, x: float, y: float) -> float:
@@ -134,17 +144,13 @@ class HeightScanner:
         v = min(max((y - self.origin[1] + self.half[1]) * self.to_grid[1], 0.0), self.grid_max[1])
         j, i = int(u), int(v)
         fu, fv = u - j, v - i
-        k = i * self.ncol + j
-        e, n = self.elevation, self.ncol
-        if fu >= fv:
-            z = e[k] + fu * (e[k + 1] - e[k]) + fv * (e[k + n + 1] - e[k + 1])
-        else:
-            z = e[k] + fv * (e[k + n] - e[k]) + fu * (e[k + n + 1] - e[k + n])
-        return float(z + self.origin[2])
+        z00, z01, z10, z11 = self.corners[i * (self.ncol - 1) + j].tolist()
+        z_c = z01 if fu >= fv else z10
+        return z00 + max(fu, fv) * (z_c - z00) + min(fu, fv) * (z11 - z_c)
 
     def points(self, base_position: np.ndarray, yaw: float) -> np.ndarray:
         """World (x, y) of the grid around a base at ``base_position`` facing ``yaw``: (n_points, 2)."""
-        cos, sin = np.cos(yaw), np.sin(yaw)
+        cos, sin = math.cos(yaw), math.sin(yaw)
         rotated = self.offsets @ np.array([[cos, sin], [-sin, cos]])
         return rotated + base_position[:2]
 
