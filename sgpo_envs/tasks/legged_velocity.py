@@ -34,8 +34,9 @@ spec's joint group of that name.
 
 import math
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from pathlib import Path
-from typing import Any, Callable, NamedTuple
+from typing import Any, Callable
 
 import mujoco
 import numpy as np
@@ -305,20 +306,43 @@ def _contiguous(addresses: np.ndarray, array: str) -> slice:
     return slice(int(addresses[0]), int(addresses[0]) + len(addresses))
 
 
-class StepState(NamedTuple):
-    """What the reward terms read from the state after one step (n = n_joints, f = n_feet)."""
+class StepState:
+    """What the reward terms read from the state after one step (n = n_joints, f = n_feet, g = n_groups).
 
-    q: np.ndarray  # joint positions, (n,)
-    joint_velocity: np.ndarray  # (n,)
-    gyro: np.ndarray  # base angular velocity, base frame, (3,)
-    velocity: np.ndarray  # base linear velocity, base frame, (3,)
-    foot_speed: np.ndarray  # feet's planar world speeds ||v_foot_xy||, (f,)
-    contacts: np.ndarray  # 1.0 where a foot touches the floor, (f,)
-    action: np.ndarray  # the action of this step, (n,)
-    terminated: bool  # the step ended the episode by a fall
-    limit_violation: np.ndarray  # how far each joint is past its limits, (n,)
-    group_deviation: np.ndarray  # ||q - q_default||_1 per joint group, (g,)
-    group_limit_violation: np.ndarray  # limit_violation summed per joint group, (g,)
+    The derived quantities are computed on first use, once per step, and only when one of the robot's terms
+    reads them.
+    """
+
+    def __init__(self, env: "LeggedVelocityEnv", action: np.ndarray, terminated: bool, contacts: np.ndarray):
+        self.env = env
+        self.action = action  # this step's action, (n,)
+        self.terminated = terminated  # the step ended the episode by a fall
+        self.contacts = contacts  # 1.0 where a foot touches the floor, (f,)
+        self.q = env._joint_pos  # joint positions, (n,)
+        self.joint_velocity = env._joint_vel  # (n,)
+        self.gyro = env._gyro  # base angular velocity, base frame, (3,)
+        self.velocity = env._local_velocity  # base linear velocity, base frame, (3,)
+
+    @cached_property
+    def foot_speed(self) -> np.ndarray:
+        """Feet's planar world speeds ||v_foot_xy||, (f,)."""
+        env = self.env
+        return rewards.planar_speed(env._sensordata[env.foot_velocity_index].reshape(-1, 2))
+
+    @cached_property
+    def limit_violation(self) -> np.ndarray:
+        """How far each joint is past its limits, (n,)."""
+        return rewards.dof_pos_limit_violation(self.q, self.env.joint_lower, self.env.joint_upper)
+
+    @cached_property
+    def group_deviation(self) -> np.ndarray:
+        """||q - q_default||_1 per joint group, (g,)."""
+        return rewards.l1_deviation(self.q, self.env.default_joint_pos, self.env.group_membership)
+
+    @cached_property
+    def group_limit_violation(self) -> np.ndarray:
+        """limit_violation summed per joint group, (g,)."""
+        return self.limit_violation @ self.env.group_membership
 
 
 class LeggedVelocityEnv(MujocoEnv):
@@ -543,21 +567,7 @@ class LeggedVelocityEnv(MujocoEnv):
     def step_state(self, action: np.ndarray, terminated: bool = False, contacts: np.ndarray | None = None) -> StepState:
         """What the reward terms read after a step with ``action`` (which ended the episode by a fall when
         ``terminated``); ``contacts``: the feet's, if already read."""
-        q, membership = self._joint_pos, self.group_membership
-        violation = rewards.dof_pos_limit_violation(q, self.joint_lower, self.joint_upper)
-        return StepState(
-            q=q,
-            joint_velocity=self._joint_vel,
-            gyro=self._gyro,
-            velocity=self._local_velocity,
-            foot_speed=rewards.planar_speed(self._sensordata[self.foot_velocity_index].reshape(-1, 2)),
-            contacts=self._foot_contacts() if contacts is None else contacts,
-            action=action,
-            terminated=terminated,
-            limit_violation=violation,
-            group_deviation=rewards.l1_deviation(q, self.default_joint_pos, membership),
-            group_limit_violation=violation @ membership,
-        )
+        return StepState(self, action, terminated, self._foot_contacts() if contacts is None else contacts)
 
     def reward_terms(self, action: np.ndarray, terminated: bool = False, contacts: np.ndarray | None = None) -> dict[str, float]:
         """The unweighted value of each of the robot's reward terms in the current state (arguments as ``step_state``)."""

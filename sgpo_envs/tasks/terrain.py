@@ -114,17 +114,21 @@ class HeightScanner:
         return abs(x - self.origin[0]) < self.half[0] and abs(y - self.origin[1]) < self.half[1]
 
     def height_at(self, xy: np.ndarray) -> np.ndarray:
-        """Terrain height under world points, (n, 2) -> (n,); points beyond the edge take the edge's height.
+        """Terrain height under world points, (n, 2) -> (n,); points beyond the edge take the edge's height."""
+        if self.is_plane:
+            return np.zeros(len(xy))
+        grid = xy - self.grid_origin
+        grid *= self.to_grid
+        return self._interpolate(grid)
+
+    def _interpolate(self, grid: np.ndarray) -> np.ndarray:
+        """Heights at (column, row) grid coordinates, (n, 2) -> (n,), clamped to the grid in place.
 
         MuJoCo splits each grid cell into two triangles along the diagonal from (i, j) to (i+1, j+1); with
         a = max(fu, fv), b = min(fu, fv) and the corner z_c on the point's side of it (z01 if fu >= fv,
         else z10), both triangles read z = z00 + a (z_c - z00) + b (z11 - z_c).
         (Plain ufuncs with ``out=``: at 187 points numpy's per-call overhead, not the arithmetic, is the cost.)
         """
-        if self.is_plane:
-            return np.zeros(len(xy))
-        grid = xy - self.grid_origin
-        grid *= self.to_grid  # (column, row) coordinates
         np.maximum(grid, 0.0, out=grid)
         np.minimum(grid, self.grid_max, out=grid)
         cell = grid.astype(np.int64)
@@ -156,7 +160,15 @@ class HeightScanner:
 
     def scan(self, base_position: np.ndarray, yaw: float, offset: float = 0.5) -> np.ndarray:
         """Isaac Lab's height_scan observation: base z - terrain z - offset per point, clipped to [-1, 1]."""
-        scan = self.height_at(self.points(base_position, yaw))
-        np.subtract(base_position[2] - offset, scan, out=scan)
+        x, y, z = base_position.tolist()
+        if self.is_plane:
+            scan = np.full(self.n_points, z - offset)
+        else:  # the grid's points straight in grid coordinates: rotation, translation and scaling as one product
+            cos, sin = math.cos(yaw), math.sin(yaw)
+            (to_u, to_v), (x0, y0) = self.to_grid, self.grid_origin.tolist()
+            grid = self.offsets @ np.array([[cos * to_u, sin * to_v], [-sin * to_u, cos * to_v]])
+            grid += ((x - x0) * to_u, (y - y0) * to_v)
+            scan = self._interpolate(grid)
+            np.subtract(z - offset, scan, out=scan)
         np.maximum(scan, -1.0, out=scan)
         return np.minimum(scan, 1.0, out=scan)
