@@ -1,6 +1,7 @@
 """Benchmark tasks: env checkers, reproducibility, stability, reward terms against their formulas."""
 
 import math
+from dataclasses import replace
 import os
 import subprocess
 import sys
@@ -22,6 +23,8 @@ from sgpo_envs.tasks.legged_velocity import (
     ISAAC_LAB_H1_COEFFICIENTS,
     ISAAC_LAB_QUADRUPED_COEFFICIENTS,
     LeggedVelocityEnv,
+    _contiguous,
+    h1_flat_spec,
 )
 
 G1 = "sgpo_envs/Velocity-Flat-G1-v0"
@@ -67,6 +70,14 @@ def test_spot_uses_isaac_lab_velocity_terms_and_air_time():
     np.testing.assert_allclose(env.landing_air_time, np.where(contacts, 0.3 + env.dt, 0.0))
     np.testing.assert_allclose(env.air_time, np.where(contacts, 0.0, 0.3 + env.dt))
     np.testing.assert_allclose(env.contact_time, np.where(contacts, 0.1 + env.dt, 0.0))
+
+
+def test_specs_that_the_task_cannot_serve_are_rejected():
+    with pytest.raises(ValueError, match="no reward term named \\['feet_air_tim'\\]"):  # a typo in a coefficient table
+        LeggedVelocityEnv(robot=replace(h1_flat_spec(), reward_coefficients={"feet_air_tim": 1.0}))
+    assert _contiguous(np.array([7, 8, 9]), "qpos") == slice(7, 10)
+    with pytest.raises(ValueError, match="contiguous and in actuator order in qvel"):
+        _contiguous(np.array([6, 8, 7]), "qvel")
 
 
 def test_h1_uses_isaac_lab_h1_terms():
