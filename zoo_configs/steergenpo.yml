@@ -167,15 +167,15 @@ sgpo_envs/Velocity-Flat-H1-v0: &h1_steergenpo  # table column "Unitree-H1"
   n_epochs: 3
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: !!float 2e-4
+  learning_rate: !!float 2e-4  # CPU adaptation: the paper's initial rate, fixed (no KL-adaptive callback, desired_kl 0.005
+  # in the paper): with 2,048-step rollouts the stage-1 H1 runs' adaptive rate collapsed (genpo.yml, README)
   clip_range: 0.2
   ent_coef: 0.008
   vf_coef: 1.0
   max_grad_norm: 1.0
-  policy_kwargs: "dict(net_arch=dict(pi=[1024, 512, 256], vf=[1024, 512, 256]), activation_fn=nn.ELU, log_std_init=-6.908)"  # std 0.001
-  callback:
-    - sgpo_sb3.KLAdaptiveLR:
-        desired_kl: 0.005
+  # CPU adaptation: latent init std 0.1 (paper: 0.001, log_std_init -6.908, which leaves the latent unexplored in a
+  # few million steps); with it stage 2 walked H1 straight at the commanded speed in 3M steps, 60 min (README)
+  policy_kwargs: "dict(net_arch=dict(pi=[1024, 512, 256], vf=[1024, 512, 256]), activation_fn=nn.ELU, log_std_init=-2.303)"
 
 sgpo_envs/Lift-Cube-Franka-v0:  # table column "Franka Arm"
   n_envs: 8
