@@ -29,7 +29,7 @@ class Rollout:
     def __init__(self, env_id: str, steps: int, seed: int):
         self.env_id, self.seed = env_id, seed
         env = self.make_env()
-        model, data = env.unwrapped.model, env.unwrapped.data
+        model, data, self.frame_skip = env.unwrapped.model, env.unwrapped.data, env.unwrapped.frame_skip
         env.action_space.seed(seed)
         self.actions = [env.action_space.sample() for _ in range(steps)]
         size = mujoco.mj_stateSize(model, INTEGRATION_STATE)
@@ -50,11 +50,21 @@ class Rollout:
         env.reset(seed=self.seed)
         return env
 
+    def replay(self, model: mujoco.MjModel, data: mujoco.MjData, steps: range) -> None:
+        """The MuJoCo work alone of ``steps`` of the rollout: each step's controls and mj_step calls, and the resets."""
+        for index in steps:
+            data.ctrl[:] = self.controls[index]
+            mujoco.mj_step(model, data, nstep=self.frame_skip)
+            if index in self.resets:
+                mujoco.mj_resetData(model, data)
+                mujoco.mj_setState(model, data, self.resets[index], INTEGRATION_STATE)
+                mujoco.mj_forward(model, data)
+
     def timed_ratio(self, chunk: int) -> tuple[float, float]:
         """Seconds per control step of the env and of the raw replay, alternating chunk by chunk."""
         env = self.make_env()
         raw = gym.make(self.env_id).unwrapped
-        model, data, frame_skip = raw.model, raw.data, raw.frame_skip
+        model, data = raw.model, raw.data
         env_seconds = raw_seconds = 0.0
         for begin in range(0, len(self.actions), chunk):
             steps = range(begin, min(begin + chunk, len(self.actions)))
@@ -67,13 +77,7 @@ class Rollout:
             mujoco.mj_setState(model, data, self.states[begin], INTEGRATION_STATE)
             mujoco.mj_forward(model, data)
             start = time.perf_counter()
-            for index in steps:
-                data.ctrl[:] = self.controls[index]
-                mujoco.mj_step(model, data, nstep=frame_skip)
-                if index in self.resets:
-                    mujoco.mj_resetData(model, data)
-                    mujoco.mj_setState(model, data, self.resets[index], INTEGRATION_STATE)
-                    mujoco.mj_forward(model, data)
+            self.replay(model, data, steps)
             raw_seconds += time.perf_counter() - start
         return env_seconds / len(self.actions), raw_seconds / len(self.actions)
 

@@ -1,7 +1,9 @@
 """Benchmark tasks: env checkers, reproducibility, stability, reward terms against their formulas."""
 
+import importlib.util
 import math
 from dataclasses import replace
+from pathlib import Path
 import os
 import subprocess
 import sys
@@ -354,3 +356,20 @@ for env_id in sorted(k for k in gym.registry if k.startswith("sgpo_envs/")):
     done = subprocess.run([sys.executable, "-c", script], env=environment, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     assert set(done.stdout.split()) == {env_id for env_id in gym.registry if env_id.startswith("sgpo_envs/")}
+
+
+def test_bench_tasks_raw_loop_replays_the_env_rollout():
+    """The raw rate of benchmarks/bench_tasks.py must integrate the env's own trajectory (resets included),
+    or its ratio would compare the env with other physics."""
+    spec = importlib.util.spec_from_file_location("bench_tasks", Path(__file__).parents[1] / "benchmarks" / "bench_tasks.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    rollout = bench.Rollout(H1_ROUGH, 300, seed=0)
+    assert rollout.resets  # random actions fall, so the replay has resets to reproduce
+    raw = gym.make(H1_ROUGH).unwrapped
+    mujoco.mj_setState(raw.model, raw.data, rollout.states[0], bench.INTEGRATION_STATE)
+    mujoco.mj_forward(raw.model, raw.data)
+    rollout.replay(raw.model, raw.data, range(299))
+    state = np.empty_like(rollout.states[0])
+    mujoco.mj_getState(raw.model, raw.data, state, bench.INTEGRATION_STATE)
+    np.testing.assert_array_equal(state, rollout.states[299])
