@@ -1,10 +1,12 @@
 """rl-zoo3 configs and the sgpo command (tiny budgets)."""
 
 import os
+import pickle
 import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import gymnasium as gym
@@ -19,6 +21,7 @@ from sgpo_sb3 import GenPO, SteerGenPO
 from sgpo_sb3.cli import main
 from sgpo_sb3.zoo.configs import ALGORITHMS, config_path, load_config
 from sgpo_sb3.zoo.experiment import check_hyperparameter_keys
+from sgpo_sb3.zoo.runs import resumable_checkpoint
 
 PAPER_ENVS = {"Ant-v5", "Humanoid-v5", "HalfCheetah-v5", "Hopper-v5", "Pendulum-v1"}
 SGPO = [sys.executable, "-m", "sgpo_sb3.cli"]
@@ -98,6 +101,29 @@ def test_resume_continues_killed_run(tmp_path):
     assert monitor_after[: len(monitor_before)] == monitor_before
     assert tensorboard_before <= set((tmp_path / "tensorboard").rglob("events*"))
     assert (run / "rl_model_1024_steps.zip").is_file()
+
+
+def test_resume_skips_checkpoints_written_only_in_part(tmp_path):
+    """A run killed while saving leaves a truncated zip, or a zip without its statistics: resume from the one before."""
+
+    def checkpoint(steps: int, truncate: bool = False, statistics: bool = True) -> None:
+        path = tmp_path / f"rl_model_{steps}_steps.zip"
+        with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr("policy.pth", os.urandom(4096))
+        if truncate:
+            path.write_bytes(path.read_bytes()[:2000])
+        if statistics:
+            (tmp_path / f"rl_model_vecnormalize_{steps}_steps.pkl").write_bytes(pickle.dumps({"steps": steps}))
+
+    checkpoint(1024)
+    checkpoint(2048, truncate=True)
+    checkpoint(3072, statistics=False)
+    with pytest.warns(UserWarning, match="rl_model_3072_steps.zip .* written only in part") as caught:
+        assert resumable_checkpoint(tmp_path) == (tmp_path / "rl_model_1024_steps.zip", 1024)
+    assert any("rl_model_2048_steps.zip" in str(w.message) for w in caught)
+    (tmp_path / "rl_model_vecnormalize_1024_steps.pkl").write_bytes(pickle.dumps({"steps": 1024})[:5])  # truncated too
+    with pytest.warns(UserWarning):
+        assert resumable_checkpoint(tmp_path) is None
 
 
 def test_enjoy_opens_runs(tmp_path):

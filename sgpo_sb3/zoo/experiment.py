@@ -10,7 +10,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sgpo_sb3.zoo.runs import checkpoint_vecnormalize, latest_checkpoint
+from sgpo_sb3.zoo.runs import checkpoint_vecnormalize, resumable_checkpoint
 
 # Keys that rl-zoo3 consumes itself instead of passing them to the algorithm.
 ZOO_KEYS = {
@@ -31,7 +31,7 @@ class SgpoExperimentManager(ExperimentManager):
     """ExperimentManager that validates configs, checkpoints VecNormalize and can resume in place.
 
     ``resume_dir`` (class attribute, set by the ``sgpo`` command before rl-zoo3 builds the manager):
-    continue the run in that folder from its latest checkpoint and its statistics, keep its monitor
+    continue the run in that folder from its newest complete checkpoint and its statistics, keep its monitor
     files (appended, not overwritten) and train only the remaining steps.
     """
 
@@ -42,9 +42,9 @@ class SgpoExperimentManager(ExperimentManager):
         super().__init__(*args, **kwargs)
         self._resume_from: tuple[Path, int] | None = None
         if self.resume_dir is not None:
-            checkpoint = latest_checkpoint(Path(self.resume_dir))
+            checkpoint = resumable_checkpoint(Path(self.resume_dir))
             if checkpoint is None:
-                raise FileNotFoundError(f"cannot resume {self.resume_dir}: it holds no rl_model_*_steps.zip checkpoint")
+                raise FileNotFoundError(f"cannot resume {self.resume_dir}: it holds no complete rl_model_*_steps.zip checkpoint")
             self._resume_from = checkpoint
             self.save_path = str(self.resume_dir)
             self.params_path = f"{self.save_path}/{self.env_name}"

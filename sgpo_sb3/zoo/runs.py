@@ -1,6 +1,9 @@
 """Where things live in an rl-zoo3 run folder (``<log>/<algo>/<ENV>_<id>/``)."""
 
+import pickle
 import re
+import warnings
+import zipfile
 from pathlib import Path
 
 from huggingface_sb3 import EnvironmentName
@@ -13,13 +16,50 @@ def env_name(env_id: str) -> str:
     return str(EnvironmentName(env_id))
 
 
+def checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
+    """Every ``rl_model_<N>_steps.zip`` in a run folder as (N, path), newest first."""
+    found = [(int(m.group(1)), p) for p in Path(run_dir).glob("rl_model_*_steps.zip") if (m := CHECKPOINT_PATTERN.search(p.name))]
+    return sorted(found, reverse=True)
+
+
 def latest_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
     """The newest ``rl_model_<N>_steps.zip`` in a run folder and its step count, or None."""
-    found = [(int(m.group(1)), p) for p in run_dir.glob("rl_model_*_steps.zip") if (m := CHECKPOINT_PATTERN.search(p.name))]
-    if not found:
-        return None
-    steps, path = max(found)
-    return path, steps
+    found = checkpoints(run_dir)
+    return (found[0][1], found[0][0]) if found else None
+
+
+def resumable_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
+    """The newest checkpoint a killed run can continue from, and its step count, or None.
+
+    A run killed while saving leaves its newest model zip truncated, or saved without the VecNormalize
+    statistics that follow it; such checkpoints are skipped with a warning. Statistics are required when
+    the run saved any (it normalises).
+    """
+    run_dir = Path(run_dir)
+    with_statistics = any(run_dir.glob("rl_model_vecnormalize_*_steps.pkl"))
+    for steps, path in checkpoints(run_dir):
+        statistics = checkpoint_vecnormalize(run_dir, steps)
+        if _complete_zip(path) and (not with_statistics or _complete_pickle(statistics)):
+            return path, steps
+        warnings.warn(f"skipping checkpoint {path.name} of {run_dir}: written only in part (the run was killed while saving it)")
+    return None
+
+
+def _complete_zip(path: Path) -> bool:
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return archive.testzip() is None  # reads every member and checks its CRC
+    except (zipfile.BadZipFile, OSError, EOFError):
+        return False
+
+
+def _complete_pickle(path: Path) -> bool:
+    try:
+        with open(path, "rb") as file:
+            pickle.load(file)
+        return True
+    except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ValueError):
+        return False
 
 
 def checkpoint_vecnormalize(run_dir: Path, steps: int) -> Path:
