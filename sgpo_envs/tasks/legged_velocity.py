@@ -473,12 +473,12 @@ class LeggedVelocityEnv(MujocoEnv):
         """R^T (0, 0, -1): minus the last row of the base rotation matrix."""
         return -self._base_rotation[6:9]
 
-    def _yaw_frame_velocity_xy(self) -> np.ndarray:
+    def _yaw_frame_velocity_xy(self) -> tuple[float, float]:
         """Base linear velocity in the heading (yaw-only) frame: R_z(-yaw) v_world_xy."""
         yaw = self._base_yaw()
         vx, vy = self._base_velocity[0:2].tolist()  # a free joint's linear velocity is in the world frame
         cos, sin = math.cos(yaw), math.sin(yaw)
-        return np.array([cos * vx + sin * vy, -sin * vx + cos * vy])
+        return cos * vx + sin * vy, -sin * vx + cos * vy
 
     def _world_yaw_rate(self) -> float:
         """World-frame w_z: the last row of the base rotation times the base-frame angular velocity."""
@@ -543,7 +543,7 @@ class LeggedVelocityEnv(MujocoEnv):
             "action_rate": lambda s: rewards.squared_norm(s.action - self.last_action),
             "dof_pos_limits": lambda s: float(s.limit_violation.sum()),
             "energy": lambda s: rewards.energy(self._actuator_force, s.joint_velocity),
-            "flat_orientation": lambda s: rewards.squared_norm(self._projected_gravity()[:2]),
+            "flat_orientation": lambda s: rewards.squared_norm(self._base_rotation[6:8]),  # = ||g_xy||^2: g = -R[2, :]
             "base_height": lambda s: rewards.base_height(self._base_height_above_terrain(), self.robot.target_height),
             "gait": lambda s: rewards.gait(s.contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
             "feet_slide": lambda s: rewards.feet_slide(s.contacts, s.foot_speed),

@@ -9,10 +9,10 @@ import math
 import numpy as np
 
 
-def track_lin_vel_xy(command_xy: np.ndarray, velocity_xy: np.ndarray, sigma: float = 0.5) -> float:
-    """exp(-||v_cmd_xy - v_xy||^2 / sigma^2), base-frame velocities."""
-    error = command_xy - velocity_xy
-    return math.exp(-float(error @ error) / sigma**2)
+def track_lin_vel_xy(command_xy: np.ndarray, velocity_xy: "np.ndarray | tuple[float, float]", sigma: float = 0.5) -> float:
+    """exp(-||v_cmd_xy - v_xy||^2 / sigma^2), base-frame (or heading-frame) velocities."""
+    error_x, error_y = command_xy[0] - velocity_xy[0], command_xy[1] - velocity_xy[1]
+    return math.exp(-(error_x * error_x + error_y * error_y) / sigma**2)
 
 
 def track_ang_vel_z(command_wz: float, wz: float, sigma: float = 0.5) -> float:
@@ -91,11 +91,11 @@ def feet_air_time_biped(contact_time: np.ndarray, air_time: np.ndarray, contacts
     t_mode_i is foot i's time in its current mode (contact time if in contact, else air time); the
     reward is the smaller of the two feet's, only while exactly one foot touches and ||v_cmd_xy|| > 0.1.
     """
-    in_contact = contacts.astype(bool)
-    if float(command_xy @ command_xy) <= 0.01 or in_contact.sum() != 1:
+    in_contact = contacts.tolist()  # 2 feet: plain Python is cheaper than numpy's per-call cost
+    if sum(in_contact) != 1 or float(command_xy @ command_xy) <= 0.01:
         return 0.0
-    in_mode_time = np.where(in_contact, contact_time, air_time)
-    return float(min(in_mode_time.min(), threshold))
+    in_mode_time = [c if touching else a for touching, c, a in zip(in_contact, contact_time.tolist(), air_time.tolist())]
+    return float(min(min(in_mode_time), threshold))
 
 
 def undesired_contacts(contact_forces: np.ndarray, threshold: float = 1.0) -> float:
