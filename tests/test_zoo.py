@@ -21,7 +21,7 @@ from sgpo_sb3 import GenPO, SteerGenPO
 from sgpo_sb3.cli import main
 from sgpo_sb3.zoo.configs import ALGORITHMS, config_path, load_config
 from sgpo_sb3.zoo.experiment import check_hyperparameter_keys
-from sgpo_sb3.zoo.runs import resumable_checkpoint
+from sgpo_sb3.zoo.runs import latest_complete_checkpoint
 
 PAPER_ENVS = {"Ant-v5", "Humanoid-v5", "HalfCheetah-v5", "Hopper-v5", "Pendulum-v1"}
 SGPO = [sys.executable, "-m", "sgpo_sb3.cli"]
@@ -119,11 +119,11 @@ def test_resume_skips_checkpoints_written_only_in_part(tmp_path):
     checkpoint(2048, truncate=True)
     checkpoint(3072, statistics=False)
     with pytest.warns(UserWarning, match="rl_model_3072_steps.zip .* written only in part") as caught:
-        assert resumable_checkpoint(tmp_path) == (tmp_path / "rl_model_1024_steps.zip", 1024)
+        assert latest_complete_checkpoint(tmp_path) == (tmp_path / "rl_model_1024_steps.zip", 1024)
     assert any("rl_model_2048_steps.zip" in str(w.message) for w in caught)
     (tmp_path / "rl_model_vecnormalize_1024_steps.pkl").write_bytes(pickle.dumps({"steps": 1024})[:5])  # truncated too
     with pytest.warns(UserWarning):
-        assert resumable_checkpoint(tmp_path) is None
+        assert latest_complete_checkpoint(tmp_path) is None
 
 
 def test_enjoy_opens_runs(tmp_path):

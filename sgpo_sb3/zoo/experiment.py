@@ -10,7 +10,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sgpo_sb3.zoo.runs import checkpoint_vecnormalize, resumable_checkpoint
+from sgpo_sb3.zoo.runs import checkpoint_vecnormalize, latest_complete_checkpoint
 
 # Keys that rl-zoo3 consumes itself instead of passing them to the algorithm.
 ZOO_KEYS = {
@@ -42,7 +42,7 @@ class SgpoExperimentManager(ExperimentManager):
         super().__init__(*args, **kwargs)
         self._resume_from: tuple[Path, int] | None = None
         if self.resume_dir is not None:
-            checkpoint = resumable_checkpoint(Path(self.resume_dir))
+            checkpoint = latest_complete_checkpoint(Path(self.resume_dir))
             if checkpoint is None:
                 raise FileNotFoundError(f"cannot resume {self.resume_dir}: it holds no complete rl_model_*_steps.zip checkpoint")
             self._resume_from = checkpoint

@@ -22,18 +22,13 @@ def checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
     return sorted(found, reverse=True)
 
 
-def latest_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
-    """The newest ``rl_model_<N>_steps.zip`` in a run folder and its step count, or None."""
-    found = checkpoints(run_dir)
-    return (found[0][1], found[0][0]) if found else None
+def latest_complete_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
+    """The newest checkpoint written to the end, and its step count, or None: what a killed run resumes from and
+    what an unfinished run is evaluated with.
 
-
-def resumable_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
-    """The newest checkpoint a killed run can continue from, and its step count, or None.
-
-    A run killed while saving leaves its newest model zip truncated, or saved without the VecNormalize
-    statistics that follow it; such checkpoints are skipped with a warning. Statistics are required when
-    the run saved any (it normalises).
+    A run killed while saving (or one still saving) leaves its newest model zip truncated, or saved without the
+    VecNormalize statistics that follow it; such checkpoints are skipped with a warning. Statistics are required
+    when the run saved any (it normalises).
     """
     run_dir = Path(run_dir)
     with_statistics = any(run_dir.glob("rl_model_vecnormalize_*_steps.pkl"))
@@ -68,16 +63,16 @@ def checkpoint_vecnormalize(run_dir: Path, steps: int) -> Path:
 
 
 def run_model(run_dir: Path, env_id: str) -> Path:
-    """The model of a finished run (``<ENV>.zip``), else its latest checkpoint; a clear error if none."""
+    """The model of a finished run (``<ENV>.zip``), else its newest complete checkpoint; a clear error if none."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise FileNotFoundError(f"run folder {run_dir} does not exist")
     final = run_dir / f"{env_name(env_id)}.zip"
     if final.is_file():
         return final
-    checkpoint = latest_checkpoint(run_dir)
+    checkpoint = latest_complete_checkpoint(run_dir)
     if checkpoint is None:
-        raise FileNotFoundError(f"run folder {run_dir} holds no model ({final.name} or rl_model_*_steps.zip) for {env_id}")
+        raise FileNotFoundError(f"run folder {run_dir} holds no model ({final.name} or a complete rl_model_*_steps.zip) for {env_id}")
     return checkpoint[0]
 
 
