@@ -53,7 +53,7 @@ def _complete_pickle(path: Path) -> bool:
         with open(path, "rb") as file:
             pickle.load(file)
         return True
-    except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ValueError):
+    except Exception:  # a corrupt pickle can raise almost anything while loading; here it only means "not usable"
         return False
 
 
