@@ -8,7 +8,7 @@ The two alternate in chunks of ``--chunk`` control steps, so a change in the mac
 process, clock scaling) hits both alike; each of ``--rounds`` rounds gives a ratio and the median is
 printed with the range.
 
-    python benchmarks/bench_tasks.py --steps 3000 --rounds 3
+    python benchmarks/bench_tasks.py --steps 3000 --rounds 3 [--tasks sgpo_envs/Velocity-Rough-H1-v0 ...]
 """
 
 import argparse
@@ -88,10 +88,11 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--chunk", type=int, default=100, help="control steps per env/raw alternation")
+    parser.add_argument("--tasks", nargs="*", default=None, help="task ids to time (default: every sgpo_envs task)")
     args = parser.parse_args()
     print(f"# {args.steps} control steps each, one core, random actions, env and raw alternating every {args.chunk} steps; "
           f"medians of {args.rounds} rounds")
-    for env_id in sorted(k for k in gym.registry if k.startswith("sgpo_envs/")):
+    for env_id in args.tasks or sorted(k for k in gym.registry if k.startswith("sgpo_envs/")):
         rollout = Rollout(env_id, args.steps, args.seed)
         seconds = np.array([rollout.timed_ratio(args.chunk) for _ in range(args.rounds)])  # (rounds, [env, raw])
         env_sps, raw_sps = np.median(1.0 / seconds, axis=0)

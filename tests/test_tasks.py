@@ -63,10 +63,9 @@ def test_spot_uses_isaac_lab_velocity_terms_and_air_time():
     assert set(info["reward_terms"]) == set(ISAAC_LAB_QUADRUPED_COEFFICIENTS)
     assert rewards.feet_air_time(np.array([0.0, 0.7, 0.0, 0.2]), np.array([0.5, 0.0])) == pytest.approx(0.2 - 0.3)
     assert rewards.feet_air_time(np.array([0.0, 0.7, 0.0, 0.2]), np.array([0.05, 0.0])) == 0.0
-    env.last_contacts[:] = False  # all feet were in the air for 0.3 s; those in contact now have landed
-    env.air_time[:] = 0.3
-    env.contact_time[:] = 0.1
-    contacts = env._foot_contacts().astype(bool)
+    env.last_contacts = [False] * 4  # all feet were in the air for 0.3 s; those in contact now have landed
+    env.air_time, env.contact_time = [0.3] * 4, [0.1] * 4
+    contacts = np.array(env._foot_contacts())
     assert contacts.any()
     env._update_air_time(env._foot_contacts())
     np.testing.assert_allclose(env.landing_air_time, np.where(contacts, 0.3 + env.dt, 0.0))

@@ -310,24 +310,24 @@ class StepState:
     """What the reward terms read from the state after one step (n = n_joints, f = n_feet, g = n_groups).
 
     The derived quantities are computed on first use, once per step, and only when one of the robot's terms
-    reads them.
+    reads them. Per-foot quantities are lists of f Python values (see ``rewards``).
     """
 
-    def __init__(self, env: "LeggedVelocityEnv", action: np.ndarray, terminated: bool, contacts: np.ndarray):
+    def __init__(self, env: "LeggedVelocityEnv", action: np.ndarray, terminated: bool, contacts: list[bool]):
         self.env = env
         self.action = action  # this step's action, (n,)
         self.terminated = terminated  # the step ended the episode by a fall
-        self.contacts = contacts  # 1.0 where a foot touches the floor, (f,)
+        self.contacts = contacts  # whether each foot touches the floor, f entries
         self.q = env._joint_pos  # joint positions, (n,)
         self.joint_velocity = env._joint_vel  # (n,)
         self.gyro = env._gyro  # base angular velocity, base frame, (3,)
         self.velocity = env._local_velocity  # base linear velocity, base frame, (3,)
 
     @cached_property
-    def foot_speed(self) -> np.ndarray:
-        """Feet's planar world speeds ||v_foot_xy||, (f,)."""
-        env = self.env
-        return rewards.planar_speed(env._sensordata[env.foot_velocity_index].reshape(-1, 2))
+    def foot_speed(self) -> list[float]:
+        """Feet's planar world speeds ||v_foot_xy||, f entries."""
+        velocity = self.env._sensordata[self.env.foot_velocity_index].tolist()  # (v_x, v_y) per foot
+        return rewards.planar_speed(zip(velocity[0::2], velocity[1::2]))
 
     @cached_property
     def limit_violation(self) -> np.ndarray:
@@ -394,7 +394,8 @@ class LeggedVelocityEnv(MujocoEnv):
         }
         contact_sensors = [[self.sensor_slices[name].start for name in foot] for foot in self.robot.foot_contact_sensors]
         self.contact_index = np.concatenate(contact_sensors)
-        self.contact_starts = np.cumsum([0] + [len(foot) for foot in contact_sensors[:-1]])
+        ends = np.cumsum([len(foot) for foot in contact_sensors]).tolist()
+        self.contact_bounds = list(zip([0] + ends[:-1], ends))  # each foot's sensors in contact_index
         self.foot_velocity_index = np.concatenate(
             [np.arange(self.sensor_slices[name].start, self.sensor_slices[name].start + 2) for name in self.robot.foot_velocity_sensors]
         )
@@ -412,7 +413,7 @@ class LeggedVelocityEnv(MujocoEnv):
         self._warning_counts = data.warning.number
         self.undesired_geom_mask = np.zeros(model.ngeom, dtype=bool)
         self.undesired_geom_mask[list(self._undesired_geoms())] = True
-        self.gait_offsets = np.array(self.robot.gait_offsets)
+        self.gait_offsets = list(self.robot.gait_offsets)
         self.command_low = np.array([r[0] for r in self.robot.command_ranges])
         self.command_high = np.array([r[1] for r in self.robot.command_ranges])
         bound = self.robot.action_bound
@@ -429,8 +430,8 @@ class LeggedVelocityEnv(MujocoEnv):
 
     def _reset_air_time(self) -> None:
         n_feet = len(self.robot.feet_sites)
-        self.air_time, self.landing_air_time, self.contact_time = np.zeros(n_feet), np.zeros(n_feet), np.zeros(n_feet)
-        self.last_contacts = np.ones(n_feet, dtype=bool)
+        self.air_time, self.landing_air_time, self.contact_time = [0.0] * n_feet, [0.0] * n_feet, [0.0] * n_feet
+        self.last_contacts = [True] * n_feet
 
     def _undesired_geoms(self) -> set[int]:
         """The spec's named geoms, or (None) every colliding robot geom that is not a foot."""
@@ -488,9 +489,10 @@ class LeggedVelocityEnv(MujocoEnv):
         rotation = self._base_rotation  # row-major 3x3: R[1, 0] at 3, R[0, 0] at 0
         return math.atan2(rotation[3], rotation[0])
 
-    def _foot_contacts(self) -> np.ndarray:
-        found = (self._sensordata[self.contact_index] > 0).astype(np.float64)
-        return np.maximum.reduceat(found, self.contact_starts)
+    def _foot_contacts(self) -> list[bool]:
+        """Whether each foot touches the floor: any of its contact sensors found a contact."""
+        found = self._sensordata[self.contact_index].tolist()
+        return [max(found[start:end]) > 0.0 for start, end in self.contact_bounds]
 
     def _undesired_contact_forces(self) -> np.ndarray:
         """Force magnitudes of the contacts that touch an undesired geom, (n_contacts_found,)."""
@@ -509,7 +511,7 @@ class LeggedVelocityEnv(MujocoEnv):
         return float(z - self.scanner.height_under(x, y))
 
     def _get_obs(self) -> np.ndarray:
-        phases = rewards.gait_phases(self.phase, self.gait_offsets) * 2.0 * np.pi
+        angles = [phase * 2.0 * math.pi for phase in rewards.gait_phases(self.phase, self.gait_offsets)]
         scan = [self.scanner.scan(self._base_position, self._base_yaw())] if self.robot.height_scan else []
         return np.concatenate(
             [
@@ -520,11 +522,11 @@ class LeggedVelocityEnv(MujocoEnv):
                 self._joint_pos - self.default_joint_pos,
                 self._joint_vel,
                 self.last_action,
-                np.cos(phases),
-                np.sin(phases),
+                [math.cos(angle) for angle in angles] + [math.sin(angle) for angle in angles],
                 *scan,
-            ]
-        ).astype(np.float32)
+            ],
+            dtype=np.float32,
+        )
 
     def _reward_functions(self) -> dict[str, Callable[[StepState], float]]:
         """Every reward term as a function of one StepState; built once, as each robot uses its own subset."""
@@ -548,7 +550,7 @@ class LeggedVelocityEnv(MujocoEnv):
             "gait": lambda s: rewards.gait(s.contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
             "feet_slide": lambda s: rewards.feet_slide(s.contacts, s.foot_speed),
             "feet_clearance": lambda s: rewards.feet_clearance(
-                self._site_xpos[self.feet_site_ids, 2], s.foot_speed, self.robot.foot_clearance
+                self._site_xpos[self.feet_site_ids, 2].tolist(), s.foot_speed, self.robot.foot_clearance
             ),
             "feet_air_time": lambda s: rewards.feet_air_time(self.landing_air_time, self.command[:2], self.robot.air_time_threshold),
             "feet_air_time_biped": lambda s: rewards.feet_air_time_biped(
@@ -564,25 +566,23 @@ class LeggedVelocityEnv(MujocoEnv):
             raise ValueError(f"{self.robot.name}: no reward term named {sorted(unknown)}; terms: {sorted(functions)}")
         return {name: functions[name] for name in self.robot.reward_coefficients}
 
-    def step_state(self, action: np.ndarray, terminated: bool = False, contacts: np.ndarray | None = None) -> StepState:
+    def step_state(self, action: np.ndarray, terminated: bool = False, contacts: list[bool] | None = None) -> StepState:
         """What the reward terms read after a step with ``action`` (which ended the episode by a fall when
         ``terminated``); ``contacts``: the feet's, if already read."""
         return StepState(self, action, terminated, self._foot_contacts() if contacts is None else contacts)
 
-    def reward_terms(self, action: np.ndarray, terminated: bool = False, contacts: np.ndarray | None = None) -> dict[str, float]:
+    def reward_terms(self, action: np.ndarray, terminated: bool = False, contacts: list[bool] | None = None) -> dict[str, float]:
         """The unweighted value of each of the robot's reward terms in the current state (arguments as ``step_state``)."""
         state = self.step_state(action, terminated, contacts)
         return {name: function(state) for name, function in self.reward_functions.items()}
 
-    def _update_air_time(self, contacts: np.ndarray) -> None:
+    def _update_air_time(self, contacts: list[bool]) -> None:
         """Per-foot time in the air and in contact; ``landing_air_time`` holds the air time of feet touching
         down this step (else 0)."""
-        contacts = contacts.astype(bool)
-        self.air_time += self.dt
-        self.contact_time += self.dt
-        self.landing_air_time = self.air_time * (contacts & ~self.last_contacts)
-        self.air_time *= ~contacts  # in-place products with the masks: cheaper than np.where on 2-4 feet
-        self.contact_time *= contacts
+        dt, air_time = self.dt, self.air_time
+        self.landing_air_time = [t + dt if c and not last else 0.0 for t, c, last in zip(air_time, contacts, self.last_contacts)]
+        self.air_time = [0.0 if c else t + dt for t, c in zip(air_time, contacts)]
+        self.contact_time = [t + dt if c else 0.0 for t, c in zip(self.contact_time, contacts)]
         self.last_contacts = contacts
 
     def _fallen(self) -> bool:
@@ -599,7 +599,8 @@ class LeggedVelocityEnv(MujocoEnv):
         action = checked_action(action, self.action_space)
         # MujocoEnv.do_simulation without its second shape check and mj_rnePostConstraint (no term reads
         # cacc or cfrc_*): the same physics work as the raw control-step rate of bench_tasks.py
-        self._ctrl[:] = self.default_joint_pos + self.robot.action_scale * action
+        np.multiply(action, self.robot.action_scale, out=self._ctrl)  # ctrl = q_default + scale * a, in place
+        self._ctrl += self.default_joint_pos
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         dt = self.dt
         self.elapsed += dt

@@ -1,10 +1,13 @@
 """Reward terms of the velocity-tracking tasks, one pure function per row of the paper's table.
 
-Each takes numpy arrays of one state and returns the (unweighted) term; the tasks weight them with
-the coefficients of their robot's spec and, as Isaac Lab does, by the policy step dt.
+Each takes one state and returns the (unweighted) term; the tasks weight them with the coefficients
+of their robot's spec and, as Isaac Lab does, by the policy step dt. Joint and base quantities are numpy
+arrays; per-foot quantities (2 or 4 feet) are any sequence of floats, the tasks pass lists: on so few
+entries plain Python costs less than numpy's per-call overhead, which is what the step's overhead is made of.
 """
 
 import math
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -49,52 +52,51 @@ def base_height(height: float, target: float) -> float:
     return float((height - target) ** 2)
 
 
-def planar_speed(velocity_xy: np.ndarray) -> np.ndarray:
-    """||v_xy|| per foot: (n_feet, 2) -> (n_feet,)."""
-    return np.sqrt((velocity_xy * velocity_xy).sum(axis=-1))
+def planar_speed(velocity_xy: Iterable[Sequence[float]]) -> list[float]:
+    """||v_xy|| per foot from (v_x, v_y) per foot: (n_feet, 2) -> (n_feet,)."""
+    return [math.hypot(v_x, v_y) for v_x, v_y in velocity_xy]
 
 
-def gait_phases(phase: float, offsets: np.ndarray) -> np.ndarray:
+def gait_phases(phase: float, offsets: Sequence[float]) -> list[float]:
     """phi_i = (phi + Delta_i) mod 1 for each foot."""
-    return np.mod(phase + offsets, 1.0)
+    return [(phase + offset) % 1.0 for offset in offsets]
 
 
-def gait(contacts: np.ndarray, foot_phases: np.ndarray, command: np.ndarray, stance_fraction: float = 0.55) -> float:
+def gait(contacts: Sequence[float], foot_phases: Sequence[float], command: np.ndarray, stance_fraction: float = 0.55) -> float:
     """sum_i 1[c_i == 1(phi_i < 0.55)] * 1[||v_cmd|| > 0.1]."""
     if float(command @ command) <= 0.01:  # ||v_cmd|| <= 0.1
         return 0.0
-    return float((contacts.astype(bool) == (foot_phases < stance_fraction)).sum())
+    return float(sum(bool(c) == (phi < stance_fraction) for c, phi in zip(contacts, foot_phases)))
 
 
-def feet_slide(contacts: np.ndarray, foot_speed: np.ndarray) -> float:
-    """sum_i ||v_foot_i_xy|| 1[c_i = 1]; foot_speed = ||v_foot_i_xy|| per foot, (n_feet,)."""
-    return float(foot_speed @ contacts)
+def feet_slide(contacts: Sequence[float], foot_speed: Sequence[float]) -> float:
+    """sum_i ||v_foot_i_xy|| 1[c_i = 1]; foot_speed = ||v_foot_i_xy|| per foot."""
+    return float(sum(speed for c, speed in zip(contacts, foot_speed) if c))
 
 
-def feet_clearance(foot_height: np.ndarray, foot_speed: np.ndarray, target: float = 0.1, scale: float = 0.05) -> float:
-    """exp(-sum_i (z_i - z*)^2 tanh(2 ||v_foot_i_xy||) / 0.05); foot_speed = ||v_foot_i_xy||, (n_feet,)."""
-    weights = np.tanh(2.0 * foot_speed)
-    return math.exp(-float(((foot_height - target) ** 2) @ weights) / scale)
+def feet_clearance(foot_height: Sequence[float], foot_speed: Sequence[float], target: float = 0.1, scale: float = 0.05) -> float:
+    """exp(-sum_i (z_i - z*)^2 tanh(2 ||v_foot_i_xy||) / 0.05); foot_speed = ||v_foot_i_xy|| per foot."""
+    return math.exp(-sum((z - target) ** 2 * math.tanh(2.0 * speed) for z, speed in zip(foot_height, foot_speed)) / scale)
 
 
-def feet_air_time(landing_air_time: np.ndarray, command_xy: np.ndarray, threshold: float = 0.5) -> float:
+def feet_air_time(landing_air_time: Sequence[float], command_xy: np.ndarray, threshold: float = 0.5) -> float:
     """Isaac Lab's feet_air_time: sum_i (t_air_i - 0.5) * 1[foot i lands now], when ||v_cmd_xy|| > 0.1."""
     if float(command_xy @ command_xy) <= 0.01:
         return 0.0
-    landed = landing_air_time > 0.0
-    return float(((landing_air_time - threshold) * landed).sum())
+    return float(sum(t_air - threshold for t_air in landing_air_time if t_air > 0.0))
 
 
-def feet_air_time_biped(contact_time: np.ndarray, air_time: np.ndarray, contacts: np.ndarray, command_xy: np.ndarray, threshold: float = 0.4) -> float:
+def feet_air_time_biped(
+    contact_time: Sequence[float], air_time: Sequence[float], contacts: Sequence[float], command_xy: np.ndarray, threshold: float = 0.4
+) -> float:
     """Isaac Lab's feet_air_time_positive_biped: min(t_mode_i, threshold) in single stance, else 0.
 
     t_mode_i is foot i's time in its current mode (contact time if in contact, else air time); the
     reward is the smaller of the two feet's, only while exactly one foot touches and ||v_cmd_xy|| > 0.1.
     """
-    in_contact = contacts.tolist()  # 2 feet: plain Python is cheaper than numpy's per-call cost
-    if sum(in_contact) != 1 or float(command_xy @ command_xy) <= 0.01:
+    if sum(bool(c) for c in contacts) != 1 or float(command_xy @ command_xy) <= 0.01:
         return 0.0
-    in_mode_time = [c if touching else a for touching, c, a in zip(in_contact, contact_time.tolist(), air_time.tolist())]
+    in_mode_time = [t_contact if c else t_air for c, t_contact, t_air in zip(contacts, contact_time, air_time)]
     return float(min(min(in_mode_time), threshold))
 
 

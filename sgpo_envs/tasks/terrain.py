@@ -94,13 +94,25 @@ class HeightScanner:
             self.to_grid = ((self.ncol - 1) / (2 * size[0]), (self.nrow - 1) / (2 * size[1]))  # metres -> cells
             self.grid_max = (self.ncol - 1 - 1e-9, self.nrow - 1 - 1e-9)
             self.grid_origin = np.array([self.origin[0] - self.half[0], self.origin[1] - self.half[1]])  # world xy of cell (0, 0)
-            # Per grid cell (row-major, row = y) its corner heights (z00, z01, z10, z11) in world z, z01 the next
-            # column: one gather per point instead of four
-            elevation = hfield.data.reshape(self.nrow, self.ncol).astype(np.float64) * float(size[2]) + self.origin[2]
-            self.corners = np.stack(
-                [elevation[:-1, :-1], elevation[:-1, 1:], elevation[1:, :-1], elevation[1:, 1:]], axis=-1
-            ).reshape(-1, 4)
-            self.cell_stride = np.array([1, self.ncol - 1])  # (column, row) -> cell index
+            self._grid_max = np.array(self.grid_max)[:, None]  # (2, 1): clamps (column, row) rows
+            self.triangles = self._triangle_planes(hfield.data.reshape(self.nrow, self.ncol).astype(np.float64) * float(size[2]) + self.origin[2])
+            self.triangle_stride = np.array([2, 2 * (self.ncol - 1)])  # (column, row) of a cell -> its first triangle
+            # the scan's offsets in homogeneous coordinates (x, y, 1), (3, n_points): one product maps them to the grid
+            self._offsets_h = np.vstack([self.offsets.T, np.ones(len(self.offsets))])
+
+    @staticmethod
+    def _triangle_planes(elevation: np.ndarray) -> np.ndarray:
+        """Each grid triangle's plane z = c0 + c1 fu + c2 fv over its cell's (fu, fv) in [0, 1)^2, (3, n_triangles).
+
+        MuJoCo splits a cell into two triangles along the diagonal from corner z00 to z11; triangle 2k of cell k
+        holds fu >= fv (through z01, the next column), triangle 2k + 1 holds fu < fv (through z10, the next row).
+        ``elevation``: (nrow, ncol) world heights, row = y.
+        """
+        z00, z01, z10, z11 = (c.ravel() for c in (elevation[:-1, :-1], elevation[:-1, 1:], elevation[1:, :-1], elevation[1:, 1:]))
+        planes = np.empty((3, 2 * len(z00)))
+        planes[0, 0::2], planes[1, 0::2], planes[2, 0::2] = z00, z01 - z00, z11 - z01
+        planes[0, 1::2], planes[1, 1::2], planes[2, 1::2] = z00, z11 - z10, z10 - z00
+        return planes
 
     @property
     def n_points(self) -> int:
@@ -117,28 +129,29 @@ class HeightScanner:
         """Terrain height under world points, (n, 2) -> (n,); points beyond the edge take the edge's height."""
         if self.is_plane:
             return np.zeros(len(xy))
-        grid = xy - self.grid_origin
-        grid *= self.to_grid
+        grid = (xy - self.grid_origin).T * np.array(self.to_grid)[:, None]
         return self._interpolate(grid)
 
     def _interpolate(self, grid: np.ndarray) -> np.ndarray:
-        """Heights at (column, row) grid coordinates, (n, 2) -> (n,), clamped to the grid in place.
+        """Heights at (column, row) grid coordinates, (2, n) -> (n,); overwrites ``grid``.
 
-        MuJoCo splits each grid cell into two triangles along the diagonal from (i, j) to (i+1, j+1); with
-        a = max(fu, fv), b = min(fu, fv) and the corner z_c on the point's side of it (z01 if fu >= fv,
-        else z10), both triangles read z = z00 + a (z_c - z00) + b (z11 - z_c).
-        (Plain ufuncs with ``out=``: at 187 points numpy's per-call overhead, not the arithmetic, is the cost.)
+        One gather of the point's triangle plane (``_triangle_planes``) and z = c0 + c1 fu + c2 fv.
+        (Plain ufuncs with ``out=`` on contiguous rows: at 187 points numpy's per-call overhead, not the
+        arithmetic, is the cost.)
         """
         np.maximum(grid, 0.0, out=grid)
-        np.minimum(grid, self.grid_max, out=grid)
-        cell = grid.astype(np.int64)
-        fu, fv = (grid - cell).T
-        z00, z01, z10, z11 = self.corners[cell @ self.cell_stride].T
-        z_c = np.where(fu >= fv, z01, z10)
-        z = np.maximum(fu, fv) * (z_c - z00)
-        z += np.minimum(fu, fv) * (z11 - z_c)
-        z += z00
-        return z
+        np.minimum(grid, self._grid_max, out=grid)
+        cell = grid.astype(np.intp)
+        grid -= cell  # (fu, fv): the position inside the cell
+        fu, fv = grid
+        triangle = self.triangle_stride @ cell
+        triangle += fu < fv
+        c0, c1, c2 = np.take(self.triangles, triangle, axis=1)
+        c1 *= fu
+        c2 *= fv
+        c0 += c1
+        c0 += c2
+        return c0
 
     def height_under(self, x: float, y: float) -> float:
         """``height_at`` for one point in plain Python floats (the per-step base height: no array overhead)."""
@@ -148,9 +161,8 @@ class HeightScanner:
         v = min(max((y - self.origin[1] + self.half[1]) * self.to_grid[1], 0.0), self.grid_max[1])
         j, i = int(u), int(v)
         fu, fv = u - j, v - i
-        z00, z01, z10, z11 = self.corners[i * (self.ncol - 1) + j].tolist()
-        z_c = z01 if fu >= fv else z10
-        return z00 + max(fu, fv) * (z_c - z00) + min(fu, fv) * (z11 - z_c)
+        c0, c1, c2 = self.triangles[:, 2 * (i * (self.ncol - 1) + j) + (fu < fv)].tolist()
+        return c0 + c1 * fu + c2 * fv
 
     def points(self, base_position: np.ndarray, yaw: float) -> np.ndarray:
         """World (x, y) of the grid around a base at ``base_position`` facing ``yaw``: (n_points, 2)."""
@@ -166,9 +178,8 @@ class HeightScanner:
         else:  # the grid's points straight in grid coordinates: rotation, translation and scaling as one product
             cos, sin = math.cos(yaw), math.sin(yaw)
             (to_u, to_v), (x0, y0) = self.to_grid, self.grid_origin.tolist()
-            grid = self.offsets @ np.array([[cos * to_u, sin * to_v], [-sin * to_u, cos * to_v]])
-            grid += ((x - x0) * to_u, (y - y0) * to_v)
-            scan = self._interpolate(grid)
+            to_grid = np.array([[cos * to_u, -sin * to_u, (x - x0) * to_u], [sin * to_v, cos * to_v, (y - y0) * to_v]])
+            scan = self._interpolate(to_grid @ self._offsets_h)
             np.subtract(z - offset, scan, out=scan)
         np.maximum(scan, -1.0, out=scan)
         return np.minimum(scan, 1.0, out=scan)
