@@ -320,8 +320,10 @@ class StepState:
         self.contacts = contacts  # whether each foot touches the floor, f entries
         self.q = env._joint_pos  # joint positions, (n,)
         self.joint_velocity = env._joint_vel  # (n,)
-        self.gyro = env._gyro  # base angular velocity, base frame, (3,)
-        self.velocity = env._local_velocity  # base linear velocity, base frame, (3,)
+        # base quantities as lists of floats (see ``rewards``)
+        self.gyro = env._gyro.tolist()  # base angular velocity, base frame, 3
+        self.velocity = env._local_velocity.tolist()  # base linear velocity, base frame, 3
+        self.rotation = env._base_rotation.tolist()  # base rotation matrix R, row-major, 9
 
     @cached_property
     def foot_speed(self) -> list[float]:
@@ -483,7 +485,9 @@ class LeggedVelocityEnv(MujocoEnv):
 
     def _world_yaw_rate(self) -> float:
         """World-frame w_z: the last row of the base rotation times the base-frame angular velocity."""
-        return float(self._base_rotation[6:9] @ self._base_velocity[3:6])
+        r20, r21, r22 = self._base_rotation[6:9].tolist()
+        w_x, w_y, w_z = self._base_velocity[3:6].tolist()
+        return r20 * w_x + r21 * w_y + r22 * w_z
 
     def _base_yaw(self) -> float:
         rotation = self._base_rotation  # row-major 3x3: R[1, 0] at 3, R[0, 0] at 0
@@ -545,7 +549,7 @@ class LeggedVelocityEnv(MujocoEnv):
             "action_rate": lambda s: rewards.squared_norm(s.action - self.last_action),
             "dof_pos_limits": lambda s: float(s.limit_violation.sum()),
             "energy": lambda s: rewards.energy(self._actuator_force, s.joint_velocity),
-            "flat_orientation": lambda s: rewards.squared_norm(self._base_rotation[6:8]),  # = ||g_xy||^2: g = -R[2, :]
+            "flat_orientation": lambda s: rewards.squared_norm(s.rotation[6:8]),  # = ||g_xy||^2: g = -R[2, :]
             "base_height": lambda s: rewards.base_height(self._base_height_above_terrain(), self.robot.target_height),
             "gait": lambda s: rewards.gait(s.contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
             "feet_slide": lambda s: rewards.feet_slide(s.contacts, s.foot_speed),
@@ -586,7 +590,8 @@ class LeggedVelocityEnv(MujocoEnv):
         self.last_contacts = contacts
 
     def _fallen(self) -> bool:
-        return bool(self._base_height_above_terrain() < self.robot.termination_height or self._projected_gravity()[2] > -0.5)
+        # projected gravity g_z = -R[2, 2] > -0.5: tilted by more than 60 degrees
+        return bool(self._base_height_above_terrain() < self.robot.termination_height or self._base_rotation[8] < 0.5)
 
     def _diverged(self) -> bool:
         """MuJoCo silently resets a simulation whose accelerations blow up; catch it and end the episode."""

@@ -1,9 +1,10 @@
 """Reward terms of the velocity-tracking tasks, one pure function per row of the paper's table.
 
 Each takes one state and returns the (unweighted) term; the tasks weight them with the coefficients
-of their robot's spec and, as Isaac Lab does, by the policy step dt. Joint and base quantities are numpy
-arrays; per-foot quantities (2 or 4 feet) are any sequence of floats, the tasks pass lists: on so few
-entries plain Python costs less than numpy's per-call overhead, which is what the step's overhead is made of.
+of their robot's spec and, as Isaac Lab does, by the policy step dt. Joint quantities are numpy arrays;
+base quantities (3-vectors) and per-foot quantities (2 or 4 feet) are any sequence of floats, the tasks pass
+lists: on so few entries plain Python costs less than numpy's per-call overhead, which is what the step's
+overhead is made of.
 """
 
 import math
@@ -23,11 +24,13 @@ def track_ang_vel_z(command_wz: float, wz: float, sigma: float = 0.5) -> float:
     return math.exp(-((command_wz - wz) ** 2) / sigma**2)
 
 
-def squared_norm(x: np.ndarray) -> float:
+def squared_norm(x: "np.ndarray | Sequence[float]") -> float:
     """||x||^2: base_linear_velocity (v_z), base_angular_velocity (w_xy), joint_vel, joint_acc,
     action_rate (a_t - a_t-1), flat_orientation (projected gravity g_xy)."""
-    x = x.ravel()
-    return float(x @ x)
+    if isinstance(x, np.ndarray):
+        x = x.ravel()
+        return float(x @ x)
+    return sum([v * v for v in x])
 
 
 def l1_deviation(q: np.ndarray, q_default: np.ndarray, membership: np.ndarray) -> np.ndarray:
