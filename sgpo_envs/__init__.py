@@ -2,5 +2,6 @@
 
 import sgpo_envs.tasks  # noqa: F401  (registers the sgpo_envs/ tasks)
 from sgpo_envs.latent_steer import LatentSteerVecEnv, LatentSteerWrapper
+from sgpo_envs.tasks.default_pose import DefaultPosePolicy
 
-__all__ = ["LatentSteerVecEnv", "LatentSteerWrapper"]
+__all__ = ["DefaultPosePolicy", "LatentSteerVecEnv", "LatentSteerWrapper"]

@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.evaluation import evaluate_policy
 
 import sgpo_envs  # noqa: F401
+from sgpo_envs import DefaultPosePolicy
 from sgpo_sb3.zoo.velocity import track_command
 from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.franka_lift import LIFT_REWARD_COEFFICIENTS, MINIMAL_HEIGHT, FrankaLiftEnv
@@ -44,16 +46,49 @@ def test_env_checkers(env_id):
     sb3_check_env(gym.make(env_id), warn=False)
 
 
-@pytest.mark.parametrize("env_id,obs_dim,n_joints,height", [(H1, 73, 19, 0.9), (H1_ROUGH, 260, 19, 0.9), (SPOT, 56, 12, 0.4)])
-def test_default_pose_stands_a_full_episode(env_id, obs_dim, n_joints, height):
-    """The default pose (a = 0) stands for the whole 20 s episode with zero command (H1 flat and rough, Spot)."""
+@pytest.mark.parametrize(
+    "env_id,obs_dim,n_joints,height",
+    [(G1, 103, 29, 0.7), (H1, 73, 19, 0.9), (H1_ROUGH, 260, 19, 0.9), (SPOT, 56, 12, 0.4), (GO1_ROUGH, 243, 12, 0.2)],
+)
+def test_default_pose_policy_stands_a_full_episode(env_id, obs_dim, n_joints, height):
+    """The default-pose policy stands for the whole 20 s episode with zero command (on H1 and Spot it is a = 0)."""
     env = gym.make(env_id, resample_commands=False)
     assert env.observation_space.shape == (obs_dim,) and env.action_space.shape == (n_joints,)
-    env.reset(seed=0, options={"command": (0.0, 0.0, 0.0)})
+    policy = DefaultPosePolicy(env)
+    obs, _ = env.reset(seed=0, options={"command": (0.0, 0.0, 0.0)})
     for step in range(1000):
-        _, _, terminated, truncated, info = env.step(np.zeros(n_joints))
+        action, _ = policy.predict(obs)
+        if env_id in (H1, H1_ROUGH, SPOT):
+            assert not action.any()  # the model's own gains hold the pose
+        obs, _, terminated, truncated, info = env.step(action)
         assert not terminated, f"fell at step {step}"
     assert truncated and info["base_position"][2] > height
+
+
+def test_default_pose_policy_feedback_and_errors():
+    env = gym.make(G1, resample_commands=False)
+    policy = DefaultPosePolicy(env)
+    obs, _ = env.reset(seed=0, options={"command": (0.0, 0.0, 0.0)})
+    for step in range(100):  # G1's published gains alone (a = 0) tip it over its toes
+        obs, _, terminated, _, _ = env.step(np.zeros(29))
+        if terminated:
+            break
+    assert terminated and step < 100
+    names = [env.unwrapped.model.joint(j).name for j in env.unwrapped.model.actuator_trnid[:, 0]]
+    batch = np.stack([obs, obs])
+    actions, state = policy.predict(batch)
+    assert actions.shape == (2, 29) and actions.dtype == np.float32 and state is None
+    expected = np.clip(-policy.gains * obs[12:41], -2.0, 2.0)
+    np.testing.assert_allclose(actions[1], expected, rtol=1e-6)
+    assert policy.gains[names.index("left_ankle_pitch_joint")] == 20.0 and policy.gains[names.index("left_elbow_joint")] == 0.0
+    with pytest.raises(ValueError, match="observation must have shape"):
+        policy.predict(obs[:50])
+    with pytest.raises(TypeError, match="legged velocity task"):
+        DefaultPosePolicy(gym.make(LIFT))
+    # SB3's evaluation loop takes it as a model
+    h1 = gym.make(H1, max_episode_steps=50)
+    mean_return, _ = evaluate_policy(DefaultPosePolicy(h1), h1, n_eval_episodes=1)
+    assert np.isfinite(mean_return)
 
 
 def test_spot_uses_isaac_lab_velocity_terms_and_air_time():

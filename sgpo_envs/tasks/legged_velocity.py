@@ -102,6 +102,8 @@ class LeggedSpec:
     air_time_threshold: float = 0.5  # s, of feet_air_time (quadrupeds) and feet_air_time_biped
     terrain: RoughTerrain | None = None  # generated onto the scene's floor; None keeps the scene's own floor
     height_scan: bool = False  # Isaac Lab's rough-task height scan in the observation
+    # DefaultPosePolicy's feedback gains K towards the default pose, per joint-name substring (others 0)
+    default_pose_gains: dict[str, float] = field(default_factory=dict)
 
 
 def g1_flat_spec() -> LeggedSpec:
@@ -137,6 +139,9 @@ def g1_flat_spec() -> LeggedSpec:
         command_resample_s=10.0,
         termination_height=0.4,
         reward_coefficients=dict(G1_REWARD_COEFFICIENTS),
+        # this project's: the gains above do not hold the default pose on a = 0; these raise hips/knees to
+        # kp x 3, ankles x 11, waist x 2 (10 of 10 seeded episodes stand 20 s; hips/knees x 4 fall in 2 of 10)
+        default_pose_gains={"hip": 4.0, "knee": 4.0, "ankle": 20.0, "waist": 2.0},
     )
 
 
@@ -185,6 +190,7 @@ def h1_flat_spec() -> LeggedSpec:
         command_ranges=((0.0, 1.0), (0.0, 0.0), (-1.0, 1.0)),
         termination_height=0.5,
         reward_coefficients=dict(ISAAC_LAB_H1_COEFFICIENTS),
+        default_pose_gains={},  # kp 800 legs hold the pose on a = 0
         air_time_threshold=0.6,
     )
 
@@ -289,6 +295,9 @@ def go1_rough_spec() -> LeggedSpec:
         termination_height=0.12,
         reward_coefficients=dict(ISAAC_LAB_GO2_ROUGH_COEFFICIENTS),
         height_scan=True,
+        # this project's: kp 35 lets a = 0 sink and fall on the rough ground within ~7 s; x 1.5 stands (10 of 10
+        # seeded 20 s episodes; x 2 falls in 2 of 5)
+        default_pose_gains={"hip": 2.0, "thigh": 2.0, "calf": 2.0},
     )
 
 
@@ -296,6 +305,7 @@ ROBOTS = {"G1": g1_flat_spec, "H1": h1_flat_spec, "H1-rough": h1_rough_spec, "Sp
 
 
 BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+OBS_JOINT_POS_START = 12  # the observation's joint positions - default follow gyro, gravity, velocity and command
 NO_FORCES = np.zeros(0)
 
 
@@ -421,7 +431,7 @@ class LeggedVelocityEnv(MujocoEnv):
         bound = self.robot.action_bound
         self.action_space = spaces.Box(-bound, bound, shape=(self.n_joints,), dtype=np.float32)
         self.scanner = HeightScanner(model)
-        obs_dim = 12 + 3 * self.n_joints + 2 * len(self.robot.feet_sites) + (self.scanner.n_points if self.robot.height_scan else 0)
+        obs_dim = OBS_JOINT_POS_START + 3 * self.n_joints + 2 * len(self.robot.feet_sites) + (self.scanner.n_points if self.robot.height_scan else 0)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32)
         self.command = np.zeros(3)
         self.last_action = np.zeros(self.n_joints)
