@@ -320,26 +320,27 @@ class StepState:
     """What the reward terms read from the state after one step (n = n_joints, f = n_feet, g = n_groups).
 
     The derived quantities are computed on first use, once per step, and only when one of the robot's terms
-    reads them. Per-foot quantities are lists of f Python values (see ``rewards``).
+    reads them. Base and per-foot quantities are lists of Python floats (see ``rewards``).
     """
 
-    def __init__(self, env: "LeggedVelocityEnv", action: np.ndarray, terminated: bool, contacts: list[bool]):
+    def __init__(self, env: "LeggedVelocityEnv", action: np.ndarray, terminated: bool):
         self.env = env
         self.action = action  # this step's action, (n,)
         self.terminated = terminated  # the step ended the episode by a fall
-        self.contacts = contacts  # whether each foot touches the floor, f entries
+        # every sensor as one list: one conversion costs less than one fancy-index gather, the readers index it
+        self.sensors = env._sensordata.tolist()
+        self.contacts = env._foot_contacts(self.sensors)  # whether each foot touches the floor, f entries
         self.q = env._joint_pos  # joint positions, (n,)
         self.joint_velocity = env._joint_vel  # (n,)
-        # base quantities as lists of floats (see ``rewards``)
-        self.gyro = env._gyro.tolist()  # base angular velocity, base frame, 3
-        self.velocity = env._local_velocity.tolist()  # base linear velocity, base frame, 3
+        self.gyro = self.sensors[env.gyro_slice]  # base angular velocity, base frame, 3
+        self.velocity = self.sensors[env.local_velocity_slice]  # base linear velocity, base frame, 3
         self.rotation = env._base_rotation.tolist()  # base rotation matrix R, row-major, 9
 
     @cached_property
     def foot_speed(self) -> list[float]:
         """Feet's planar world speeds ||v_foot_xy||, f entries."""
-        velocity = self.env._sensordata[self.env.foot_velocity_index].tolist()  # (v_x, v_y) per foot
-        return rewards.planar_speed(zip(velocity[0::2], velocity[1::2]))
+        sensors = self.sensors
+        return rewards.planar_speed([(sensors[i], sensors[i + 1]) for i in self.env.foot_velocity_addresses])
 
     @cached_property
     def limit_violation(self) -> np.ndarray:
@@ -404,13 +405,10 @@ class LeggedVelocityEnv(MujocoEnv):
         self.sensor_slices = {
             model.sensor(i).name: slice(model.sensor_adr[i], model.sensor_adr[i] + model.sensor_dim[i]) for i in range(model.nsensor)
         }
-        contact_sensors = [[self.sensor_slices[name].start for name in foot] for foot in self.robot.foot_contact_sensors]
-        self.contact_index = np.concatenate(contact_sensors)
-        ends = np.cumsum([len(foot) for foot in contact_sensors]).tolist()
-        self.contact_bounds = list(zip([0] + ends[:-1], ends))  # each foot's sensors in contact_index
-        self.foot_velocity_index = np.concatenate(
-            [np.arange(self.sensor_slices[name].start, self.sensor_slices[name].start + 2) for name in self.robot.foot_velocity_sensors]
-        )
+        self.contact_addresses = [[self.sensor_slices[name].start for name in foot] for foot in self.robot.foot_contact_sensors]
+        self.foot_velocity_addresses = [self.sensor_slices[name].start for name in self.robot.foot_velocity_sensors]  # v_x; v_y next
+        self.gyro_slice = self.sensor_slices[self.robot.gyro_sensor]
+        self.local_velocity_slice = self.sensor_slices[self.robot.local_velocity_sensor]
         self.base_id = model.body(self.robot.base_body).id
         self.feet_site_ids = np.array([model.site(name).id for name in self.robot.feet_sites])
         # Views into MjData made once: each MjData attribute read costs about as much as the arithmetic done on it,
@@ -419,8 +417,7 @@ class LeggedVelocityEnv(MujocoEnv):
         self._joint_pos, self._joint_vel, self._joint_acc = data.qpos[self.qpos_index], data.qvel[self.qvel_index], data.qacc[self.qvel_index]
         self._base_position, self._base_rotation = data.xpos[self.base_id], data.xmat[self.base_id]  # (3,), (9,) row-major
         self._base_velocity = data.qvel[0:6]  # free joint: world-frame linear, then base-frame angular velocity
-        self._gyro = data.sensordata[self.sensor_slices[self.robot.gyro_sensor]]
-        self._local_velocity = data.sensordata[self.sensor_slices[self.robot.local_velocity_sensor]]
+        self._gyro, self._local_velocity = data.sensordata[self.gyro_slice], data.sensordata[self.local_velocity_slice]
         self._sensordata, self._site_xpos, self._actuator_force, self._ctrl = data.sensordata, data.site_xpos, data.actuator_force, data.ctrl
         self._warning_counts = data.warning.number
         self.undesired_geom_mask = np.zeros(model.ngeom, dtype=bool)
@@ -503,10 +500,11 @@ class LeggedVelocityEnv(MujocoEnv):
         rotation = self._base_rotation  # row-major 3x3: R[1, 0] at 3, R[0, 0] at 0
         return math.atan2(rotation[3], rotation[0])
 
-    def _foot_contacts(self) -> list[bool]:
-        """Whether each foot touches the floor: any of its contact sensors found a contact."""
-        found = self._sensordata[self.contact_index].tolist()
-        return [max(found[start:end]) > 0.0 for start, end in self.contact_bounds]
+    def _foot_contacts(self, sensors: list[float] | None = None) -> list[bool]:
+        """Whether each foot touches the floor: any of its contact sensors found a contact (``sensors``:
+        ``data.sensordata`` as a list, if already read)."""
+        sensors = self._sensordata.tolist() if sensors is None else sensors
+        return [max([sensors[i] for i in foot]) > 0.0 for foot in self.contact_addresses]
 
     def _undesired_contact_forces(self) -> np.ndarray:
         """Force magnitudes of the contacts that touch an undesired geom, (n_contacts_found,)."""
@@ -580,14 +578,16 @@ class LeggedVelocityEnv(MujocoEnv):
             raise ValueError(f"{self.robot.name}: no reward term named {sorted(unknown)}; terms: {sorted(functions)}")
         return {name: functions[name] for name in self.robot.reward_coefficients}
 
-    def step_state(self, action: np.ndarray, terminated: bool = False, contacts: list[bool] | None = None) -> StepState:
+    def step_state(self, action: np.ndarray, terminated: bool = False) -> StepState:
         """What the reward terms read after a step with ``action`` (which ended the episode by a fall when
-        ``terminated``); ``contacts``: the feet's, if already read."""
-        return StepState(self, action, terminated, self._foot_contacts() if contacts is None else contacts)
+        ``terminated``)."""
+        return StepState(self, action, terminated)
 
-    def reward_terms(self, action: np.ndarray, terminated: bool = False, contacts: list[bool] | None = None) -> dict[str, float]:
+    def reward_terms(self, action: np.ndarray, terminated: bool = False) -> dict[str, float]:
         """The unweighted value of each of the robot's reward terms in the current state (arguments as ``step_state``)."""
-        state = self.step_state(action, terminated, contacts)
+        return self._term_values(self.step_state(action, terminated))
+
+    def _term_values(self, state: StepState) -> dict[str, float]:
         return {name: function(state) for name, function in self.reward_functions.items()}
 
     def _update_air_time(self, contacts: list[bool]) -> None:
@@ -620,12 +620,11 @@ class LeggedVelocityEnv(MujocoEnv):
         dt = self.dt
         self.elapsed += dt
         self.phase = (self.phase + self.robot.gait_frequency * dt) % 1.0
-        contacts = self._foot_contacts()
-        self._update_air_time(contacts)
-
         diverged = self._diverged()
         terminated = diverged or self._fallen()
-        terms = self.reward_terms(action, terminated, contacts)
+        state = self.step_state(action, terminated)
+        self._update_air_time(state.contacts)  # before the terms: the air-time terms read this step's times
+        terms = self._term_values(state)
         coefficients = self.robot.reward_coefficients
         weighted = {name: coefficients[name] * value * dt for name, value in terms.items()}
         self.last_action = action

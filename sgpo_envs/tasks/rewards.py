@@ -42,7 +42,8 @@ def l1_deviation(q: np.ndarray, q_default: np.ndarray, membership: np.ndarray) -
 def dof_pos_limit_violation(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0) per joint, (n_joints,): dof_pos_limits sums it over all
     joints, dof_pos_limits_<group> over the group's."""
-    return np.maximum(q - upper, 0.0) + np.maximum(lower - q, 0.0)
+    excess = np.maximum(q - upper, lower - q)  # with lower <= upper at most one of the two is positive
+    return np.maximum(excess, 0.0, out=excess)
 
 
 def energy(torque: np.ndarray, joint_velocity: np.ndarray) -> float:
