@@ -8,6 +8,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 
 from sgpo_sb3 import AugmentedRolloutBuffer, GenPO, GenPOPolicy
+from sgpo_sb3.genpo.genpo import compression_loss
 
 from conftest import SMALL_POLICY, make_genpo
 
@@ -124,3 +125,13 @@ def test_load_with_other_env_fails_clearly(tmp_path):
         GenPO.load(tmp_path / "pendulum.zip", env=gym.make("MountainCarContinuous-v0"))
     with pytest.raises(ValueError, match="spaces do not match"):
         GenPO.load(tmp_path / "pendulum.zip", env=gym.make("HalfCheetah-v5"))
+
+
+@pytest.mark.parametrize("norm", ["l2", "squared"])
+def test_compression_loss_value_and_finite_gradient_where_x_equals_y(norm):
+    """E||x - y|| (or squared) on (n, 2d); a sample with x == y must not give NaN gradients (it did, via sqrt)."""
+    augmented = th.tensor([[1.0, 2.0, 1.0, 2.0], [0.0, 0.0, 3.0, 4.0]], requires_grad=True)  # rows: x == y; ||x - y|| = 5
+    loss = compression_loss(augmented, norm)
+    assert float(loss) == pytest.approx(2.5 if norm == "l2" else 12.5)
+    loss.backward()
+    assert th.isfinite(augmented.grad).all() and not augmented.grad[0].any()

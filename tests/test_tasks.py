@@ -83,6 +83,7 @@ def test_default_pose_policy_feedback_and_errors():
     assert policy.gains[names.index("left_ankle_pitch_joint")] == 20.0 and policy.gains[names.index("left_elbow_joint")] == 0.0
     with pytest.raises(ValueError, match="observation must have shape"):
         policy.predict(obs[:50])
+    assert not DefaultPosePolicy(env, gains={}).predict(obs)[0].any()  # K = 0: a = 0
     with pytest.raises(TypeError, match="legged velocity task"):
         DefaultPosePolicy(gym.make(LIFT))
     # SB3's evaluation loop takes it as a model

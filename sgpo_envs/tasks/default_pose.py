@@ -21,15 +21,16 @@ class DefaultPosePolicy:
     and ``model.predict``-style loops take it).
 
     :param env: a velocity task (``gymnasium.make("sgpo_envs/Velocity-...")``, wrapped or not)
+    :param gains: K per joint-name substring (the first that a joint's name contains applies; others 0);
+        None takes the robot spec's ``default_pose_gains``
     """
 
-    def __init__(self, env):
+    def __init__(self, env, gains: dict[str, float] | None = None):
         task = env.unwrapped
         if not isinstance(task, LeggedVelocityEnv):
             raise TypeError(f"DefaultPosePolicy needs a legged velocity task (LeggedVelocityEnv), got {type(task).__name__}")
         names = [task.model.joint(j).name for j in task.model.actuator_trnid[:, 0]]
-        gains = task.robot.default_pose_gains
-        # per joint: the gain of the first substring of default_pose_gains in its name, else 0
+        gains = task.robot.default_pose_gains if gains is None else gains
         self.gains = np.array([next((gain for part, gain in gains.items() if part in name), 0.0) for name in names])
         self.joint_pos = slice(OBS_JOINT_POS_START, OBS_JOINT_POS_START + task.n_joints)
         self.observation_shape = task.observation_space.shape

@@ -21,11 +21,14 @@ CompressNorm = Literal["l2", "squared"]
 def compression_loss(augmented_action: th.Tensor, norm: CompressNorm) -> th.Tensor:
     """Dummy-action compression E||x - y||: (n, 2d) -> scalar.
 
-    ``"squared"`` is the paper's E||x - y||^2; ``"l2"`` the reference code's E||x - y||.
+    ``"squared"`` is the paper's E||x - y||^2; ``"l2"`` the reference code's E||x - y||. The norm is
+    ``vector_norm``, whose gradient at x = y is 0: sqrt of the squared distance has an infinite derivative
+    there, and one sample with x == y in float32 (it happens: d = 1, ~1e6 samples) turns every weight NaN.
     """
     x, y = augmented_action.chunk(2, dim=-1)
-    squared_distance = ((x - y) ** 2).sum(dim=-1)
-    return squared_distance.mean() if norm == "squared" else squared_distance.sqrt().mean()
+    if norm == "squared":
+        return ((x - y) ** 2).sum(dim=-1).mean()
+    return th.linalg.vector_norm(x - y, dim=-1).mean()
 
 
 def clipped_value_loss(values: th.Tensor, old_values: th.Tensor, returns: th.Tensor, clip_range_vf: float | None) -> th.Tensor:
