@@ -83,6 +83,8 @@ def test_default_pose_policy_feedback_and_errors():
     assert policy.gains[names.index("left_ankle_pitch_joint")] == 20.0 and policy.gains[names.index("left_elbow_joint")] == 0.0
     with pytest.raises(ValueError, match="observation must have shape"):
         policy.predict(obs[:50])
+    with pytest.raises(ValueError, match="NaN or inf"):
+        policy.predict(np.full_like(obs, np.nan))
     assert not DefaultPosePolicy(env, gains={}).predict(obs)[0].any()  # K = 0: a = 0
     with pytest.raises(TypeError, match="legged velocity task"):
         DefaultPosePolicy(gym.make(LIFT))

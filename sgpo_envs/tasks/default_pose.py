@@ -41,5 +41,7 @@ class DefaultPosePolicy:
         observation = np.asarray(observation)
         if observation.shape[-1:] != self.observation_shape or observation.ndim > 2:
             raise ValueError(f"observation must have shape {self.observation_shape} or (n_envs, {self.observation_shape[0]}), got {observation.shape}")
+        if not np.isfinite(observation).all():
+            raise ValueError("observation contains NaN or inf")
         action = -self.gains * observation[..., self.joint_pos]
         return np.clip(action, -self.bound, self.bound).astype(np.float32), None
