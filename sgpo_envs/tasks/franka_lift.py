@@ -17,8 +17,10 @@ lifting_object 15.0 * 1[z > 0.045], object_goal_tracking 16.0 (std 0.3), object_
 5.0 (std 0.05), action_rate -1e-4, joint_vel -1e-4. ``info["reward_terms"]`` holds the weighted terms.
 """
 
+import math
 from typing import Any
 
+import mujoco
 import numpy as np
 from gymnasium import spaces
 from gymnasium.envs.mujoco import MujocoEnv
@@ -73,49 +75,54 @@ class FrankaLiftEnv(MujocoEnv):
         self.target = TARGET_RANGE.mean(axis=1)
         self.last_action = np.zeros(ARM_JOINTS + 1)
         self.elapsed = 0.0
+        # views into MjData made once (as the legged tasks: an MjData attribute read costs as much as the math on it)
+        data = self.data
+        self._joint_pos, self._joint_vel = data.qpos[:9], data.qvel[:9]
+        self._cube, self._gripper = data.xpos[self.cube_body], data.site_xpos[self.gripper_site]
+        self._base_position, self._base_rotation = data.xpos[self.base_body], data.xmat[self.base_body].reshape(3, 3)
+        self._arm_ctrl, self._ctrl = data.ctrl[:ARM_JOINTS], data.ctrl
 
     def _cube_position(self) -> np.ndarray:
-        return self.data.xpos[self.cube_body]
+        return self._cube
 
     def _cube_in_base_frame(self) -> np.ndarray:
-        rotation = self.data.xmat[self.base_body].reshape(3, 3)
-        return rotation.T @ (self._cube_position() - self.data.xpos[self.base_body])
+        return self._base_rotation.T @ (self._cube - self._base_position)
 
     def _get_obs(self) -> np.ndarray:
         return np.concatenate(
-            [
-                self.data.qpos[:9] - self.default_joints,
-                self.data.qvel[:9],
-                self._cube_in_base_frame(),
-                self.target,
-                self.last_action,
-            ]
-        ).astype(np.float32)
+            [self._joint_pos - self.default_joints, self._joint_vel, self._cube_in_base_frame(), self.target, self.last_action],
+            dtype=np.float32,
+        )
 
     def reward_terms(self, action: np.ndarray) -> dict[str, float]:
         """Unweighted reward terms in the current state (after a step with ``action``)."""
-        cube = self._cube_position()
-        reach = float(np.linalg.norm(self.data.site_xpos[self.gripper_site] - cube))
-        goal = float(np.linalg.norm(self.target - cube))
+        cube = self._cube.tolist()
+        reach = math.dist(self._gripper.tolist(), cube)
+        goal = math.dist(self.target.tolist(), cube)
+        height = cube[2]
         return {
             "reaching_object": rewards.reaching(reach, std=0.1),
-            "lifting_object": rewards.lifted(float(cube[2]), MINIMAL_HEIGHT),
-            "object_goal_tracking": rewards.goal_tracking(float(cube[2]), goal, std=0.3, minimal_height=MINIMAL_HEIGHT),
-            "object_goal_tracking_fine_grained": rewards.goal_tracking(float(cube[2]), goal, std=0.05, minimal_height=MINIMAL_HEIGHT),
+            "lifting_object": rewards.lifted(height, MINIMAL_HEIGHT),
+            "object_goal_tracking": rewards.goal_tracking(height, goal, std=0.3, minimal_height=MINIMAL_HEIGHT),
+            "object_goal_tracking_fine_grained": rewards.goal_tracking(height, goal, std=0.05, minimal_height=MINIMAL_HEIGHT),
             "action_rate": rewards.squared_norm(action - self.last_action),
-            "joint_vel": rewards.squared_norm(self.data.qvel[:9]),
+            "joint_vel": rewards.squared_norm(self._joint_vel),
         }
 
     def step(self, action: np.ndarray):
         action = checked_action(action, self.action_space)
-        gripper = GRIPPER_OPEN if action[-1] > 0 else GRIPPER_CLOSED
-        self.do_simulation(np.append(self.default_arm + ACTION_SCALE * action[:ARM_JOINTS], gripper), self.frame_skip)
+        # MujocoEnv.do_simulation without mj_rnePostConstraint (no term reads cacc or cfrc_*), ctrl written in
+        # place: arm targets q_default + scale * a, then the binary gripper
+        np.multiply(action[:ARM_JOINTS], ACTION_SCALE, out=self._arm_ctrl)
+        self._arm_ctrl += self.default_arm
+        self._ctrl[ARM_JOINTS] = GRIPPER_OPEN if action[-1] > 0 else GRIPPER_CLOSED
+        mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         dt = self.dt
         self.elapsed += dt
         weighted = {name: LIFT_REWARD_COEFFICIENTS[name] * value * dt for name, value in self.reward_terms(action).items()}
         self.last_action = action
-        terminated = bool(self._cube_position()[2] < -0.05)
-        info = {"reward_terms": weighted, "target": self.target.copy(), "cube_position": self._cube_position().copy()}
+        terminated = bool(self._cube[2] < -0.05)
+        info = {"reward_terms": weighted, "target": self.target.copy(), "cube_position": self._cube.copy()}
         if self.elapsed >= TARGET_RESAMPLE_S:
             self._sample_target()
         if self.render_mode == "human":
