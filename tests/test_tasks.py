@@ -1,5 +1,6 @@
 """Benchmark tasks: env checkers, reproducibility, stability, reward terms against their formulas."""
 
+import copy
 import importlib.util
 import math
 from dataclasses import replace
@@ -410,3 +411,12 @@ def test_bench_tasks_raw_loop_replays_the_env_rollout():
     state = np.empty_like(rollout.states[0])
     mujoco.mj_getState(raw.model, raw.data, state, bench.INTEGRATION_STATE)
     np.testing.assert_array_equal(state, rollout.states[299])
+
+
+def test_command_sampling_draws_what_uniform_draws():
+    env = gym.make(G1).unwrapped
+    env.reset(seed=3)
+    generator = copy.deepcopy(env.np_random)
+    for _ in range(3):
+        env._sample_command()
+        np.testing.assert_array_equal(env.command, generator.uniform(env.command_low, env.command_high))
