@@ -29,9 +29,8 @@ class DefaultPosePolicy:
         task = env.unwrapped
         if not isinstance(task, LeggedVelocityEnv):
             raise TypeError(f"DefaultPosePolicy needs a legged velocity task (LeggedVelocityEnv), got {type(task).__name__}")
-        names = [task.model.joint(j).name for j in task.model.actuator_trnid[:, 0]]
         gains = task.robot.default_pose_gains if gains is None else gains
-        self.gains = np.array([next((gain for part, gain in gains.items() if part in name), 0.0) for name in names])
+        self.gains = np.array([next((gain for part, gain in gains.items() if part in name), 0.0) for name in task.joint_names])
         self.joint_pos = slice(OBS_JOINT_POS_START, OBS_JOINT_POS_START + task.n_joints)
         self.observation_shape = task.observation_space.shape
         self.bound = task.robot.action_bound

@@ -82,9 +82,6 @@ class FrankaLiftEnv(MujocoEnv):
         self._base_position, self._base_rotation = data.xpos[self.base_body], data.xmat[self.base_body].reshape(3, 3)
         self._arm_ctrl, self._ctrl = data.ctrl[:ARM_JOINTS], data.ctrl
 
-    def _cube_position(self) -> np.ndarray:
-        return self._cube
-
     def _cube_in_base_frame(self) -> np.ndarray:
         return self._base_rotation.T @ (self._cube - self._base_position)
 

@@ -392,9 +392,9 @@ class LeggedVelocityEnv(MujocoEnv):
         self.qvel_index = _contiguous(model.jnt_dofadr[joint_ids], "qvel")
         self.default_joint_pos = self.default_qpos[self.qpos_index].copy()
         self.joint_lower, self.joint_upper = model.jnt_range[joint_ids].T
-        names = [model.joint(j).name for j in joint_ids]
+        self.joint_names = [model.joint(j).name for j in joint_ids]  # in actuator (= action) order
         self.joint_groups = {
-            group: np.array([i for i, name in enumerate(names) if any(part in name for part in parts)], dtype=int)
+            group: np.array([i for i, name in enumerate(self.joint_names) if any(part in name for part in parts)], dtype=int)
             for group, parts in self.robot.joint_groups.items()
         }
         # (n_joints, n_groups) 0/1: one product gives every group's deviation (and limit violation) per step
