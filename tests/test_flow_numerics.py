@@ -7,9 +7,8 @@ import pytest
 import torch as th
 
 from sgpo_sb3 import CoupledFlow
-from sgpo_sb3.common.flow.flow import standard_normal_log_prob
 
-from conftest import make_genpo, roughen
+from conftest import SMALL_POLICY, make_genpo, roughen
 
 
 def reference_generate(flow: CoupledFlow, condition: th.Tensor, z: th.Tensor) -> th.Tensor:
@@ -70,19 +69,21 @@ def test_factorised_velocity_equals_paper_form():
     assert th.allclose(fast, paper, atol=1e-12, rtol=1e-12)
 
 
-@pytest.mark.parametrize("env_id", ["Pendulum-v1", "MountainCarContinuous-v0", "Reacher-v5"])
-def test_closed_form_log_prob_matches_autograd_jacobian(env_id):
-    """log N(F^-1(a~)) - 2dN log p == log N(F^-1(a~)) + log|det dF^-1/da~| (autograd, float64)."""
-    policy = make_genpo(env_id, seed=6).policy.double()
+@pytest.mark.parametrize("env_id,latent_std", [("Pendulum-v1", 1.0), ("MountainCarContinuous-v0", 1.0), ("Reacher-v5", 1.0), ("Reacher-v5", 0.3)])
+def test_closed_form_log_prob_matches_autograd_jacobian(env_id, latent_std):
+    """log N(F^-1(a~); 0, sigma^2) - 2dN log p == log N(F^-1(a~); 0, sigma^2) + log|det dF^-1/da~| (autograd, float64)."""
+    policy = make_genpo(env_id, seed=6, policy_kwargs=dict(SMALL_POLICY, latent_std=latent_std)).policy.double()
     roughen(policy, scale=2.0)
     flow = policy.flow
+    latent_log_density = th.distributions.Normal(th.tensor(0.0, dtype=th.float64), latent_std)
     generator = th.Generator().manual_seed(1)
     for _ in range(20):
         condition = th.randn(1, flow.condition_dim, generator=generator, dtype=th.float64)
         augmented = 2.0 * th.randn(1, flow.latent_dim, generator=generator, dtype=th.float64)
         jacobian = th.autograd.functional.jacobian(lambda a: flow.invert(condition, a[None])[0], augmented[0])
         log_det_inverse = th.linalg.slogdet(jacobian).logabsdet
-        autograd_log_prob = standard_normal_log_prob(flow.invert(condition, augmented)) + log_det_inverse
+        latent_log_prob = latent_log_density.log_prob(flow.invert(condition, augmented)).sum(-1)
+        autograd_log_prob = latent_log_prob + log_det_inverse
         closed_form = flow.log_prob(condition, augmented)
         assert abs(closed_form.item() - autograd_log_prob.item()) < 1e-9
         assert abs(log_det_inverse.item() + flow.log_det_jacobian) < 1e-9
@@ -93,16 +94,16 @@ def test_log_det_is_2dNlogp():
     assert math.isclose(flow.log_det_jacobian, 2 * 3 * 7 * math.log(0.9))
 
 
-@pytest.mark.parametrize("roughness", [0.0, 1.0, 1.5])
-def test_density_integrates_to_one_for_d1(roughness):
+@pytest.mark.parametrize("roughness,latent_std", [(0.0, 1.0), (1.0, 1.0), (1.5, 1.0), (1.0, 0.4)])
+def test_density_integrates_to_one_for_d1(roughness, latent_std):
     """For d = 1, integrate exp(log pi(a~ | s)) over a 2-D grid that covers the samples."""
-    policy = make_genpo("Pendulum-v1", seed=7).policy.double()
+    policy = make_genpo("Pendulum-v1", seed=7, policy_kwargs=dict(SMALL_POLICY, latent_std=latent_std)).policy.double()
     if roughness:
         roughen(policy, scale=roughness)
     n = 601
     for state in th.randn(3, 3, generator=th.Generator().manual_seed(2), dtype=th.float64):
         with th.no_grad():
-            samples = policy.flow.generate(state.expand(20000, 3), th.randn(20000, 2, dtype=th.float64))
+            samples = policy.flow.generate(state.expand(20000, 3), policy.sample_latent(20000))
         low, high = samples.min(0).values - 1.0, samples.max(0).values + 1.0
         gx, gy = (th.linspace(low[k].item(), high[k].item(), n, dtype=th.float64) for k in range(2))
         xx, yy = th.meshgrid(gx, gy, indexing="ij")

@@ -132,6 +132,52 @@ def test_compression_loss_value_and_finite_gradient_where_x_equals_y(norm):
     """E||x - y|| (or squared) on (n, 2d); a sample with x == y must not give NaN gradients (it did, via sqrt)."""
     augmented = th.tensor([[1.0, 2.0, 1.0, 2.0], [0.0, 0.0, 3.0, 4.0]], requires_grad=True)  # rows: x == y; ||x - y|| = 5
     loss = compression_loss(augmented, norm)
-    assert float(loss) == pytest.approx(2.5 if norm == "l2" else 12.5)
+    assert loss.item() == pytest.approx(2.5 if norm == "l2" else 12.5)
     loss.backward()
     assert th.isfinite(augmented.grad).all() and not augmented.grad[0].any()
+
+
+def test_latent_std_scales_latent_and_likelihood(tmp_path):
+    """z ~ N(0, sigma^2 I): samples, rollout log-probs and the inverse's log-probs all use sigma; it survives save/load."""
+    model = make_genpo("HalfCheetah-v5", policy_kwargs=dict(SMALL_POLICY, latent_std=0.25))
+    policy = model.policy
+    th.manual_seed(0)
+    z = policy.sample_latent(20000)
+    assert z.std().item() == pytest.approx(0.25, rel=0.02) and not policy.sample_latent(3, deterministic=True).any()
+    obs = th.randn(500, 17)
+    with th.no_grad():
+        augmented, _, log_prob = policy(obs)
+        _, log_prob_inverse, _ = policy.evaluate_actions(obs, augmented)
+        latent = policy.invert(obs, augmented)
+    expected = th.distributions.Normal(0.0, 0.25).log_prob(latent).sum(-1) - policy.flow.log_det_jacobian
+    assert (log_prob - expected).abs().max().item() < 1e-3 and (log_prob_inverse - expected).abs().max().item() < 1e-3
+    # the near-identity initial flow passes the latent's scale to the executable action (std ~0.7 sigma)
+    actions = np.stack([model.predict(np.zeros(17, dtype=np.float32), deterministic=False)[0] for _ in range(2000)])
+    assert actions.std(0).mean() == pytest.approx(0.7 * 0.25, rel=0.1)
+    model.save(tmp_path / "m.zip")
+    assert GenPO.load(tmp_path / "m.zip").policy.flow.latent_std == 0.25
+    for bad in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="latent_std"):
+            make_genpo("Pendulum-v1", policy_kwargs=dict(SMALL_POLICY, latent_std=bad))
+
+
+def generate_batch_sizes(model: GenPO, timesteps: int) -> list[int]:
+    """Batch sizes of every policy.generate call (the compression loss's fresh samples) while training."""
+    sizes, generate = [], model.policy.generate
+    model.policy.generate = lambda obs, z: sizes.append(len(z)) or generate(obs, z)
+    model.learn(timesteps)
+    return sizes
+
+
+def test_compression_sample_size_and_weight_zero():
+    """compress_batch_size sets the fresh sample's size; at compress_coef 0 no fresh sample is drawn or logged."""
+    model = make_genpo("Pendulum-v1", compress_batch_size=16)
+    assert generate_batch_sizes(model, 256) == [16] * (2 * model.n_epochs * 2)  # 2 rollouts of 128 steps, minibatches of 64
+    assert "train/compression_loss" in model.logger.name_to_value
+    bigger_than_minibatch = make_genpo("Pendulum-v1", compress_batch_size=1000)
+    assert set(generate_batch_sizes(bigger_than_minibatch, 128)) == {64}
+    unweighted = make_genpo("Pendulum-v1", compress_coef=0.0)
+    assert generate_batch_sizes(unweighted, 256) == []
+    assert "train/compression_loss" not in unweighted.logger.name_to_value
+    with pytest.raises(ValueError, match="compress_batch_size"):
+        make_genpo("Pendulum-v1", compress_batch_size=0)

@@ -177,6 +177,12 @@ def test_latent_modes(controller_parts):
     controller.latent_mode = "random"
     z1, z2 = controller.latent(obs), controller.latent(obs)
     assert not np.allclose(z1, z2) and np.std(z1) > 0.5
+    flow = controller.base_policy.flow
+    try:  # "random" draws from the generator's own latent distribution N(0, sigma^2 I)
+        flow.latent_std = 0.1
+        assert np.std(controller.latent(np.repeat(obs, 100, axis=0))) == pytest.approx(0.1, rel=0.05)
+    finally:
+        flow.latent_std = 1.0
     controller.latent_mode = "steer"
     np.testing.assert_array_equal(controller.latent(obs), controller.latent(obs))
     with pytest.raises(ValueError, match="latent_mode"):

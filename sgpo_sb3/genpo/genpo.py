@@ -7,7 +7,7 @@ import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, Schedule
 from stable_baselines3.common.utils import explained_variance, update_learning_rate
 
 from sgpo_sb3.common.flow.buffers import AugmentedRolloutBuffer
@@ -31,6 +31,13 @@ def compression_loss(augmented_action: th.Tensor, norm: CompressNorm) -> th.Tens
     return th.linalg.vector_norm(x - y, dim=-1).mean()
 
 
+def first_rows(obs: PyTorchObs, n: int) -> PyTorchObs:
+    """The first n observations of a batch (a tensor or a dict of tensors)."""
+    if isinstance(obs, dict):
+        return {key: value[:n] for key, value in obs.items()}
+    return obs[:n]
+
+
 def clipped_value_loss(values: th.Tensor, old_values: th.Tensor, returns: th.Tensor, clip_range_vf: float | None) -> th.Tensor:
     """rsl_rl's value loss: mean of max((V - R)^2, (V_clipped - R)^2), or plain MSE without a clip."""
     unclipped = (values - returns) ** 2
@@ -48,7 +55,8 @@ class GenPO(PPO):
     - the policy is a :class:`~sgpo_sb3.GenPOPolicy` and rollouts go to an
       :class:`~sgpo_sb3.AugmentedRolloutBuffer` (default);
     - a compression loss ``compress_coef * E||x - y||`` (or squared) on a fresh reparameterised
-      sample ``F(s, z), z ~ N(0, I)``, with gradient;
+      sample ``F(s, z)`` with z from the policy's latent distribution, with gradient (on the first
+      ``compress_batch_size`` states of each minibatch: a Monte-Carlo estimate of the same expectation);
     - the KL-adaptive learning rate (``desired_kl``), applied every minibatch with
       ``kl = mean(old_log_prob - new_log_prob)``; ``desired_kl=None`` uses ``learning_rate``
       as a normal SB3 schedule;
@@ -62,6 +70,9 @@ class GenPO(PPO):
 
     :param compress_coef: weight of the compression loss (paper: 0.01)
     :param compress_norm: ``"l2"`` (reference code) or ``"squared"`` (paper's formula)
+    :param compress_batch_size: fresh samples per minibatch for the compression loss; None (the
+        reference code) uses the whole minibatch. The sample costs as much as the likelihood's inverse
+        pass, so a fraction of the minibatch makes an update up to ~2x cheaper
     :param desired_kl: KL target of the adaptive learning rate, or None to disable it
     """
 
@@ -86,6 +97,7 @@ class GenPO(PPO):
         max_grad_norm: float = 1.0,
         compress_coef: float = 0.01,
         compress_norm: CompressNorm = "l2",
+        compress_batch_size: int | None = None,
         desired_kl: float | None = 0.01,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
         rollout_buffer_kwargs: dict[str, Any] | None = None,
@@ -100,12 +112,15 @@ class GenPO(PPO):
     ):
         if compress_norm not in ("l2", "squared"):
             raise ValueError(f"compress_norm must be 'l2' or 'squared', got {compress_norm!r}")
+        if compress_batch_size is not None and compress_batch_size < 1:
+            raise ValueError(f"compress_batch_size must be a positive integer or None, got {compress_batch_size}")
         if desired_kl is not None and desired_kl <= 0:
             raise ValueError(f"desired_kl must be positive or None, got {desired_kl}")
         if desired_kl is not None and target_kl is not None:
             raise ValueError("use either desired_kl (adaptive learning rate) or target_kl (early stop), not both")
         self.compress_coef = compress_coef
         self.compress_norm = compress_norm
+        self.compress_batch_size = compress_batch_size
         self.desired_kl = desired_kl
         super().__init__(
             policy,
@@ -180,20 +195,20 @@ class GenPO(PPO):
                 policy_loss = -th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
                 value_loss = clipped_value_loss(values, rollout_data.old_values, rollout_data.returns, clip_range_vf)
                 entropy_loss = log_prob.mean()  # = -(Monte-Carlo entropy estimate)
-                fresh_sample = self.policy.generate(obs, self.policy.sample_latent(len(advantages)))
-                compress = compression_loss(fresh_sample, self.compress_norm)
-                loss = policy_loss + self.vf_coef * value_loss + self.ent_coef * entropy_loss + self.compress_coef * compress
+                loss = policy_loss + self.vf_coef * value_loss + self.ent_coef * entropy_loss
+                if self.compress_coef:  # the fresh sample costs as much as the inverse: skip it at weight 0
+                    # Minibatches come shuffled, so their first rows are a uniform subset of the states.
+                    n_fresh = min(len(advantages), self.compress_batch_size or len(advantages))
+                    fresh_sample = self.policy.generate(first_rows(obs, n_fresh), self.policy.sample_latent(n_fresh))
+                    compress = compression_loss(fresh_sample, self.compress_norm)
+                    loss = loss + self.compress_coef * compress
+                    logs["compression_loss"].append(compress.item())
 
                 with th.no_grad():
                     kl = float(-log_ratio.mean())  # paper's estimator E[log p_old - log p_new]
                     approx_kl_divs.append(float(((ratio - 1) - log_ratio).mean()))
                     logs["clip_fraction"].append(float((th.abs(ratio - 1) > clip_range).float().mean()))
-                for key, value in (
-                    ("policy_gradient_loss", policy_loss),
-                    ("value_loss", value_loss),
-                    ("entropy_loss", entropy_loss),
-                    ("compression_loss", compress),
-                ):
+                for key, value in (("policy_gradient_loss", policy_loss), ("value_loss", value_loss), ("entropy_loss", entropy_loss)):
                     logs[key].append(value.item())
                 logs["kl"].append(kl)
 
@@ -218,7 +233,8 @@ class GenPO(PPO):
             self.adaptive_learning_rate = learning_rate
 
         for key, values_list in logs.items():
-            self.logger.record(f"train/{key}", np.mean(values_list))
+            if values_list:
+                self.logger.record(f"train/{key}", np.mean(values_list))
         self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
         self.logger.record("train/learning_rate", learning_rate)
         self.logger.record("train/loss", loss.item())

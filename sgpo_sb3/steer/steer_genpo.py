@@ -51,7 +51,8 @@ class SteerGenPO:
 
     - ``"steer"``: z = mu(s) when ``deterministic=True``, z ~ N(mu(s), sigma^2) otherwise;
     - ``"zero"``: z = 0 (GenPO-zero), whatever ``deterministic`` says;
-    - ``"random"``: z ~ N(0, I) (GenPO-random), whatever ``deterministic`` says.
+    - ``"random"``: z ~ N(0, sigma^2 I), the generator's own latent (GenPO-random), whatever
+      ``deterministic`` says.
 
     :param base: frozen GenPO model, GenPOPolicy, or saved model path
     :param latent: the stage-2 PPO model (or its policy, or saved model path)
@@ -125,7 +126,7 @@ class SteerGenPO:
         if self.latent_mode == "zero":
             return th.zeros((n, dim), device=self.device)
         if self.latent_mode == "random":
-            return th.randn((n, dim), device=self.device)
+            return self.base_policy.sample_latent(n)
         latent_obs = normalize_observation(self.latent_normalizer, obs)
         if not np.all(np.isfinite(latent_obs)):
             raise ValueError("observation contains NaN or inf")

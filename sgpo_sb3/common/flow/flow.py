@@ -1,7 +1,7 @@
 """GenPO's invertible coupled flow, written so each line can be checked against the paper.
 
 Notation (paper, "The Latent Selection Problem in GenPO"): executable action dimension ``d``,
-latent ``z = (x, y) ~ N(0, I_2d)``, ``N`` coupled update steps with step size ``dt = 1 / N``,
+latent ``z = (x, y) ~ N(0, sigma^2 I_2d)`` (paper: ``sigma = 1``), ``N`` coupled update steps with step size ``dt = 1 / N``,
 mixing coefficient ``p``, one velocity network ``v(u, s, t)`` shared by both halves.
 
 Forward map ``F(s, z)``, for ``i = 0 .. N-1``::
@@ -15,7 +15,10 @@ gives the augmented action ``a~ = (x, y)``; the executable action is ``h(a~) = (
 Each additive update is a shear (determinant 1) and each mixing line scales volume by ``p^d``,
 so ``log|det dF/dz| = 2 d N log p`` for every state and parameter, and
 
-    log pi(a~ | s) = log N(F^-1(s, a~); 0, I) - 2 d N log p.
+    log pi(a~ | s) = log N(F^-1(s, a~); 0, sigma^2 I) - 2 d N log p.
+
+The flow preserves volume up to that constant, so the latent scale ``sigma`` sets the policy's
+entropy once and for all: training can only move noise between ``x + y`` and ``x - y``.
 """
 
 import math
@@ -29,6 +32,11 @@ from torch.nn import functional as F
 def standard_normal_log_prob(z: th.Tensor) -> th.Tensor:
     """log N(z; 0, I) summed over the last dimension: (n, k) -> (n,)."""
     return -0.5 * (z * z).sum(dim=-1) - 0.5 * z.shape[-1] * math.log(2.0 * math.pi)
+
+
+def gaussian_log_prob(z: th.Tensor, std: float) -> th.Tensor:
+    """log N(z; 0, std^2 I) summed over the last dimension: (n, k) -> (n,)."""
+    return standard_normal_log_prob(z / std) - z.shape[-1] * math.log(std)
 
 
 def sinusoidal_time_features(times: th.Tensor, dim: int) -> th.Tensor:
@@ -53,6 +61,7 @@ class CoupledFlow(nn.Module):
     :param mixing: mixing coefficient ``p`` in (0, 1]
     :param time_embed_dim: size of the time embedding ``e(t)``
     :param time_net_arch: hidden sizes of the MLP applied to the sinusoidal time features
+    :param latent_std: standard deviation ``sigma`` of the latent ``z ~ N(0, sigma^2 I)`` (paper: 1)
     """
 
     def __init__(
@@ -65,6 +74,7 @@ class CoupledFlow(nn.Module):
         mixing: float = 0.95,
         time_embed_dim: int = 32,
         time_net_arch: list[int] | None = None,
+        latent_std: float = 1.0,
     ) -> None:
         super().__init__()
         if len(net_arch) == 0:
@@ -73,11 +83,14 @@ class CoupledFlow(nn.Module):
             raise ValueError(f"mixing coefficient p must lie in (0, 1], got {mixing}")
         if flow_steps < 1:
             raise ValueError(f"flow_steps must be >= 1, got {flow_steps}")
+        if not (math.isfinite(latent_std) and latent_std > 0.0):
+            raise ValueError(f"latent_std must be a positive finite number, got {latent_std}")
         self.action_dim = action_dim
         self.condition_dim = condition_dim
         self.flow_steps = flow_steps
         self.mixing = float(mixing)
         self.time_embed_dim = time_embed_dim
+        self.latent_std = float(latent_std)
         time_net_arch = [256, 256] if time_net_arch is None else list(time_net_arch)
 
         # The N step times are fixed (t_i = i / N): their sinusoidal features are a constant.
@@ -149,8 +162,8 @@ class CoupledFlow(nn.Module):
         return th.cat([x, y], dim=-1)
 
     def log_prob_from_latent(self, z: th.Tensor) -> th.Tensor:
-        """log pi(F(s, z) | s) = log N(z) - 2 d N log p: (n, 2d) -> (n,)."""
-        return standard_normal_log_prob(z) - self.log_det_jacobian
+        """log pi(F(s, z) | s) = log N(z; 0, sigma^2 I) - 2 d N log p: (n, 2d) -> (n,)."""
+        return gaussian_log_prob(z, self.latent_std) - self.log_det_jacobian
 
     def log_prob(self, condition: th.Tensor, augmented_action: th.Tensor) -> th.Tensor:
         """Exact log pi(a~ | s) through the closed-form inverse: (n, c), (n, 2d) -> (n,)."""

@@ -33,7 +33,7 @@ class GenPOPolicy(ActorCriticPolicy):
     augmented space: ``forward`` returns ``a~ = F(s, z)`` of shape ``(n, 2d)`` (store it with
     :class:`~sgpo_sb3.AugmentedRolloutBuffer`), and the env receives ``clip(h(a~))`` through
     :meth:`unscale_action`. ``predict`` returns the executable ``(n, d)`` action: from ``z = 0``
-    when ``deterministic=True`` (GenPO-zero), from ``z ~ N(0, I)`` otherwise (GenPO-random).
+    when ``deterministic=True`` (GenPO-zero), from ``z ~ N(0, sigma^2 I)`` otherwise (GenPO-random).
 
     :param observation_space: observation space
     :param action_space: the environment's Box action space (dimension ``d``)
@@ -48,6 +48,9 @@ class GenPOPolicy(ActorCriticPolicy):
     :param mixing: mixing coefficient ``p``
     :param time_embed_dim: size of the time embedding
     :param time_net_arch: hidden sizes of the time-embedding MLP
+    :param latent_std: standard deviation ``sigma`` of the latent (paper: 1). The flow preserves volume
+        up to a constant, so ``sigma`` fixes the policy's entropy for the whole run; the executable
+        action starts with a standard deviation of about ``0.7 sigma`` per dimension
     :param features_extractor_class: features extractor (flat observations by default)
     :param features_extractor_kwargs: its keyword arguments
     :param share_features_extractor: share the extractor between actor and critic
@@ -69,6 +72,7 @@ class GenPOPolicy(ActorCriticPolicy):
         mixing: float = 0.95,
         time_embed_dim: int = 32,
         time_net_arch: list[int] | None = None,
+        latent_std: float = 1.0,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         share_features_extractor: bool = True,
@@ -86,6 +90,7 @@ class GenPOPolicy(ActorCriticPolicy):
         self.mixing = mixing
         self.time_embed_dim = time_embed_dim
         self.time_net_arch = [256, 256] if time_net_arch is None else list(time_net_arch)
+        self.latent_std = latent_std
         super().__init__(
             observation_space,
             action_space,
@@ -112,6 +117,7 @@ class GenPOPolicy(ActorCriticPolicy):
             mixing=self.mixing,
             time_embed_dim=self.time_embed_dim,
             time_net_arch=self.time_net_arch,
+            latent_std=self.latent_std,
             share_features_extractor=self.share_features_extractor,
         )
         return data
@@ -128,6 +134,7 @@ class GenPOPolicy(ActorCriticPolicy):
             self.mixing,
             self.time_embed_dim,
             self.time_net_arch,
+            self.latent_std,
         )
         self.value_net = nn.Sequential(*create_mlp(self.features_dim, 1, list(arch.get("vf", [])), self.activation_fn))
         if self.ortho_init:
@@ -183,17 +190,17 @@ class GenPOPolicy(ActorCriticPolicy):
         return self.clip_action(self.flow.project(self.generate(obs, z)))
 
     def log_prob(self, obs: PyTorchObs, augmented_action: th.Tensor) -> th.Tensor:
-        """Exact log pi(a~ | s) = log N(F^-1(s, a~)) - 2 d N log p: -> (n,)."""
+        """Exact log pi(a~ | s) = log N(F^-1(s, a~); 0, sigma^2 I) - 2 d N log p: -> (n,)."""
         self._check_latent(augmented_action, "augmented_action")
         return self.flow.log_prob(self._features(obs)[0], augmented_action)
 
     def sample_latent(self, n: int, deterministic: bool = False) -> th.Tensor:
-        """z = 0 (deterministic) or z ~ N(0, I): -> (n, 2d) on the policy's device and dtype."""
+        """z = 0 (deterministic) or z ~ N(0, sigma^2 I): -> (n, 2d) on the policy's device and dtype."""
         shape = (n, self.latent_dim)
         dtype = self.flow.velocity_input.weight.dtype
         if deterministic:
             return th.zeros(shape, device=self.device, dtype=dtype)
-        return th.randn(shape, device=self.device, dtype=dtype)
+        return self.flow.latent_std * th.randn(shape, device=self.device, dtype=dtype)
 
     # ----- SB3 interface -----
 
