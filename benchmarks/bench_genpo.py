@@ -4,6 +4,7 @@ Everything printed is measured in this run, on this machine; ratios compare figu
 
     python benchmarks/bench_genpo.py                       # Ant-v5, 8 envs, [400, 200, 100]
     python benchmarks/bench_genpo.py --env HalfCheetah-v5 --timesteps 8192
+    python benchmarks/bench_genpo.py --compress-batch-size 64   # also GenPO with a 64-state compression sample
 """
 
 import argparse
@@ -48,6 +49,7 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=512, help="batch for the likelihood comparison")
     parser.add_argument("--threads", type=int, default=th.get_num_threads())
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--compress-batch-size", type=int, default=None, help="also time GenPO with this compression sample size")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
@@ -61,6 +63,15 @@ def main() -> None:
     ppo_sps = training_throughput(ppo, args.timesteps)
     genpo_sps = training_throughput(genpo, args.timesteps)
     print(f"training env-steps/s   PPO (Gaussian) {ppo_sps:8.0f}   GenPO {genpo_sps:8.0f}   ratio GenPO/PPO {genpo_sps / ppo_sps:.2f}")
+    if args.compress_batch_size:
+        genpo_subsample = GenPO(
+            "MlpPolicy", env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), compress_batch_size=args.compress_batch_size, **shared
+        )
+        subsample_sps = training_throughput(genpo_subsample, args.timesteps)
+        print(
+            f"training env-steps/s   GenPO, compression sample {args.compress_batch_size} of {shared['batch_size']}: {subsample_sps:8.0f}"
+            f"   speed-up {subsample_sps / genpo_sps:.2f}x   ratio to PPO {subsample_sps / ppo_sps:.2f}"
+        )
 
     obs = env.reset()[0]
     ppo_ms, genpo_ms = median_latency_ms(lambda o: ppo.predict(o, deterministic=True), obs), median_latency_ms(lambda o: genpo.predict(o, deterministic=True), obs)
