@@ -59,6 +59,9 @@ def test_config_policy_kwargs_build_models():
     config = load_config("genpo")["Ant-v5"]
     model = GenPO("MlpPolicy", "Ant-v5", policy_kwargs=eval(config["policy_kwargs"]), n_steps=8, batch_size=8)
     assert model.policy.flow.mixing == 0.95 and model.policy.flow.flow_steps == 5
+    h1 = load_config("genpo")["sgpo_envs/Velocity-Flat-H1-v0"]
+    model = GenPO("MlpPolicy", "sgpo_envs/Velocity-Flat-H1-v0", policy_kwargs=eval(h1["policy_kwargs"]), compress_batch_size=h1["compress_batch_size"], n_steps=8, batch_size=8)
+    assert model.policy.flow.latent_std == 0.5 and model.compress_batch_size == 64
 
 
 def test_pipeline_tiny_budget(tmp_path, capsys):
