@@ -159,7 +159,7 @@ sgpo_envs/Velocity-Flat-H1-v0: &h1_genpo  # paper table "Isaaclab-Unitree-H1-v0"
   compress_norm: 'l2'
   # CPU adaptations, as for PPO's H1 entry (ELU; smaller initial action noise): the latent std 0.5 starts the
   # executable action at std ~0.35 (PPO: 0.37) where the paper's N(0, I) gives ~0.71 and H1's stiff legs fall;
-  # ELU instead of Mish and a 64-state compression sample: 274 env-steps/s on one core instead of 141. 1.9M steps in 118 min
+  # ELU instead of Mish and a 64-state compression sample: cheaper updates (267 env-steps/s logged on one core). 1.9M steps in 118 min
   # on one core: GenPO-zero walks at 0.49 / 0.84 m/s for commands 0.5 / 1.0 (README)
   compress_batch_size: 64
   policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.9, latent_std=0.5)"
