@@ -5,6 +5,7 @@
     sgpo pipeline [--env ENV (Hopper-v5)] [--seed S] [--n-timesteps N] [--steer-timesteps M] [--log-folder DIR]
     sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
     sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (velocity tasks, held command)
+    sgpo study STUDY.yml [--workers N] [--report]   (tasks x methods x seeds x settings, resumable)
     sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
 """
 
@@ -19,7 +20,7 @@ import torch as th
 from sgpo_sb3.zoo.configs import config_path, env_config, register_algorithms
 from sgpo_sb3.zoo.evaluation import controller_from_run, format_table, run_episodes, verdict, write_results
 from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
-from sgpo_sb3.zoo.steering import controller_from_steer_run, wrappers_with_base
+from sgpo_sb3.zoo.steering import controller_from_steer_run, latent_wrapper_with, wrappers_with_base
 from sgpo_sb3.zoo.velocity import format_tracking, track_command, write_tracking
 
 # The README's main job: a MuJoCo task whose two stages and evaluation fit in about 4 minutes on 2 cores.
@@ -102,11 +103,15 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
     return Path(SgpoExperimentManager.last_save_path)
 
 
-def steer(env_id: str, base_run: Path, rest: list[str], resume: Path | None = None) -> Path:
-    """Stage 2: stock PPO on LatentSteerVecEnv around the frozen run in ``base_run``; returns the steer run folder."""
+def steer(env_id: str, base_run: Path, rest: list[str], resume: Path | None = None, wrapper_settings: dict | None = None) -> Path:
+    """Stage 2: stock PPO on LatentSteerVecEnv around the frozen run in ``base_run``; returns the steer run folder.
+
+    ``wrapper_settings``: latent wrapper arguments (``latent_penalty``, ``latent_bound``) replacing the config's.
+    """
     base_model = run_model(Path(base_run), env_id).resolve()
     statistics = run_vecnormalize(Path(base_run), env_id, base_model)
-    wrappers = wrappers_with_base(env_config("steergenpo", env_id).get("vec_env_wrapper"), base_model, statistics and statistics.resolve())
+    wrappers = latent_wrapper_with(env_config("steergenpo", env_id).get("vec_env_wrapper"), wrapper_settings or {})
+    wrappers = wrappers_with_base(wrappers, base_model, statistics and statistics.resolve())
     return zoo_train("steergenpo", env_id, rest, resume=resume, extra_params=[f"vec_env_wrapper:{wrappers!r}"])
 
 
@@ -162,6 +167,19 @@ def pipeline(args: argparse.Namespace) -> dict:
     return evaluate(args.env, steer_run, args.episodes, args.eval_seed, loaded=loaded)
 
 
+def study_command(args: argparse.Namespace) -> int:
+    """``sgpo study``: run the study's unfinished cells (exit 1 if any failed), or write its report."""
+    from sgpo_sb3.zoo.study import run_study
+
+    if args.report:
+        from sgpo_sb3.zoo.study_report import write_report
+
+        for path in write_report(args.study_file, args.results_folder):
+            print(f"wrote {path}")
+        return 0
+    return 1 if run_study(args.study_file, args.workers, args.runs_folder, args.results_folder) else 0
+
+
 def _passthrough(module: str, rest: list[str]) -> None:
     register_algorithms()
     import sgpo_envs  # noqa: F401  (registers the project's tasks)
@@ -213,6 +231,13 @@ def build_parser() -> argparse.ArgumentParser:
     tracking.add_argument("--episodes", type=int, default=5)
     tracking.add_argument("--seed", type=int, default=1000)
 
+    study = commands.add_parser("study", help="run a multi-seed study (studies/*.yml) as resumable cells, or --report it")
+    study.add_argument("study_file", type=Path, help="the study file (YAML)")
+    study.add_argument("--workers", type=int, default=None, help="worker processes, one torch thread each (default: one per core)")
+    study.add_argument("--report", action="store_true", help="aggregate the finished cells into summary.json, summary.md and figures")
+    study.add_argument("--runs-folder", type=Path, default=None, help="checkpoints and logs (default: runs/<study>)")
+    study.add_argument("--results-folder", type=Path, default=None, help="cell results and summaries (default: docs/results/<study>)")
+
     for name in ("enjoy", "record-video"):
         commands.add_parser(name, help=f"rl-zoo3 {name} for ppo, genpo and steergenpo runs", add_help=False)
     return parser
@@ -222,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     args, rest = parser.parse_known_args(argv)
-    if rest and args.command in ("pipeline", "eval", "track"):
+    if rest and args.command in ("pipeline", "eval", "track", "study"):
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         if args.command == "train":
@@ -235,6 +260,8 @@ def main(argv: list[str] | None = None) -> int:
             evaluate(args.env, args.run, args.episodes, args.seed, args.ppo_run)
         elif args.command == "track":
             track(args.env, args.run, tuple(args.velocity_command), args.episodes, args.seed)
+        elif args.command == "study":
+            return study_command(args)
         else:
             _passthrough("rl_zoo3.enjoy" if args.command == "enjoy" else "rl_zoo3.record_video", rest)
     except (ValueError, FileNotFoundError) as error:

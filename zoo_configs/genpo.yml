@@ -114,6 +114,27 @@ Hopper-v5:  # not in the paper; Ant's settings
   compress_norm: 'l2'
   policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.95)"
 
+Walker2d-v5:  # not in the paper; Ant's settings
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  desired_kl: 0.01
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.95)"
+
 sgpo_envs/Velocity-Flat-G1-v0:  # paper table "Agent and training hyperparameters" (G1)
   n_envs: 8
   n_timesteps: !!float 2e6  # CPU scale: about 2 hours here (paper: 20,000 iterations x 24 steps x thousands of envs)

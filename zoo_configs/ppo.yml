@@ -103,6 +103,26 @@ Hopper-v5:  # not in the paper; Ant's settings
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
 
+Walker2d-v5:  # not in the paper; Ant's settings
+  n_envs: 8
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
 sgpo_envs/Velocity-Flat-G1-v0:  # paper table "Agent and training hyperparameters" (G1)
   n_envs: 8
   n_timesteps: !!float 2e6

@@ -129,6 +129,30 @@ Hopper-v5:  # not in the paper; the Ant column
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
 
+Walker2d-v5:  # not in the paper; the Ant column
+  n_envs: 8
+  n_timesteps: !!float 3e5
+  policy: 'MlpPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 256
+  batch_size: 512
+  n_epochs: 3
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 2e-4
+  clip_range: 0.2
+  ent_coef: 0.003
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
 sgpo_envs/Velocity-Flat-G1-v0:  # paper table "Agent and training hyperparameters", Stage 2 (G1)
   n_envs: 8
   n_timesteps: !!float 1e6

@@ -25,13 +25,21 @@ def controller_from_run(run: Path, env_id: str, algo: str) -> Controller:
     if algo not in ("ppo", "genpo"):
         raise ValueError(f"controller_from_run loads ppo or genpo runs, not {algo!r} (steer runs: controller_from_steer_run)")
     model_path = run_model(run, env_id)
+    return controller_from_model(algo, model_path, run_vecnormalize(run, env_id, model_path))
+
+
+def controller_from_model(algo: str, model_path: Path, statistics: Path | None, deterministic: bool = True) -> Controller:
+    """Actions of a saved ppo or genpo model on raw observations, normalised with ``statistics`` if given.
+
+    GenPO: ``deterministic=True`` is GenPO-zero, ``False`` GenPO-random (z ~ N(0, sigma^2 I), torch's RNG).
+    """
     model = ALGORITHMS[algo][0].load(model_path, device="cpu")
-    normalizer = ObservationNormalizer.from_vecnormalize(run_vecnormalize(run, env_id, model_path))
-    return lambda obs: model.predict(normalize_observation(normalizer, obs), deterministic=True)[0]
+    normalizer = ObservationNormalizer.from_vecnormalize(statistics)
+    return lambda obs: model.predict(normalize_observation(normalizer, obs), deterministic=deterministic)[0]
 
 
 def run_episodes(controller: Controller, env_id: str, episodes: int, seed: int) -> dict[str, float]:
-    """Mean/std of the env return and mean action smoothness ||a_t - a_{t-1}||^2 over ``episodes``.
+    """Mean/std of the env return, mean action smoothness ||a_t - a_{t-1}||^2 and each episode's return.
 
     Episode i is reset with seed ``seed + i``, so every controller meets the same initial states.
     """
@@ -50,7 +58,13 @@ def run_episodes(controller: Controller, env_id: str, episodes: int, seed: int) 
         returns.append(total)
         smoothness.append(float(np.mean(jumps)) if jumps else 0.0)
     env.close()
-    return {"mean": float(np.mean(returns)), "std": float(np.std(returns)), "smoothness": float(np.mean(smoothness)), "episodes": episodes}
+    return {
+        "mean": float(np.mean(returns)),
+        "std": float(np.std(returns)),
+        "smoothness": float(np.mean(smoothness)),
+        "episodes": episodes,
+        "returns": returns,
+    }
 
 
 def format_table(results: dict[str, dict[str, float]], title: str) -> str:

@@ -11,20 +11,25 @@ from sgpo_sb3.zoo.runs import env_name, run_model, run_vecnormalize
 LATENT_WRAPPER = "sgpo_envs.LatentSteerVecEnv"
 
 
-def wrappers_with_base(wrappers: Any, base_model: Path, base_statistics: Path | None) -> list:
-    """The config's ``vec_env_wrapper`` list with the frozen run's model and statistics added to the latent wrapper."""
+def latent_wrapper_with(wrappers: Any, updates: dict[str, Any]) -> list:
+    """The config's ``vec_env_wrapper`` list with ``updates`` merged into the latent wrapper's arguments."""
     wrappers = list(wrappers) if isinstance(wrappers, list) else [wrappers] if wrappers else []
     found = False
     for index, wrapper in enumerate(wrappers):
         name = next(iter(wrapper)) if isinstance(wrapper, dict) else wrapper
         if name == LATENT_WRAPPER:
             kwargs = dict(wrapper[name] or {}) if isinstance(wrapper, dict) else {}
-            kwargs.update(base=str(base_model), base_normalization=None if base_statistics is None else str(base_statistics))
+            kwargs.update(updates)
             wrappers[index] = {LATENT_WRAPPER: kwargs}
             found = True
     if not found:
         raise ValueError(f"the steergenpo config has no {LATENT_WRAPPER} in vec_env_wrapper")
     return wrappers
+
+
+def wrappers_with_base(wrappers: Any, base_model: Path, base_statistics: Path | None) -> list:
+    """The config's ``vec_env_wrapper`` list with the frozen run's model and statistics added to the latent wrapper."""
+    return latent_wrapper_with(wrappers, dict(base=str(base_model), base_normalization=None if base_statistics is None else str(base_statistics)))
 
 
 def saved_latent_wrapper(steer_run: Path, env_id: str) -> dict[str, Any]:

@@ -1,0 +1,442 @@
+"""Multi-seed studies: tasks x methods x seeds x settings, run as cells on the train / steer / eval pieces.
+
+A study file (YAML, see ``studies/``) names the tasks, the methods (``ppo``, ``genpo``, ``steergenpo``),
+the seeds, the budgets and optional setting sweeps, as overrides of the project's zoo configs::
+
+    study: paper_tables
+    tasks: [Hopper-v5, HalfCheetah-v5]
+    seeds: [0, 1, 2]
+    episodes: 10                # evaluation episodes per latent rule, seeds eval_seed .. eval_seed + 9
+    eval_seed: 1000
+    methods:
+      ppo: {n_timesteps: 150000, eval_at: [100000]}
+      genpo: {n_timesteps: 100000}
+      steergenpo:
+        n_timesteps: 50000
+        settings: {latent_penalty: 0.001}
+        sweep: {latent_init_std: [0.01, 0.1]}
+
+A cell is one training run (task, method, seed, settings) followed by its evaluation; a steergenpo cell
+steers the genpo cell of its task and seed. Cells run as worker processes (one torch thread each). Each
+finished cell writes ``<results>/cells/<cell>.json``; a rerun skips those and resumes interrupted runs
+from their checkpoints. Run folders (checkpoints, monitor files) live under ``--runs-folder``, keyed by
+the cell's effective configuration, so studies that need the same base share it.
+"""
+
+import hashlib
+import inspect
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from sgpo_sb3.zoo.configs import ALGORITHMS, env_config
+from sgpo_sb3.zoo.runs import env_name
+
+METHODS = ("ppo", "genpo", "steergenpo")
+STUDY_KEYS = {"study", "description", "tasks", "seeds", "episodes", "eval_seed", "methods"}
+METHOD_KEYS = {"n_timesteps", "eval_at", "settings", "sweep"}
+# Evaluation rules per method: one protocol (same episodes, same episode seeds) for every cell.
+RULES = {"ppo": ("deterministic",), "genpo": ("random", "zero"), "steergenpo": ("random", "zero", "steer")}
+# Named settings that are not plain hyper-parameters of the algorithm.
+WRAPPER_SETTINGS = ("latent_penalty", "latent_bound")  # arguments of the latent wrapper (stage 2)
+POLICY_SETTING = "policy_kwargs."  # prefix: one entry of policy_kwargs, e.g. policy_kwargs.latent_std
+LATENT_INIT_STD = "latent_init_std"  # stage 2's initial latent std: policy_kwargs log_std_init = ln(std)
+
+
+class StudyError(ValueError):
+    """A study file or results folder that cannot be run; the message names the offending entry."""
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One training run and its evaluation.
+
+    :param task: env id
+    :param method: ``ppo``, ``genpo`` or ``steergenpo``
+    :param seed: training seed
+    :param n_timesteps: env steps of this run (a steergenpo cell: stage 2 only)
+    :param settings: the cell's overrides of the zoo config (fixed settings and the sweep's values)
+    :param eval_at: further checkpoints (env steps) evaluated besides the final model (ppo)
+    :param base: the genpo cell a steergenpo cell steers
+    """
+
+    task: str
+    method: str
+    seed: int
+    n_timesteps: int
+    settings: tuple[tuple[str, Any], ...] = ()
+    eval_at: tuple[int, ...] = ()
+    base: "Cell | None" = None
+    swept: tuple[str, ...] = field(default=(), compare=False)
+
+    @property
+    def name(self) -> str:
+        """File-safe, human-readable id: ``Hopper-v5__steergenpo__latent_init_std=0.1__seed0``."""
+        swept = dict(self.settings)
+        parts = [env_name(self.task), self.method, *(f"{key}={swept[key]}" for key in self.swept), f"seed{self.seed}"]
+        return "__".join(re.sub(r"[^A-Za-z0-9_.=+-]", "-", part) for part in parts)
+
+    def key(self) -> str:
+        """Hash of everything that determines the run: its effective config entry, budget, seed and base."""
+        payload = {
+            "task": self.task,
+            "method": self.method,
+            "seed": self.seed,
+            "n_timesteps": self.n_timesteps,
+            "config": effective_config(self),
+            "base": None if self.base is None else self.base.key(),
+        }
+        return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+    def run_folder(self, runs_folder: Path) -> Path:
+        """rl-zoo3 log folder of this run (``<runs>/<task>/<method>/<seed>-<key>``)."""
+        return Path(runs_folder) / env_name(self.task) / self.method / f"seed{self.seed}-{self.key()}"
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study file."""
+
+    name: str
+    path: Path
+    spec: dict[str, Any]
+    cells: tuple[Cell, ...]
+    episodes: int
+    eval_seed: int
+
+    def fingerprint(self) -> str:
+        """What makes two study files the same study: the validated spec, comments and order aside."""
+        return hashlib.sha256(json.dumps(self.spec, sort_keys=True).encode()).hexdigest()
+
+
+def _fail(path: Path, message: str) -> StudyError:
+    return StudyError(f"{path}: {message}")
+
+
+def _integer(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _positive_budget(path: Path, where: str, value: Any) -> int:
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if not _integer(value) or value < 1:
+        raise _fail(path, f"{where} must be a positive integer number of env steps, got {value!r}")
+    return value
+
+
+def check_setting(path: Path, method: str, key: str, value: Any) -> None:
+    """Refuse a setting that the method's config has no place for, naming it."""
+    algorithm = ALGORITHMS[method][0]
+    if key == LATENT_INIT_STD:
+        if method != "steergenpo":
+            raise _fail(path, f"setting {key!r} is stage 2's initial latent std (steergenpo only), not a {method} setting")
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value <= 0:
+            raise _fail(path, f"setting {key} must be a positive number, got {value!r}")
+    elif key in WRAPPER_SETTINGS:
+        if method != "steergenpo":
+            raise _fail(path, f"setting {key!r} belongs to the latent wrapper (steergenpo only), not to {method}")
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value < 0:
+            raise _fail(path, f"setting {key} must be a finite number >= 0, got {value!r}")
+    elif key.startswith(POLICY_SETTING):
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        from sgpo_sb3.common.flow.policies import GenPOPolicy
+
+        policy_class = GenPOPolicy if method == "genpo" else ActorCriticPolicy
+        name = key[len(POLICY_SETTING) :]
+        if name not in inspect.signature(policy_class.__init__).parameters or name in ("self", "observation_space", "action_space"):
+            raise _fail(path, f"unknown setting {key!r} for {method}: {name!r} is not an argument of {policy_class.__name__}")
+    else:
+        known = set(inspect.signature(algorithm.__init__).parameters) - {"self", "env", "policy", "_init_setup_model", "seed"}
+        if key not in known:
+            raise _fail(path, f"unknown setting {key!r} for {method} ({algorithm.__name__}); known: {sorted(known)} and "
+                        f"{sorted({LATENT_INIT_STD, *WRAPPER_SETTINGS, POLICY_SETTING + '<name>'})}")  # fmt: skip
+
+
+def load_study(path: Path) -> Study:
+    """Read and validate a study file; every problem is a StudyError naming the entry, before anything runs."""
+    path = Path(path)
+    if not path.is_file():
+        raise StudyError(f"study file {path} does not exist")
+    with path.open() as file:
+        spec = yaml.safe_load(file)
+    if not isinstance(spec, dict):
+        raise _fail(path, "a study file is a mapping with the keys study, tasks, seeds, methods")
+    unknown = sorted(set(spec) - STUDY_KEYS)
+    if unknown:
+        raise _fail(path, f"unknown key(s) {unknown}; known: {sorted(STUDY_KEYS)}")
+    for required in ("study", "tasks", "seeds", "methods"):
+        if required not in spec:
+            raise _fail(path, f"missing key {required!r}")
+    name = spec["study"]
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        raise _fail(path, f"study must be a name of letters, digits, '_', '.', '-', got {name!r}")
+    seeds = spec["seeds"]
+    if not isinstance(seeds, list) or not seeds or not all(_integer(s) for s in seeds):
+        raise _fail(path, f"seeds must be a non-empty list of integers, got {seeds!r}")
+    if len(set(seeds)) != len(seeds):
+        raise _fail(path, f"seeds has repeats: {seeds}")
+    tasks = spec["tasks"]
+    if not isinstance(tasks, list) or not tasks or not all(isinstance(t, str) for t in tasks):
+        raise _fail(path, f"tasks must be a non-empty list of env ids, got {tasks!r}")
+    episodes = spec.get("episodes", 10)
+    if not _integer(episodes) or episodes < 1:
+        raise _fail(path, f"episodes must be an integer >= 1, got {episodes!r}")
+    eval_seed = spec.get("eval_seed", 1000)
+    if not _integer(eval_seed) or eval_seed < 0:
+        raise _fail(path, f"eval_seed must be an integer >= 0, got {eval_seed!r}")
+    methods = spec["methods"]
+    if not isinstance(methods, dict) or not methods:
+        raise _fail(path, "methods must map method names (ppo, genpo, steergenpo) to their budgets")
+    for method in methods:
+        if method not in METHODS:
+            raise _fail(path, f"unknown method {method!r}; known: {list(METHODS)}")
+    if "steergenpo" in methods and "genpo" not in methods:
+        raise _fail(path, "method steergenpo steers a frozen genpo base: the study needs a genpo entry too")
+
+    plans: dict[str, dict[str, Any]] = {}
+    for method, entry in methods.items():
+        entry = entry or {}
+        if not isinstance(entry, dict):
+            raise _fail(path, f"methods.{method} must be a mapping, got {entry!r}")
+        unknown = sorted(set(entry) - METHOD_KEYS)
+        if unknown:
+            raise _fail(path, f"unknown key(s) {unknown} in methods.{method}; known: {sorted(METHOD_KEYS)}")
+        if "n_timesteps" not in entry:
+            raise _fail(path, f"methods.{method} needs n_timesteps")
+        budget = _positive_budget(path, f"methods.{method}.n_timesteps", entry["n_timesteps"])
+        eval_at = entry.get("eval_at", [])
+        if not isinstance(eval_at, list):
+            raise _fail(path, f"methods.{method}.eval_at must be a list of env steps")
+        eval_at = [_positive_budget(path, f"methods.{method}.eval_at", steps) for steps in eval_at]
+        if any(steps >= budget for steps in eval_at):
+            raise _fail(path, f"methods.{method}.eval_at {eval_at} must be below its n_timesteps {budget}")
+        settings = entry.get("settings") or {}
+        sweep = entry.get("sweep") or {}
+        if not isinstance(settings, dict) or not isinstance(sweep, dict):
+            raise _fail(path, f"methods.{method}.settings and .sweep must be mappings")
+        if method == "genpo" and sweep and "steergenpo" in methods:
+            raise _fail(path, "a sweep over genpo settings would give each steergenpo cell several bases: sweep stage 2 instead")
+        for key, value in settings.items():
+            check_setting(path, method, key, value)
+        for key, values in sweep.items():
+            if not isinstance(values, list) or not values:
+                raise _fail(path, f"methods.{method}.sweep.{key} must be a non-empty list of values")
+            if key in settings:
+                raise _fail(path, f"{key} is both a fixed setting and swept in methods.{method}")
+            for value in values:
+                check_setting(path, method, key, value)
+        plans[method] = {"n_timesteps": budget, "eval_at": eval_at, "settings": settings, "sweep": sweep}
+
+    for task in tasks:
+        for method in plans:
+            try:
+                env_config(method, task)
+            except ValueError as error:
+                raise _fail(path, f"unknown task {task!r} for {method}: {error}") from None
+
+    cells = []
+    for task in tasks:
+        for seed in seeds:
+            bases = {}
+            for method in sorted(plans, key=METHODS.index):  # genpo before steergenpo
+                plan = plans[method]
+                swept = tuple(sorted(plan["sweep"]))
+                combos = _combinations([(key, plan["sweep"][key]) for key in swept])
+                for combo in combos:
+                    settings = tuple(sorted({**plan["settings"], **dict(combo)}.items()))
+                    cell = Cell(task, method, seed, plan["n_timesteps"], settings, tuple(plan["eval_at"]), bases.get("genpo"), swept)
+                    if method == "genpo":
+                        bases["genpo"] = cell
+                    cells.append(cell)
+    for cell in cells:
+        effective_config(cell)  # a setting the config cannot take (e.g. policy_kwargs not a dict) fails here
+    normalized = {"study": name, "tasks": tasks, "seeds": seeds, "episodes": episodes, "eval_seed": eval_seed, "methods": plans}
+    return Study(name, path, normalized, tuple(cells), episodes, eval_seed)
+
+
+def _combinations(axes: list[tuple[str, list[Any]]]) -> list[tuple[tuple[str, Any], ...]]:
+    combos: list[tuple[tuple[str, Any], ...]] = [()]
+    for key, values in axes:
+        combos = [(*combo, (key, value)) for combo in combos for value in values]
+    return combos
+
+
+# --- the cell's config: zoo config entry with the cell's settings applied ---------------------------------
+
+
+def _with_policy_kwargs(policy_kwargs: Any, updates: dict[str, Any]) -> str:
+    """rl-zoo3's policy_kwargs string with entries replaced: ``dict(<old>, key=value, ...)`` (later keys win)."""
+    if policy_kwargs is None:
+        policy_kwargs = "dict()"
+    if not isinstance(policy_kwargs, str):
+        policy_kwargs = repr(policy_kwargs)
+    return f"dict({policy_kwargs}, " + ", ".join(f"{key}={value!r}" for key, value in updates.items()) + ")"
+
+
+def split_settings(cell: Cell) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """(hyper-parameters, policy_kwargs entries, latent wrapper arguments) of the cell's settings."""
+    hyperparams, policy_kwargs, wrapper = {}, {}, {}
+    for key, value in cell.settings:
+        if key == LATENT_INIT_STD:
+            policy_kwargs["log_std_init"] = math.log(value)
+        elif key in WRAPPER_SETTINGS:
+            wrapper[key] = value
+        elif key.startswith(POLICY_SETTING):
+            policy_kwargs[key[len(POLICY_SETTING) :]] = value
+        else:
+            hyperparams[key] = value
+    return hyperparams, policy_kwargs, wrapper
+
+
+def effective_config(cell: Cell) -> dict[str, Any]:
+    """The zoo config entry of the cell with its settings applied (what its run is trained with)."""
+    config = dict(env_config(cell.method, cell.task))
+    hyperparams, policy_kwargs, wrapper = split_settings(cell)
+    config.update(hyperparams)
+    if policy_kwargs:
+        config["policy_kwargs"] = _with_policy_kwargs(config.get("policy_kwargs"), policy_kwargs)
+    if wrapper:
+        from sgpo_sb3.zoo.steering import latent_wrapper_with
+
+        config["vec_env_wrapper"] = latent_wrapper_with(config.get("vec_env_wrapper"), wrapper)
+    config["n_timesteps"] = cell.n_timesteps
+    return config
+
+
+def zoo_params(cell: Cell) -> list[str]:
+    """The cell's settings as rl-zoo3 ``-params`` entries (the latent wrapper's go through ``sgpo steer``)."""
+    config = effective_config(cell)
+    hyperparams, policy_kwargs, _ = split_settings(cell)
+    params = [f"{key}:{value!r}" for key, value in hyperparams.items()]
+    if policy_kwargs:
+        params.append(f"policy_kwargs:{config['policy_kwargs']!r}")
+    return params
+
+
+# --- results folder -----------------------------------------------------------------------------------------
+
+
+def cell_result_path(results_folder: Path, cell: Cell) -> Path:
+    return Path(results_folder) / "cells" / f"{cell.name}.json"
+
+
+def claim_results_folder(study: Study, results_folder: Path) -> None:
+    """Mark ``results_folder`` as this study's (``study.json``), or refuse one made by a different study file."""
+    results_folder = Path(results_folder)
+    marker = results_folder / "study.json"
+    if marker.is_file():
+        recorded = json.loads(marker.read_text())
+        if recorded.get("fingerprint") != study.fingerprint():
+            raise StudyError(
+                f"{results_folder} holds the results of a different study file (recorded in {marker}); nothing was changed. "
+                "Give this study another name or --results-folder"
+            )
+        return
+    if results_folder.exists() and any(results_folder.iterdir()):
+        raise StudyError(f"{results_folder} exists and is not a study's results folder (no study.json); nothing was changed")
+    results_folder.mkdir(parents=True, exist_ok=True)
+    marker.write_text(json.dumps({"fingerprint": study.fingerprint(), "spec": study.spec}, indent=2) + "\n")
+
+
+# --- the scheduler ------------------------------------------------------------------------------------------
+
+
+def default_workers() -> int:
+    return max(os.cpu_count() or 1, 1)
+
+
+def _format_duration(seconds: float) -> str:
+    minutes, seconds = divmod(int(round(seconds)), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}h{minutes:02d}m" if hours else f"{minutes}m{seconds:02d}s"
+
+
+class _Eta:
+    """Remaining time from the seconds per env step of finished cells of the same (task, method)."""
+
+    def __init__(self):
+        self.rates: dict[tuple[str, str], list[float]] = {}
+
+    def add(self, cell: Cell, seconds: float) -> None:
+        self.rates.setdefault((cell.task, cell.method), []).append(seconds / cell.n_timesteps)
+
+    def estimate(self, cells: list[Cell], workers: int) -> float | None:
+        every = [rate for rates in self.rates.values() for rate in rates]
+        if not every:
+            return None
+        fallback = sum(every) / len(every)
+        total = 0.0
+        for cell in cells:
+            rates = self.rates.get((cell.task, cell.method))
+            total += cell.n_timesteps * (sum(rates) / len(rates) if rates else fallback)
+        return total / max(workers, 1)
+
+
+def run_study(study_path: Path, workers: int | None = None, runs_folder: Path | None = None, results_folder: Path | None = None) -> int:
+    """Run every unfinished cell of a study; returns the number of cells that failed."""
+    study = load_study(study_path)
+    results_folder = Path(results_folder or Path("docs") / "results" / study.name)
+    runs_folder = Path(runs_folder or Path("runs") / study.name)
+    workers = default_workers() if workers is None else workers
+    if workers < 1:
+        raise StudyError(f"--workers must be >= 1, got {workers}")
+    claim_results_folder(study, results_folder)
+    done = {cell for cell in study.cells if cell_result_path(results_folder, cell).is_file()}
+    pending = [cell for cell in study.cells if cell not in done]
+    total = len(study.cells)
+    print(f"study {study.name}: {total} cells, {len(done)} done, {len(pending)} to run on {workers} worker(s); "
+          f"results in {results_folder}, runs in {runs_folder}", flush=True)  # fmt: skip
+    failed: set[Cell] = set()
+    running: dict[Cell, tuple[subprocess.Popen, float, Path]] = {}
+    eta = _Eta()
+    while pending or running:
+        for cell in [c for c in pending if c.base in failed]:
+            pending.remove(cell)
+            failed.add(cell)
+            print(f"  skipped {cell.name}: its base {cell.base.name} failed", flush=True)
+        ready = [c for c in pending if c.base is None or c.base in done]
+        while ready and len(running) < workers:
+            cell = ready.pop(0)
+            pending.remove(cell)
+            running[cell] = _launch(study, cell, runs_folder, results_folder)
+            print(f"  started {cell.name} (log {running[cell][2]})", flush=True)
+        time.sleep(0.5)
+        for cell, (process, started, log) in list(running.items()):
+            if process.poll() is None:
+                continue
+            del running[cell]
+            elapsed = time.monotonic() - started
+            if process.returncode == 0 and cell_result_path(results_folder, cell).is_file():
+                done.add(cell)
+                eta.add(cell, elapsed)
+                remaining = eta.estimate([*pending, *running], workers)
+                eta_text = "?" if remaining is None else _format_duration(remaining)
+                print(f"[{len(done)}/{total} done, ETA {eta_text}] finished {cell.name} in {_format_duration(elapsed)}", flush=True)
+            else:
+                failed.add(cell)
+                print(f"[{len(done)}/{total} done] FAILED {cell.name} (exit {process.returncode}); see {log}", flush=True)
+    print(f"study {study.name}: {len(done)}/{total} cells done, {len(failed)} failed", flush=True)
+    return len(failed)
+
+
+def _launch(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) -> tuple[subprocess.Popen, float, Path]:
+    """Start one worker process for ``cell`` (one torch thread); its output goes to a log in its run folder."""
+    folder = cell.run_folder(runs_folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    log = folder / "cell.log"
+    command = [sys.executable, "-m", "sgpo_sb3.zoo.study_cell", str(study.path), cell.name, str(runs_folder), str(results_folder)]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    with log.open("a") as output:
+        process = subprocess.Popen(command, stdout=output, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+    return process, time.monotonic(), log

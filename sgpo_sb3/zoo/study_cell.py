@@ -1,0 +1,206 @@
+"""One cell of a study, in its own worker process: train (or resume), evaluate, write the cell's result file.
+
+    python -m sgpo_sb3.zoo.study_cell STUDY.yml CELL_NAME RUNS_FOLDER RESULTS_FOLDER
+
+Started by ``sgpo study``; the pieces are the ``sgpo train`` / ``sgpo steer`` code paths and the evaluation
+of ``sgpo eval``, so a cell trains exactly as those commands do.
+"""
+
+import json
+import math
+import os
+import sys
+import time
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch as th
+
+from sgpo_sb3.zoo.evaluation import controller_from_model, run_episodes
+from sgpo_sb3.zoo.runs import checkpoints, env_name, latest_complete_checkpoint, latest_run, run_vecnormalize
+from sgpo_sb3.zoo.study import RULES, Cell, Study, StudyError, cell_result_path, effective_config, load_study, split_settings, zoo_params
+
+CURVE_POINTS = 50  # learning-curve bins kept in a cell's result file
+TRAINING_RECORD = "training.json"  # in the cell's run folder: written once its training has finished
+
+
+def final_model(run: Path, env_id: str) -> Path:
+    return Path(run) / f"{env_name(env_id)}.zip"
+
+
+def saved_timesteps(model_path: Path) -> int:
+    """``num_timesteps`` of an SB3 zip, read from its JSON ``data`` member (no unpickling, no model built)."""
+    with zipfile.ZipFile(model_path) as archive:
+        return int(json.loads(archive.read("data"))["num_timesteps"])
+
+
+def _train_flags(cell: Cell, log_folder: Path) -> list[str]:
+    flags = ["--seed", str(cell.seed), "-n", str(cell.n_timesteps), "-f", str(log_folder)]
+    flags += ["--num-threads", "1", "--eval-freq", "-1", "--no-progress"]
+    if cell.eval_at:  # checkpoints must land on the evaluated step counts
+        flags += ["--save-freq", str(math.gcd(cell.n_timesteps, *cell.eval_at))]
+    params = zoo_params(cell)
+    return [*flags, "-params", *params] if params else flags
+
+
+def train(cell: Cell, runs_folder: Path) -> Path:
+    """Train the cell's run to its budget (resuming an interrupted one); returns its run folder."""
+    from sgpo_sb3.cli import steer, zoo_train
+
+    log_folder = cell.run_folder(runs_folder)
+    run = latest_run(log_folder, cell.method, cell.task)
+    if run is not None and (run / TRAINING_RECORD).is_file():
+        return run
+    resume = run if run is not None and latest_complete_checkpoint(run) is not None else None
+    started = time.monotonic()
+    if cell.method == "steergenpo":
+        base_run = latest_run(cell.base.run_folder(runs_folder), "genpo", cell.task)
+        if base_run is None or not (base_run / TRAINING_RECORD).is_file():
+            raise StudyError(f"the base {cell.base.name} of {cell.name} has not finished training")
+        wrapper = split_settings(cell)[2]
+        run = steer(cell.task, base_run, _train_flags(cell, log_folder), resume=resume, wrapper_settings=wrapper)
+    else:
+        run = zoo_train(cell.method, cell.task, _train_flags(cell, log_folder), resume=resume)
+    record = {"wall_s": time.monotonic() - started, "resumed_from_steps": None if resume is None else latest_checkpoint_steps(resume)}
+    (run / TRAINING_RECORD).write_text(json.dumps(record) + "\n")
+    return run
+
+
+def latest_checkpoint_steps(run: Path) -> int | None:
+    found = checkpoints(run)
+    return found[0][0] if found else None
+
+
+def learning_curve(run: Path, steps_offset: int = 0, wall_offset: float = 0.0) -> dict[str, list[float]]:
+    """Training episode returns of the run's monitor files, binned by env steps: mean return per bin, the bin's
+    last env step and wall time (seconds since the run's start), each shifted by the offsets."""
+    from stable_baselines3.common.monitor import load_results
+
+    frame = load_results(str(run))
+    if frame.empty:
+        return {"env_steps": [], "wall_s": [], "return": []}
+    steps = np.cumsum(frame["l"].to_numpy())
+    returns, walls = frame["r"].to_numpy(), frame["t"].to_numpy()
+    edges = np.linspace(0, steps[-1], CURVE_POINTS + 1)
+    bins = np.clip(np.searchsorted(edges, steps, side="left") - 1, 0, CURVE_POINTS - 1)
+    curve = {"env_steps": [], "wall_s": [], "return": []}
+    for index in np.unique(bins):
+        members = bins == index
+        curve["env_steps"].append(int(steps[members][-1]) + steps_offset)
+        curve["wall_s"].append(round(float(walls[members][-1]) + wall_offset, 2))
+        curve["return"].append(round(float(np.mean(returns[members])), 4))
+    return curve
+
+
+def _rule_figures(controller, cell: Cell, study: Study) -> dict[str, Any]:
+    th.manual_seed(study.eval_seed)  # the random latent rule draws from torch's RNG: the same draws in every cell
+    figures = run_episodes(controller, cell.task, study.episodes, study.eval_seed)
+    return {**figures, "returns": [round(r, 4) for r in figures["returns"]]}
+
+
+def evaluate(cell: Cell, run: Path, study: Study) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(final evaluation per rule, evaluations of the ``eval_at`` checkpoints) of a trained cell."""
+    final = final_model(run, cell.task)
+    statistics = run_vecnormalize(run, cell.task, final)
+    if cell.method == "steergenpo":
+        from sgpo_sb3.zoo.steering import controller_from_steer_run
+
+        controller = controller_from_steer_run(run, cell.task)[0]
+        figures = {}
+        for rule in RULES["steergenpo"]:
+            controller.latent_mode = rule
+            figures[rule] = _rule_figures(lambda obs: controller.predict(obs, deterministic=True)[0], cell, study)
+        return figures, {}
+    if cell.method == "genpo":
+        figures = {rule: _rule_figures(controller_from_model("genpo", final, statistics, rule == "zero"), cell, study) for rule in RULES["genpo"]}
+        return figures, {}
+    figures = {"deterministic": _rule_figures(controller_from_model("ppo", final, statistics), cell, study)}
+    at_steps = {}
+    saved = dict(checkpoints(run))
+    for steps in cell.eval_at:
+        if steps not in saved:
+            raise StudyError(f"{cell.name}: no checkpoint at {steps} steps to evaluate (have {sorted(saved)})")
+        model = saved[steps]
+        at_steps[str(steps)] = {"deterministic": _rule_figures(controller_from_model("ppo", model, run_vecnormalize(run, cell.task, model)), cell, study)}
+    return figures, at_steps
+
+
+def run_cell(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) -> dict[str, Any]:
+    """Train and evaluate one cell; the result as written to its file."""
+    th.set_num_threads(1)
+    run = train(cell, runs_folder)
+    record = json.loads((run / TRAINING_RECORD).read_text())
+    env_steps = saved_timesteps(final_model(run, cell.task))
+    base = None
+    if cell.base is not None:
+        base = json.loads(cell_result_path(results_folder, cell.base).read_text())
+    steps_offset = 0 if base is None else base["total_env_steps"]
+    wall_offset = 0.0 if base is None else base["total_wall_s"]
+    started = time.monotonic()
+    figures, at_steps = evaluate(cell, run, study)
+    result = {
+        "study": study.name,
+        "cell": cell.name,
+        "task": cell.task,
+        "method": cell.method,
+        "seed": cell.seed,
+        "settings": dict(cell.settings),
+        "env_steps": env_steps,
+        "wall_s": round(record["wall_s"], 2),
+        "total_env_steps": env_steps + steps_offset,  # a steergenpo cell: stage 1 + stage 2
+        "total_wall_s": round(record["wall_s"] + wall_offset, 2),
+        "resumed_from_steps": record["resumed_from_steps"],
+        "eval_wall_s": round(time.monotonic() - started, 2),
+        "episodes": study.episodes,
+        "eval_seeds": [study.eval_seed, study.eval_seed + study.episodes - 1],
+        "eval": figures,
+        "eval_at": at_steps,
+        "base": None if cell.base is None else cell.base.name,
+        "run": str(run),
+        "config": {key: value for key, value in effective_config(cell).items() if key != "vec_env_wrapper"} | _wrapper_args(run, cell),
+        "curve": learning_curve(run, steps_offset, wall_offset),
+        "torch_threads": th.get_num_threads(),
+        "cpu": os.cpu_count(),
+    }
+    return result
+
+
+def _wrapper_args(run: Path, cell: Cell) -> dict[str, Any]:
+    if cell.method != "steergenpo":
+        return {}
+    from sgpo_sb3.zoo.steering import saved_latent_wrapper
+
+    wrapper = saved_latent_wrapper(run, cell.task)
+    return {"latent_wrapper": {key: value for key, value in wrapper.items() if key not in ("base", "base_normalization", "device")}}
+
+
+def write_result(path: Path, result: dict[str, Any]) -> None:
+    """Write to a temporary name and rename: a killed worker never leaves a half-written result."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_suffix(".json.tmp")
+    temporary.write_text(json.dumps(result, indent=1) + "\n")
+    os.replace(temporary, path)
+
+
+def main(argv: list[str]) -> int:
+    study_path, cell_name, runs_folder, results_folder = argv
+    study = load_study(Path(study_path))
+    cells = {cell.name: cell for cell in study.cells}
+    if cell_name not in cells:
+        raise StudyError(f"{study_path} has no cell {cell_name!r}")
+    cell = cells[cell_name]
+    path = cell_result_path(Path(results_folder), cell)
+    if path.is_file():
+        print(f"{cell_name}: already done ({path})")
+        return 0
+    result = run_cell(study, cell, Path(runs_folder), Path(results_folder))
+    write_result(path, result)
+    summary = ", ".join(f"{rule} {figures['mean']:.2f} +/- {figures['std']:.2f}" for rule, figures in result["eval"].items())
+    print(f"{cell_name}: {result['env_steps']} env steps in {result['wall_s']:.0f} s; {summary}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
