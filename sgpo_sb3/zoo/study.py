@@ -438,5 +438,5 @@ def _launch(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) -
     command = [sys.executable, "-m", "sgpo_sb3.zoo.study_cell", str(study.path), cell.name, str(runs_folder), str(results_folder)]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     with log.open("a") as output:
-        process = subprocess.Popen(command, stdout=output, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        process = subprocess.Popen(command, stdout=output, stderr=subprocess.STDOUT, env=env)
     return process, time.monotonic(), log

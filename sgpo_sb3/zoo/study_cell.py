@@ -158,6 +158,7 @@ def run_cell(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) 
         "eval": figures,
         "eval_at": at_steps,
         "base": None if cell.base is None else cell.base.name,
+        "base_n_timesteps": None if cell.base is None else cell.base.n_timesteps,
         "run": str(run),
         "config": {key: value for key, value in effective_config(cell).items() if key != "vec_env_wrapper"} | _wrapper_args(run, cell),
         "curve": learning_curve(run, steps_offset, wall_offset),

@@ -1,0 +1,299 @@
+"""A study's report from its cell result files alone (no run folders needed): summary.json, summary.md, figures.
+
+Every figure is over seeds: a cell's score is the mean return of its evaluation episodes; tables give
+mean +/- std over seeds and, from 3 seeds on, the interquartile mean with a 95% stratified-bootstrap
+interval (rliable). The latent-rule comparison pairs rules on the same frozen base and episodes.
+"""
+
+import json
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sgpo_sb3.zoo.study import Study, cell_result_path, load_study
+
+IQM_MIN_SEEDS = 3
+BOOTSTRAP_REPS = 2000
+RULE_ORDER = ("random", "zero", "steer")
+
+
+def _steps(n: int) -> str:
+    return f"{n / 1e6:g}M" if n >= 1_000_000 else f"{n / 1e3:g}k"
+
+
+def _settings_text(settings: dict[str, Any]) -> str:
+    return ", ".join(f"{key}={value}" for key, value in sorted(settings.items()))
+
+
+def method_label(cell: dict[str, Any], rule: str, steps: int | None = None) -> str:
+    """Table row of one (cell, rule): ``PPO (150k)``, ``GenPO-zero (100k)``, ``SteerGenPO (100k+50k) latent_init_std=0.1``.
+
+    Budgets are the planned ones (a run ends at the first full rollout past its budget).
+    """
+    settings = f" {_settings_text(cell['settings'])}" if cell["settings"] else ""
+    budget = int(cell["config"]["n_timesteps"])
+    if cell["method"] == "ppo":
+        return f"PPO ({_steps(steps or budget)}){settings}"
+    if cell["method"] == "genpo":
+        return f"GenPO-{rule} ({_steps(budget)}){settings}"
+    base_budget = int(cell.get("base_n_timesteps") or cell["total_env_steps"] - cell["env_steps"])
+    budget = f"{_steps(base_budget)}+{_steps(budget)}"
+    name = "SteerGenPO" if rule == "steer" else f"base GenPO-{rule}"
+    return f"{name} ({budget}){settings}"
+
+
+def load_cells(study: Study, results_folder: Path) -> list[dict[str, Any]]:
+    """The result files of the study's finished cells, in the study's cell order."""
+    found = []
+    for cell in study.cells:
+        path = cell_result_path(results_folder, cell)
+        if path.is_file():
+            found.append(json.loads(path.read_text()))
+    return found
+
+
+def _final_scores(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[int, float]]]:
+    """label -> task -> seed -> score, the headline comparison: PPO at each budget, GenPO-zero, SteerGenPO's steer."""
+    scores: dict[str, dict[str, dict[int, float]]] = defaultdict(lambda: defaultdict(dict))
+    for cell in cells:
+        if cell["method"] == "ppo":
+            scores[method_label(cell, "deterministic")][cell["task"]][cell["seed"]] = cell["eval"]["deterministic"]["mean"]
+            for steps, figures in cell["eval_at"].items():
+                scores[method_label(cell, "deterministic", int(steps))][cell["task"]][cell["seed"]] = figures["deterministic"]["mean"]
+        elif cell["method"] == "genpo":
+            for rule in ("zero", "random"):
+                scores[method_label(cell, rule)][cell["task"]][cell["seed"]] = cell["eval"][rule]["mean"]
+        else:
+            scores[method_label(cell, "steer")][cell["task"]][cell["seed"]] = cell["eval"]["steer"]["mean"]
+    return scores
+
+
+def _iqm_interval(values: list[float]) -> tuple[float, float, float] | None:
+    """IQM and its 95% stratified-bootstrap interval over seeds (rliable), or None below 3 seeds."""
+    if len(values) < IQM_MIN_SEEDS:
+        return None
+    from rliable import library as rly
+    from rliable import metrics
+
+    scores = {"x": np.asarray(values, dtype=np.float64)[:, None]}
+    point, interval = rly.get_interval_estimates(
+        scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=BOOTSTRAP_REPS, random_state=np.random.RandomState(0)
+    )
+    return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
+
+
+def _aggregate(values: list[float]) -> dict[str, Any]:
+    figures = {"mean": float(np.mean(values)), "std": float(np.std(values)), "seeds": len(values)}
+    iqm = _iqm_interval(values)
+    if iqm is not None:
+        figures.update(iqm=iqm[0], iqm_ci95=[iqm[1], iqm[2]])
+    return figures
+
+
+def latent_rule_pairs(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, Any]]]:
+    """Per stage-2 variant and task: each rule over seeds, and steer - zero paired on the same base and episodes."""
+    grouped: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    for cell in cells:
+        if cell["method"] == "steergenpo":
+            grouped[method_label(cell, "steer")][cell["task"]].append(cell)
+    table: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
+    for label, tasks in grouped.items():
+        for task, members in tasks.items():
+            entry = {rule: _aggregate([c["eval"][rule]["mean"] for c in members]) for rule in RULE_ORDER}
+            gains = [c["eval"]["steer"]["mean"] - c["eval"]["zero"]["mean"] for c in members]
+            zero_spread = float(np.mean([c["eval"]["zero"]["std"] for c in members]))
+            entry["steer_minus_zero"] = {
+                **_aggregate(gains),
+                "per_seed": {str(c["seed"]): round(g, 4) for c, g in zip(members, gains)},
+                "wins": int(sum(g > 0 for g in gains)),
+                "zero_episode_std": zero_spread,
+            }
+            table[label][task] = entry
+    return table
+
+
+def summarize(study: Study, cells: list[dict[str, Any]]) -> dict[str, Any]:
+    final = {
+        label: {task: {"per_seed": {str(s): v for s, v in sorted(seeds.items())}, **_aggregate(list(seeds.values()))} for task, seeds in tasks.items()}
+        for label, tasks in _final_scores(cells).items()
+    }
+    wall: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for cell in cells:
+        wall[cell["method"]][cell["task"]].append(cell["wall_s"])
+    return {
+        "study": study.name,
+        "spec": study.spec,
+        "cells_done": len(cells),
+        "cells_total": len(study.cells),
+        "cells": [
+            {
+                key: cell[key]
+                for key in ("cell", "task", "method", "seed", "settings", "env_steps", "wall_s", "total_env_steps", "total_wall_s", "episodes", "base")
+            }
+            | {
+                "eval": {rule: {k: f[k] for k in ("mean", "std", "episodes", "smoothness")} for rule, f in cell["eval"].items()},
+                "eval_at": {
+                    steps: {rule: {k: f[k] for k in ("mean", "std", "episodes")} for rule, f in rules.items()} for steps, rules in cell["eval_at"].items()
+                },
+            }
+            for cell in cells
+        ],
+        "final_return": final,
+        "latent_rules": latent_rule_pairs(cells),
+        "wall_s_mean": {method: {task: float(np.mean(v)) for task, v in tasks.items()} for method, tasks in wall.items()},
+    }
+
+
+def _figure_text(figures: dict[str, Any]) -> str:
+    text = f"{figures['mean']:.1f} ± {figures['std']:.1f}"
+    if "iqm" in figures:
+        low, high = figures["iqm_ci95"]
+        text += f" (IQM {figures['iqm']:.1f} [{low:.1f}, {high:.1f}])"
+    return text
+
+
+def markdown(summary: dict[str, Any]) -> str:
+    spec = summary["spec"]
+    tasks = spec["tasks"]
+    lines = [
+        f"# Study `{summary['study']}`",
+        "",
+        f"Cells finished: {summary['cells_done']} of {summary['cells_total']}. Seeds {spec['seeds']}; every rule evaluated on "
+        f"{spec['episodes']} episodes with env seeds {spec['eval_seed']}..{spec['eval_seed'] + spec['episodes'] - 1} (deterministic rules; "
+        "the random rule with torch seeded alike). A cell's score is its mean episode return; the tables give mean ± std over seeds and, "
+        f"from {IQM_MIN_SEEDS} seeds, the IQM with its 95% stratified-bootstrap interval (rliable, {BOOTSTRAP_REPS} resamples).",
+        "",
+        "Budgets: " + "; ".join(f"{m} {p['n_timesteps']:,} env steps" + (f" (also evaluated at {p['eval_at']})" if p["eval_at"] else "")
+                                 for m, p in spec["methods"].items()) + ". SteerGenPO's stage 2 runs on its GenPO base: its total is both.",
+        "",
+        "## Final return",
+        "",
+        "| method | " + " | ".join(tasks) + " |",
+        "|---|" + "---|" * len(tasks),
+    ]  # fmt: skip
+    for label, per_task in summary["final_return"].items():
+        lines.append(f"| {label} | " + " | ".join(_figure_text(per_task[t]) if t in per_task else "–" for t in tasks) + " |")
+    if summary["latent_rules"]:
+        lines += [
+            "",
+            "## Latent rules on each frozen GenPO",
+            "",
+            "random: z ~ N(0, sigma^2 I); zero: z = 0; steer: z = mu(s) of the stage-2 actor. steer − zero is paired "
+            "(same base, same episodes); wins = seeds where steer > zero; episode std = the zero rule's spread over episodes.",
+            "",
+            "| stage 2 | task | random | zero | steer | steer − zero | wins | episode std (zero) |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
+        for label, per_task in summary["latent_rules"].items():
+            for task in tasks:
+                if task not in per_task:
+                    continue
+                entry = per_task[task]
+                gain = entry["steer_minus_zero"]
+                lines.append(
+                    f"| {label} | {task} | {_figure_text(entry['random'])} | {_figure_text(entry['zero'])} | {_figure_text(entry['steer'])} "
+                    f"| {gain['mean']:+.1f} ± {gain['std']:.1f} | {gain['wins']}/{gain['seeds']} | {gain['zero_episode_std']:.1f} |"
+                )
+    lines += ["", "## Training wall time per cell (s, mean over seeds; one torch thread per cell)", "", "| method | " + " | ".join(tasks) + " |",
+              "|---|" + "---|" * len(tasks)]  # fmt: skip
+    for method, per_task in summary["wall_s_mean"].items():
+        lines.append(f"| {method} | " + " | ".join(f"{per_task[t]:.0f}" if t in per_task else "–" for t in tasks) + " |")
+    lines += ["", "Figures: `learning_curves.png` (training episode returns, mean and min–max over seeds, against env steps and wall time)"]
+    if summary["latent_rules"]:
+        lines[-1] += ", `latent_rules.png` (rules per stage-2 variant, mean and each seed)"
+    lines[-1] += "."
+    return "\n".join(lines) + "\n"
+
+
+def _curve_groups(cells: list[dict[str, Any]]) -> dict[str, dict[str, list[dict[str, Any]]]]:
+    groups: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    for cell in cells:
+        if cell["curve"]["env_steps"]:
+            label = method_label(cell, {"ppo": "deterministic", "genpo": "zero", "steergenpo": "steer"}[cell["method"]])
+            groups[cell["task"]][label.replace("GenPO-zero", "GenPO")].append(cell["curve"])
+    return groups
+
+
+def plot_learning_curves(cells: list[dict[str, Any]], tasks: list[str], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = _curve_groups(cells)
+    figure, axes = plt.subplots(2, len(tasks), figsize=(4.5 * len(tasks), 6.5), squeeze=False)
+    for column, task in enumerate(tasks):
+        for label, curves in groups.get(task, {}).items():
+            for row, x_key in enumerate(("env_steps", "wall_s")):
+                # each seed inside its own range only (wall times differ between seeds)
+                grid = np.linspace(min(c[x_key][0] for c in curves), max(c[x_key][-1] for c in curves), 60)
+                values = np.array([np.where((grid >= c[x_key][0]) & (grid <= c[x_key][-1]), np.interp(grid, c[x_key], c["return"]), np.nan)
+                                   for c in curves])  # fmt: skip
+                covered = np.isfinite(values).any(axis=0)
+                grid, values = grid[covered], values[:, covered]
+                line = axes[row, column].plot(grid, np.nanmean(values, axis=0), label=f"{label} (n={len(curves)})")[0]
+                axes[row, column].fill_between(grid, np.nanmin(values, axis=0), np.nanmax(values, axis=0), color=line.get_color(), alpha=0.2)
+        axes[0, column].set_title(task)
+        axes[0, column].set_xlabel("env steps")
+        axes[1, column].set_xlabel("wall time (s, one thread)")
+        for row in range(2):
+            axes[row, column].set_ylabel("training episode return")
+            axes[row, column].grid(alpha=0.3)
+        axes[0, column].legend(fontsize=7)
+    figure.tight_layout()
+    figure.savefig(path, dpi=90)
+    plt.close(figure)
+    return path
+
+
+def plot_latent_rules(summary: dict[str, Any], cells: list[dict[str, Any]], path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = [t for t in summary["spec"]["tasks"] if any(t in per_task for per_task in summary["latent_rules"].values())]
+    variants = list(summary["latent_rules"])
+    figure, axes = plt.subplots(1, len(tasks), figsize=(max(4.5, 1.6 * len(variants) + 1.5) * len(tasks), 4.2), squeeze=False)
+    width = 0.8 / len(RULE_ORDER)
+    for column, task in enumerate(tasks):
+        axis = axes[0, column]
+        for index, rule in enumerate(RULE_ORDER):
+            means = [summary["latent_rules"][v][task][rule]["mean"] if task in summary["latent_rules"][v] else np.nan for v in variants]
+            positions = np.arange(len(variants)) + (index - 1) * width
+            axis.bar(positions, means, width, label=rule)
+            for position, variant in zip(positions, variants):
+                seeds = [c["eval"][rule]["mean"] for c in cells if c["method"] == "steergenpo" and c["task"] == task and method_label(c, "steer") == variant]
+                axis.scatter([position] * len(seeds), seeds, color="black", s=8, zorder=3)
+        axis.set_xticks(np.arange(len(variants)))
+        axis.set_xticklabels([v.replace("SteerGenPO ", "").replace(" ", "\n", 1) for v in variants], fontsize=7)
+        axis.set_title(task)
+        axis.set_ylabel("evaluation return (bars: mean over seeds, dots: seeds)")
+        axis.legend(fontsize=7)
+        axis.grid(alpha=0.3, axis="y")
+    figure.tight_layout()
+    figure.savefig(path, dpi=90)
+    plt.close(figure)
+    return path
+
+
+def write_report(study_path: Path, results_folder: Path | None = None) -> list[Path]:
+    """summary.json, summary.md and the PNG figures in the study's results folder; returns their paths."""
+    study = load_study(study_path)
+    results_folder = Path(results_folder or Path("docs") / "results" / study.name)
+    marker = results_folder / "study.json"
+    if not marker.is_file() or json.loads(marker.read_text()).get("fingerprint") != study.fingerprint():
+        raise ValueError(f"{results_folder} holds no results of {study_path} (run `sgpo study {study_path}` first)")
+    cells = load_cells(study, results_folder)
+    if not cells:
+        raise ValueError(f"{results_folder}: no finished cells to report yet")
+    summary = summarize(study, cells)
+    written = [results_folder / "summary.json", results_folder / "summary.md"]
+    written[0].write_text(json.dumps(summary, indent=1) + "\n")
+    written[1].write_text(markdown(summary))
+    written.append(plot_learning_curves(cells, study.spec["tasks"], results_folder / "learning_curves.png"))
+    if summary["latent_rules"]:
+        written.append(plot_latent_rules(summary, cells, results_folder / "latent_rules.png"))
+    return written

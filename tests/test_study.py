@@ -1,0 +1,121 @@
+"""sgpo study: validation before anything runs, the smoke study end to end, resuming after a kill."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sgpo_sb3.cli import main
+from sgpo_sb3.zoo.study import StudyError, claim_results_folder, load_study
+
+SMOKE = Path(__file__).resolve().parents[1] / "studies" / "smoke.yml"
+MINIMAL = {"study": "bad", "tasks": ["Pendulum-v1"], "seeds": [0], "methods": {"genpo": {"n_timesteps": 1024}}}
+
+
+def write_study(folder: Path, **changes) -> Path:
+    spec = {**MINIMAL, **changes}
+    path = folder / "study.yml"
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+@pytest.mark.parametrize(
+    "changes, named",
+    [
+        ({"tasks": ["NoSuchTask-v9"]}, "NoSuchTask-v9"),
+        ({"methods": {"sac": {"n_timesteps": 10}}}, "sac"),
+        ({"methods": {"genpo": {"n_timesteps": 10, "settings": {"warp_factor": 9}}}}, "warp_factor"),
+        ({"methods": {"genpo": {"n_timesteps": 10, "sweep": {"policy_kwargs.colour": ["red"]}}}}, "colour"),
+        ({"methods": {"genpo": {"n_timesteps": 10, "settings": {"latent_penalty": 0.1}}}}, "latent_penalty"),
+        ({"methods": {"genpo": {"n_timesteps": 10}, "steergenpo": {"n_timesteps": 10, "sweep": {"latent_init_std": [0.1, -1]}}}}, "latent_init_std"),
+        ({"methods": {"steergenpo": {"n_timesteps": 10}}}, "genpo"),
+        ({"budget": 5}, "budget"),
+        ({"methods": {"genpo": {"n_timesteps": 10, "repeats": 2}}}, "repeats"),
+        ({"seeds": [0, "1"]}, "seeds"),
+        ({"seeds": [0.5]}, "seeds"),
+        ({"seeds": [True]}, "seeds"),
+        ({"methods": {"genpo": {"n_timesteps": -5}}}, "n_timesteps"),
+        ({"episodes": 0}, "episodes"),
+    ],
+)
+def test_bad_study_files_are_refused_naming_the_entry(tmp_path, capsys, changes, named):
+    path = write_study(tmp_path, **changes)
+    with pytest.raises(StudyError, match=named):
+        load_study(path)
+    # the command says so and exits 2 before anything runs
+    assert main(["study", str(path), "--results-folder", str(tmp_path / "results"), "--runs-folder", str(tmp_path / "runs")]) == 2
+    assert named in capsys.readouterr().err
+    assert not (tmp_path / "results").exists() and not (tmp_path / "runs").exists()
+
+
+def test_sweep_builds_one_cell_per_value_each_on_its_own_seed_base(tmp_path):
+    path = write_study(
+        tmp_path,
+        seeds=[3, 4],
+        methods={"genpo": {"n_timesteps": 1024}, "steergenpo": {"n_timesteps": 512, "sweep": {"latent_init_std": [0.1, 0.3]}}},
+    )
+    study = load_study(path)
+    steer = [cell for cell in study.cells if cell.method == "steergenpo"]
+    assert len(study.cells) == 2 + 4 and len(steer) == 4
+    assert {(cell.seed, cell.base.seed) for cell in steer} == {(3, 3), (4, 4)}
+    assert len({cell.name for cell in study.cells}) == 6 and len({cell.key() for cell in study.cells}) == 6
+    assert "latent_init_std=0.3" in steer[1].name
+
+
+def test_a_results_folder_of_another_study_is_refused_untouched(tmp_path):
+    results = tmp_path / "results"
+    claim_results_folder(load_study(write_study(tmp_path)), results)
+    (results / "cells").mkdir()
+    (results / "cells" / "kept.json").write_text("{}")
+    before = {p: p.read_bytes() for p in results.rglob("*") if p.is_file()}
+    other = write_study(tmp_path, seeds=[0, 1])
+    with pytest.raises(StudyError, match="different study"):
+        claim_results_folder(load_study(other), results)
+    assert {p: p.read_bytes() for p in results.rglob("*") if p.is_file()} == before
+
+
+@pytest.mark.slow
+def test_smoke_study_resumes_after_a_kill_and_reports(tmp_path):
+    results, runs = tmp_path / "results", tmp_path / "runs"
+    command = [sys.executable, "-m", "sgpo_sb3.cli", "study", str(SMOKE), "--workers", "2", "--results-folder", str(results), "--runs-folder", str(runs)]
+    started = time.monotonic()
+    first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    cells = results / "cells"
+    while not (cells.is_dir() and len(list(cells.glob("*.json"))) >= 2):
+        assert first.poll() is None, "the study ended before it could be interrupted"
+        assert time.monotonic() - started < 120
+        time.sleep(0.2)
+    os.killpg(first.pid, signal.SIGKILL)  # the scheduler and its workers, mid-run
+    first.wait()
+    finished = {path.name: (path.stat().st_mtime_ns, path.read_bytes()) for path in cells.glob("*.json")}
+    assert 2 <= len(finished) < 6
+
+    rerun = subprocess.run(command, capture_output=True, text=True, timeout=180)
+    assert rerun.returncode == 0, rerun.stdout + rerun.stderr
+    assert f"{len(finished)} done, {6 - len(finished)} to run" in rerun.stdout
+    for name, (mtime, content) in finished.items():  # finished cells were skipped, not redone
+        assert (cells / name).stat().st_mtime_ns == mtime and (cells / name).read_bytes() == content
+    assert len(list(cells.glob("*.json"))) == 6 and not list(cells.glob("*.tmp"))
+
+    report = subprocess.run([*command[:5], "--report", "--results-folder", str(results)], capture_output=True, text=True, timeout=120)
+    assert report.returncode == 0, report.stderr
+    summary = json.loads((results / "summary.json").read_text())
+    assert summary["study"] == "smoke" and len(summary["cells"]) == 6
+    rules = {"ppo": {"deterministic"}, "genpo": {"random", "zero"}, "steergenpo": {"random", "zero", "steer"}}
+    for cell in summary["cells"]:
+        assert set(cell["eval"]) == rules[cell["method"]]
+        assert cell["env_steps"] >= 2048 and cell["wall_s"] > 0
+        assert all(figures["episodes"] == 2 for figures in cell["eval"].values())
+        if cell["method"] == "steergenpo":
+            assert cell["total_env_steps"] == cell["env_steps"] + next(c["env_steps"] for c in summary["cells"] if c["cell"] == cell["base"])
+    assert all(set(cell["eval_at"]) == {"2048"} for cell in summary["cells"] if cell["method"] == "ppo")
+    markdown = (results / "summary.md").read_text()
+    assert "| PPO (4.096k) |" in markdown and "steer − zero" in markdown
+    for figure in ("learning_curves.png", "latent_rules.png"):
+        assert (results / figure).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
