@@ -95,6 +95,7 @@ class LatentSteerVecEnv(VecEnvWrapper):
             )
         self.steering = LatentSteering(base, latent_penalty, latent_bound, base_normalization, device)
         self.steering.check_env_spaces(venv.observation_space, venv.action_space)
+        self.base_normalization = base_normalization  # the source, for LatentWarmStart's statistics
         super().__init__(venv, action_space=self.steering.latent_space)
         self._last_obs: np.ndarray | None = None
         self._pending: tuple[np.ndarray, np.ndarray] | None = None

@@ -4,7 +4,7 @@ from sgpo_sb3.common.flow import AugmentedRolloutBuffer, CoupledFlow, GenPOPolic
 from sgpo_sb3.common.kl_adaptive import KLAdaptiveLR, kl_adaptive_learning_rate
 from sgpo_sb3.common.normalization import ObservationNormalizer
 from sgpo_sb3.genpo import GenPO
-from sgpo_sb3.steer import LatentSteering, SteerGenPO, load_frozen_genpo
+from sgpo_sb3.steer import LatentSteering, LatentWarmStart, SteerGenPO, load_frozen_genpo
 
 __version__ = "0.1.0"
 
@@ -15,6 +15,7 @@ __all__ = [
     "GenPOPolicy",
     "KLAdaptiveLR",
     "LatentSteering",
+    "LatentWarmStart",
     "ObservationNormalizer",
     "SteerGenPO",
     "kl_adaptive_learning_rate",

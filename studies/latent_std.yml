@@ -1,6 +1,6 @@
 # Stage 2's initial latent std (the Gaussian latent actor's log_std_init = ln std) on one frozen GenPO
 # per task and seed. The paper's ablation figure calls 0.3 best; its tables use 0.01 (Ant, Humanoid,
-# Franka, ANYmal-D) and 0.001 (Go2, H1). CPU scale: GenPO 100k env steps, stage 2 50k env steps
+# Franka, ANYmal-D) and 0.001 (Go2, H1). CPU scale: GenPO 100k env steps, stage 2 100k env steps
 # (the zoo configs' budgets are 1M and 300k; cut to fit the study in a 2-core session).
 study: latent_std
 tasks: [Hopper-v5, HalfCheetah-v5]
@@ -10,6 +10,6 @@ eval_seed: 1000
 methods:
   genpo: {n_timesteps: 100000}
   steergenpo:
-    n_timesteps: 50000
+    n_timesteps: 100000
     sweep:
       latent_init_std: [0.01, 0.1, 0.3, 1.0]

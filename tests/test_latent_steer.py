@@ -226,3 +226,39 @@ def test_bundle_errors(controller_parts, tmp_path):
     SteerGenPO(model, other)  # bound taken from the latent policy
     with pytest.raises(ValueError, match="latent action space"):
         SteerGenPO(model, other, latent_bound=3.0)
+
+
+def test_warm_start_begins_stage_two_at_the_frozen_genpo(bases, tmp_path):
+    """Critic = the GenPO value network, mu(s) = 0, the base's statistics; a resumed run is left alone."""
+    from sgpo_sb3 import LatentWarmStart
+
+    base_model, path = bases["Hopper-v5"]
+    base_env = VecNormalize(make_vec_env("Hopper-v5", n_envs=2, seed=0))
+    base_env.reset()
+    for _ in range(20):  # statistics that differ from a fresh VecNormalize's
+        base_env.step(np.stack([base_env.action_space.sample() for _ in range(2)]))
+    base_env.save(tmp_path / "vecnormalize.pkl")
+    latent_env = VecNormalize(LatentSteerVecEnv(make_vec_env("Hopper-v5", n_envs=2, seed=1), path, base_normalization=tmp_path / "vecnormalize.pkl"))
+    model = PPO("MlpPolicy", latent_env, n_steps=64, batch_size=64, n_epochs=1, seed=0)
+
+    class Probe(LatentWarmStart):
+        def _on_training_start(self):
+            super()._on_training_start()
+            obs = th.as_tensor(self.model._last_obs)
+            self.values = (self.model.policy.predict_values(obs), base_model.policy.predict_values(obs))
+            self.mean = self.model.policy.get_distribution(obs).distribution.mean.detach()
+            self.statistics = (latent_env.obs_rms.mean.copy(), latent_env.ret_rms.var.copy())
+
+    probe = Probe()
+    model.learn(64, callback=probe)
+    th.testing.assert_close(probe.values[0], probe.values[1])
+    assert th.count_nonzero(probe.mean) == 0
+    np.testing.assert_array_equal(probe.statistics[0], base_env.obs_rms.mean)
+    np.testing.assert_array_equal(probe.statistics[1], base_env.ret_rms.var)
+    assert all(p.requires_grad for p in model.policy.parameters())
+    trained = [p.clone() for p in model.policy.value_net.parameters()]
+    assert not all(th.equal(a, b) for a, b in zip(trained, base_model.policy.value_net[-1].parameters()))  # the copy learns
+
+    critic, actor_mean = model.policy.value_net, model.policy.action_net.weight.detach().clone()
+    model.learn(64, callback=LatentWarmStart(), reset_num_timesteps=False)  # a resumed run: nothing is replaced
+    assert model.policy.value_net is critic and th.count_nonzero(actor_mean) > 0

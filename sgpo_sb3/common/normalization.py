@@ -58,8 +58,9 @@ def normalize_observation(normalizer: ObservationNormalizer | None, obs: np.ndar
     return obs if normalizer is None else normalizer(obs)
 
 
-def load_vecnormalize_statistics(path: Path) -> VecNormalize:
+def load_vecnormalize_statistics(path: str | Path) -> VecNormalize:
     """Unpickle a saved VecNormalize (without an env), with errors that name the file."""
+    path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no VecNormalize statistics at {path}")
     try:

@@ -50,6 +50,7 @@ RULES = {"ppo": ("deterministic",), "genpo": ("random", "zero"), "steergenpo": (
 WRAPPER_SETTINGS = ("latent_penalty", "latent_bound")  # arguments of the latent wrapper (stage 2)
 POLICY_SETTING = "policy_kwargs."  # prefix: one entry of policy_kwargs, e.g. policy_kwargs.latent_std
 LATENT_INIT_STD = "latent_init_std"  # stage 2's initial latent std: policy_kwargs log_std_init = ln(std)
+WARM_START = "warm_start"  # true: stage 2 starts from the frozen GenPO (the sgpo_sb3.LatentWarmStart callback)
 
 
 class StudyError(ValueError):
@@ -137,7 +138,10 @@ def _positive_budget(path: Path, where: str, value: Any) -> int:
 def check_setting(path: Path, method: str, key: str, value: Any) -> None:
     """Refuse a setting that the method's config has no place for, naming it."""
     algorithm = ALGORITHMS[method][0]
-    if key == LATENT_INIT_STD:
+    if key == WARM_START:
+        if method != "steergenpo" or not isinstance(value, bool):
+            raise _fail(path, f"setting {key!r} is true or false, for steergenpo only (got {value!r} for {method})")
+    elif key == LATENT_INIT_STD:
         if method != "steergenpo":
             raise _fail(path, f"setting {key!r} is stage 2's initial latent std (steergenpo only), not a {method} setting")
         if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value <= 0:
@@ -160,7 +164,7 @@ def check_setting(path: Path, method: str, key: str, value: Any) -> None:
         known = set(inspect.signature(algorithm.__init__).parameters) - {"self", "env", "policy", "_init_setup_model", "seed"}
         if key not in known:
             raise _fail(path, f"unknown setting {key!r} for {method} ({algorithm.__name__}); known: {sorted(known)} and "
-                        f"{sorted({LATENT_INIT_STD, *WRAPPER_SETTINGS, POLICY_SETTING + '<name>'})}")  # fmt: skip
+                        f"{sorted({LATENT_INIT_STD, WARM_START, *WRAPPER_SETTINGS, POLICY_SETTING + '<name>'})}")  # fmt: skip
 
 
 def load_study(path: Path) -> Study:
@@ -288,7 +292,11 @@ def split_settings(cell: Cell) -> tuple[dict[str, Any], dict[str, Any], dict[str
     """(hyper-parameters, policy_kwargs entries, latent wrapper arguments) of the cell's settings."""
     hyperparams, policy_kwargs, wrapper = {}, {}, {}
     for key, value in cell.settings:
-        if key == LATENT_INIT_STD:
+        if key == WARM_START:
+            if value:
+                callbacks = env_config(cell.method, cell.task).get("callback") or []
+                hyperparams["callback"] = [*(callbacks if isinstance(callbacks, list) else [callbacks]), "sgpo_sb3.LatentWarmStart"]
+        elif key == LATENT_INIT_STD:
             policy_kwargs["log_std_init"] = math.log(value)
         elif key in WRAPPER_SETTINGS:
             wrapper[key] = value

@@ -1,0 +1,79 @@
+"""Stage 2 started from stage 1: the latent PPO begins where the frozen GenPO left off.
+
+Stock PPO on the latent MDP otherwise starts from nothing: a random critic, whose advantages are
+noise for the first updates, and fresh VecNormalize statistics, so the latent actor's inputs and the
+reward scale drift while it learns. The frozen GenPO already has a critic for the same observations,
+discount and reward scale, and the statistics they were learnt with.
+"""
+
+import copy
+import warnings
+
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+
+from sgpo_sb3.common.normalization import load_vecnormalize_statistics
+
+
+def find_latent_steering(env):
+    """The ``LatentSteering`` of the first LatentSteerVecEnv in a VecEnv wrapper chain, or None."""
+    from sgpo_envs.latent_steer import LatentSteerVecEnv
+
+    while env is not None:
+        if isinstance(env, LatentSteerVecEnv):
+            return env
+        env = env.venv if isinstance(env, VecEnvWrapper) else None
+    return None
+
+
+class LatentWarmStart(BaseCallback):
+    """At the start of stage 2 (step 0 only, not on resume), start the latent PPO from the frozen GenPO.
+
+    :param critic: the latent critic becomes a trainable copy of the GenPO value network (its layers and
+        activation; the optimizer is rebuilt over the new parameters)
+    :param normalization: the stage-2 VecNormalize continues the base run's observation and return
+        statistics (the critic's inputs and reward scale as it learnt them)
+    :param zero_mean: the latent actor's mean layer is zeroed, so mu(s) = 0: stage 2 starts exactly at
+        GenPO-zero and every change is learnt
+    """
+
+    def __init__(self, critic: bool = True, normalization: bool = True, zero_mean: bool = True, verbose: int = 0):
+        super().__init__(verbose)
+        self.critic, self.normalization, self.zero_mean = critic, normalization, zero_mean
+
+    def _on_training_start(self) -> None:
+        if self.model.num_timesteps > 0:  # a resumed run already learnt from its start
+            return
+        latent_env = find_latent_steering(self.training_env)
+        if latent_env is None:
+            raise ValueError("LatentWarmStart needs a LatentSteerVecEnv in the training env (it starts stage 2 from the frozen GenPO)")
+        policy = self.model.policy
+        if self.critic:
+            base_value = copy.deepcopy(latent_env.steering.policy.value_net).requires_grad_(True).to(policy.device)
+            policy.mlp_extractor.value_net = th.nn.Sequential(*list(base_value)[:-1])
+            policy.value_net = base_value[-1]
+            policy.optimizer = policy.optimizer_class(policy.parameters(), lr=self.model.lr_schedule(1.0), **policy.optimizer_kwargs)
+        if self.zero_mean:
+            with th.no_grad():
+                policy.action_net.weight.zero_()
+                policy.action_net.bias.zero_()
+        if self.normalization:
+            self._continue_base_statistics(latent_env)
+
+    def _continue_base_statistics(self, latent_env) -> None:
+        source = latent_env.base_normalization
+        normalizer = self.model.get_vec_normalize_env()
+        if source is None or normalizer is None:
+            warnings.warn("LatentWarmStart(normalization=True): the base run or stage 2 has no VecNormalize; statistics not carried over")
+            return
+        base = source if isinstance(source, VecNormalize) else load_vecnormalize_statistics(source)
+        if normalizer.norm_obs and base.norm_obs:
+            normalizer.obs_rms = copy.deepcopy(base.obs_rms)
+        if normalizer.norm_reward and base.norm_reward:
+            normalizer.ret_rms = copy.deepcopy(base.ret_rms)
+        # the first action is taken from an observation normalised before the statistics changed
+        self.model._last_obs = normalizer.normalize_obs(normalizer.get_original_obs())
+
+    def _on_step(self) -> bool:
+        return True
