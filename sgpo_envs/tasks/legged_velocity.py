@@ -469,12 +469,14 @@ class LeggedVelocityEnv(MujocoEnv):
 
     # ----- commands (for a high-level planner) -----
 
-    def set_command(self, v_x: float, v_y: float, w_z: float) -> None:
-        """Set the velocity command; values outside the configured ranges raise a ValueError."""
+    def set_command(self, v_x: float, v_y: float, w_z: float) -> np.ndarray:
+        """Set the velocity command and return the current observation with it (for the policy's next step);
+        values outside the configured ranges raise a ValueError."""
         command = np.array([v_x, v_y, w_z], dtype=np.float64)
         if not np.all(np.isfinite(command)) or np.any(command < self.command_low) or np.any(command > self.command_high):
             raise ValueError(f"command {tuple(command.tolist())} outside the ranges {self.robot.command_ranges} (v_x, v_y, w_z)")
         self.command = command
+        return self._get_obs()
 
     def _sample_command(self) -> None:
         # = np_random.uniform(low, high), the same numbers (tested) at a fifth of its per-call cost
@@ -664,6 +666,5 @@ class LeggedVelocityEnv(MujocoEnv):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         obs, info = super().reset(seed=seed, options=options)
         if options and "command" in options:
-            self.set_command(*options["command"])
-            obs = self._get_obs()
+            obs = self.set_command(*options["command"])
         return obs, self._info()

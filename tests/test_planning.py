@@ -1,0 +1,64 @@
+"""The shared path planner on an ideal kinematic base, and the reference paths' validation."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import sgpo_envs  # noqa: F401
+from sgpo_envs.planning import PathPlanner, ReferencePath, follow_with_unicycle, load_path_file, reference_paths
+
+TASKS = ["sgpo_envs/Velocity-Flat-H1-v0", "sgpo_envs/Velocity-Flat-G1-v0"]  # v_y = 0 (H1) and v_y in +/-0.5 (G1)
+
+
+@pytest.mark.parametrize("env_id", TASKS)
+@pytest.mark.parametrize("name", sorted(reference_paths()))
+def test_planner_drives_a_unicycle_along_every_path(env_id, name):
+    env = gym.make(env_id).unwrapped
+    path = reference_paths()[name]
+    trajectory, commands, planner = follow_with_unicycle(path, env.command_low, env.command_high, dt=env.dt)
+    errors = np.array([path.project(pose[:2])[1] for pose in trajectory])
+    assert planner.done and len(trajectory) * env.dt < path.time_limit_s  # completed within the time limit
+    assert errors.max() < 0.05  # cross-track error under 5 cm all along
+    assert np.all(commands >= env.command_low) and np.all(commands <= env.command_high)
+    env.close()
+
+
+def test_projection_follows_a_self_crossing_path_forward():
+    eight = reference_paths()["figure-eight"]
+    crossing = eight.point_at(eight.length / 2)  # the lemniscate crosses itself here
+    s_late, distance, _ = eight.project(crossing, eight.length / 2 - 0.2, eight.length / 2 + 0.3)
+    assert distance < 1e-6 and abs(s_late - eight.length / 2) < 0.05
+
+
+@pytest.mark.parametrize(
+    "points, message",
+    [([[0.0, 0.0]], "at least two"), ([[0.0, 0.0], [1.0, float("nan")]], "NaN"), ([[1.0, 1.0], [1.0, 1.0]], "coincide"), ([1, 2, 3], "at least two")],
+)
+def test_bad_paths_are_refused(points, message, tmp_path):
+    with pytest.raises(ValueError, match=message):
+        ReferencePath("bad", np.array(points, dtype=float), 10.0)
+    file = tmp_path / "path.json"
+    file.write_text(json.dumps({"name": "bad", "points": points, "time_limit_s": 10.0}).replace("NaN", "NaN"))
+    with pytest.raises(ValueError, match=message):
+        load_path_file(file)
+
+
+def test_path_files_round_trip_and_bad_files_name_themselves(tmp_path):
+    square = reference_paths()["square"]
+    file = tmp_path / "square.json"
+    file.write_text(json.dumps(square.to_json()))
+    loaded = load_path_file(file)
+    np.testing.assert_array_equal(loaded.points, square.points)
+    (tmp_path / "broken.json").write_text("{not json")
+    with pytest.raises(ValueError, match="broken.json"):
+        load_path_file(tmp_path / "broken.json")
+    (tmp_path / "keys.json").write_text(json.dumps({"points": [[0, 0], [1, 0]]}))
+    with pytest.raises(ValueError, match="time_limit_s"):
+        load_path_file(tmp_path / "keys.json")
+
+
+def test_planner_refuses_a_task_that_cannot_turn():
+    with pytest.raises(ValueError, match="yaw rate"):
+        PathPlanner(reference_paths()["square"], np.array([0.0, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
