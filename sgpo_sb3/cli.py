@@ -6,6 +6,7 @@
     sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
     sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (velocity tasks, held command)
     sgpo study STUDY.yml [--workers N] [--report]   (tasks x methods x seeds x settings, resumable)
+    sgpo paths --env ENV --run RUN_DIR [--run ...] [--paths NAME ...] [--path-file F] [--episodes K] [-o DIR]
     sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
 """
 
@@ -180,6 +181,32 @@ def study_command(args: argparse.Namespace) -> int:
     return 1 if run_study(args.study_file, args.workers, args.runs_folder, args.results_folder) else 0
 
 
+def paths_command(args: argparse.Namespace) -> dict:
+    """``sgpo paths``: every controller of the given runs on every path; the table printed, results written."""
+    from sgpo_envs.planning import load_path_file, reference_paths
+    from sgpo_sb3.zoo.paths import format_path_table, path_study, run_controllers, velocity_env, write_path_results
+
+    known = reference_paths()
+    names = list(known) if args.paths is None and not args.path_file else list(args.paths or [])
+    unknown = [name for name in names if name not in known]
+    if unknown:
+        raise ValueError(f"unknown path(s) {unknown}; known: {sorted(known)} (or give --path-file)")
+    selected = {name: known[name] for name in names}
+    for file in args.path_file:
+        path = load_path_file(file)
+        selected[path.name] = path
+    velocity_env(args.env, 1.0).close()  # a non-velocity task fails here, before any model is loaded
+    controllers = {}
+    for run in args.runs:
+        for label, controller in run_controllers(run, args.env).items():
+            controllers[label if label not in controllers else f"{label} ({run.name})"] = controller
+    results = path_study(controllers, args.env, selected, args.episodes, args.seed)
+    print(format_path_table(results))
+    for path in write_path_results(results, args.output):
+        print(f"wrote {path}")
+    return results
+
+
 def _passthrough(module: str, rest: list[str]) -> None:
     register_algorithms()
     import sgpo_envs  # noqa: F401  (registers the project's tasks)
@@ -231,6 +258,15 @@ def build_parser() -> argparse.ArgumentParser:
     tracking.add_argument("--episodes", type=int, default=5)
     tracking.add_argument("--seed", type=int, default=1000)
 
+    paths = commands.add_parser("paths", help="closed-loop path following with the shared planner, every run on every path")
+    paths.add_argument("--env", required=True, help="a velocity task")
+    paths.add_argument("--run", dest="runs", required=True, type=Path, action="append", help="a ppo, genpo or steergenpo run folder (repeatable)")
+    paths.add_argument("--paths", nargs="+", default=None, help="reference paths (default: all five)")
+    paths.add_argument("--path-file", type=Path, action="append", default=[], help="a path of your own (JSON: name, points, time_limit_s)")
+    paths.add_argument("--episodes", type=int, default=3)
+    paths.add_argument("--seed", type=int, default=1000)
+    paths.add_argument("-o", "--output", type=Path, default=Path("path_following"), help="folder for the JSON, CSV and figure")
+
     study = commands.add_parser("study", help="run a multi-seed study (studies/*.yml) as resumable cells, or --report it")
     study.add_argument("study_file", type=Path, help="the study file (YAML)")
     study.add_argument("--workers", type=int, default=None, help="worker processes, one torch thread each (default: one per core)")
@@ -247,7 +283,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     args, rest = parser.parse_known_args(argv)
-    if rest and args.command in ("pipeline", "eval", "track", "study"):
+    if rest and args.command in ("pipeline", "eval", "track", "study", "paths"):
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         if args.command == "train":
@@ -262,6 +298,8 @@ def main(argv: list[str] | None = None) -> int:
             track(args.env, args.run, tuple(args.velocity_command), args.episodes, args.seed)
         elif args.command == "study":
             return study_command(args)
+        elif args.command == "paths":
+            paths_command(args)
         else:
             _passthrough("rl_zoo3.enjoy" if args.command == "enjoy" else "rl_zoo3.record_video", rest)
     except (ValueError, FileNotFoundError) as error:

@@ -1,0 +1,220 @@
+"""Closed-loop path following on the velocity tasks (the paper's Fig. 3, measured): ``sgpo paths``.
+
+Every controller follows every path from the same start states: episode i resets the env with seed
+``seed + i`` (the task's own start perturbation) and seeds torch alike (the GenPO-random latents), and
+the one shared :class:`~sgpo_envs.planning.PathPlanner` turns the base pose into the velocity command
+the policy sees at each control step. The path is laid out from the base's start pose.
+
+Metrics per episode: mean and max cross-track error (m, distance to the path at the planner's progress),
+progress along the path within the time limit (%), mean absolute heading error to the path tangent (rad),
+fall (the task terminated), action jitter (mean ||a_t - a_{t-1}||^2), the share of action power above
+5 Hz (per joint, mean removed, summed over joints), time to complete (s). Repeatability: the spread (std)
+of the mean cross-track error over episodes.
+"""
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch as th
+
+import sgpo_envs  # noqa: F401  (registers the project's tasks)
+from sgpo_envs.planning import PathPlanner, PlannerParams, ReferencePath
+from sgpo_sb3.zoo.evaluation import Controller, controller_from_model, unique_path
+from sgpo_sb3.zoo.runs import env_name, run_model, run_vecnormalize
+
+HIGH_FREQUENCY_HZ = 5.0
+MARKER_EVERY_S = 2.0
+METRICS = ("cross_track_mean", "cross_track_max", "progress_pct", "heading_error_mean", "jitter", "power_above_5hz", "time_s")
+
+
+def run_controllers(run: Path, env_id: str) -> dict[str, Controller]:
+    """The controllers of one run folder: ``ppo``; ``genpo-zero`` and ``genpo-random``; ``steergenpo``."""
+    run = Path(run)
+    if not run.is_dir():
+        raise FileNotFoundError(f"run folder {run} does not exist")
+    recorded = [p.name for p in run.iterdir() if p.is_dir() and (p / "config.yml").is_file()]
+    if recorded and env_name(env_id) not in recorded:
+        raise ValueError(f"run {run} was made for another env ({', '.join(recorded)}), not {env_id}")
+    algo = run.parent.name  # rl-zoo3 runs live in <log>/<algo>/<ENV>_<id>
+    if algo == "steergenpo":
+        from sgpo_sb3.zoo.steering import controller_from_steer_run
+
+        steered = controller_from_steer_run(run, env_id)[0]
+        return {"steergenpo": lambda obs: steered.predict(obs, deterministic=True)[0]}
+    if algo not in ("ppo", "genpo"):
+        raise ValueError(f"{run} is not inside a ppo, genpo or steergenpo folder of an rl-zoo3 log (<log>/<algo>/<ENV>_<id>)")
+    model = run_model(run, env_id)
+    statistics = run_vecnormalize(run, env_id, model)
+    if algo == "ppo":
+        return {"ppo": controller_from_model("ppo", model, statistics)}
+    return {"genpo-zero": controller_from_model("genpo", model, statistics, True), "genpo-random": controller_from_model("genpo", model, statistics, False)}
+
+
+def velocity_env(env_id: str, time_limit_s: float) -> gym.Env:
+    """The task with commands held (the planner sets them) and the path's time limit as its episode length."""
+    probe = gym.make(env_id)
+    task = probe.unwrapped
+    probe.close()
+    if not hasattr(task, "set_command") or not hasattr(task, "command_low"):
+        raise ValueError(f"{env_id} is not a velocity task (it takes no velocity commands); path following needs one")
+    return gym.make(env_id, resample_commands=False, max_episode_steps=int(math.ceil(time_limit_s / task.dt)))
+
+
+def power_above(actions: np.ndarray, dt: float, frequency: float = HIGH_FREQUENCY_HZ) -> float:
+    """Share of the actions' power (per joint, mean removed, summed) above ``frequency`` Hz: (T, d) -> [0, 1]."""
+    if len(actions) < 4:
+        return 0.0
+    spectrum = np.abs(np.fft.rfft(actions - actions.mean(axis=0), axis=0)) ** 2
+    frequencies = np.fft.rfftfreq(len(actions), dt)
+    total = spectrum[frequencies > 0].sum()
+    return float(spectrum[frequencies > frequency].sum() / total) if total > 0 else 0.0
+
+
+def follow_path(controller: Controller, env_id: str, path: ReferencePath, seed: int, params: PlannerParams = PlannerParams()) -> dict[str, Any]:
+    """One episode of ``controller`` on ``path`` with the shared planner: metrics and the base trajectory (path frame)."""
+    env = velocity_env(env_id, path.time_limit_s)
+    task = env.unwrapped
+    th.manual_seed(seed)
+    _, info = env.reset(seed=seed, options={"command": (0.0, 0.0, 0.0)})
+    origin, origin_yaw = np.array(info["base_position"][:2]), float(info["base_yaw"])
+    rotation = np.array([[math.cos(origin_yaw), math.sin(origin_yaw)], [-math.sin(origin_yaw), math.cos(origin_yaw)]])
+    planner = PathPlanner(path, task.command_low, task.command_high, params)
+    poses, actions, cross_track, heading, fell = [], [], [], [], False
+    while True:
+        xy, yaw = rotation @ (np.array(info["base_position"][:2]) - origin), float(info["base_yaw"]) - origin_yaw
+        command = planner.update(xy, yaw)
+        poses.append([float(xy[0]), float(xy[1]), yaw])
+        cross_track.append(planner.cross_track)
+        heading.append(abs(planner.heading_error))
+        if planner.done:
+            break
+        action = np.asarray(controller(task.set_command(*command)))
+        actions.append(action)
+        _, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            fell = bool(terminated)
+            break
+    env.close()
+    actions = np.array(actions)
+    jumps = np.sum(np.diff(actions, axis=0) ** 2, axis=1) if len(actions) > 1 else np.zeros(1)
+    return {
+        "seed": seed,
+        "completed": planner.done,
+        "fell": fell,
+        "cross_track_mean": float(np.mean(cross_track)),
+        "cross_track_max": float(np.max(cross_track)),
+        "progress_pct": 100.0 if planner.done else 100.0 * planner.progress / path.length,
+        "heading_error_mean": float(np.mean(heading)),
+        "jitter": float(np.mean(jumps)),
+        "power_above_5hz": power_above(actions, task.dt),
+        "time_s": len(actions) * task.dt,
+        "trajectory": [[round(v, 4) for v in pose] for pose in poses],
+    }
+
+
+def summarize_episodes(episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    figures = {metric: {"mean": float(np.mean([e[metric] for e in episodes])), "std": float(np.std([e[metric] for e in episodes]))} for metric in METRICS}
+    figures["falls"] = int(sum(e["fell"] for e in episodes))
+    figures["completed"] = int(sum(e["completed"] for e in episodes))
+    figures["episodes"] = len(episodes)
+    figures["repeatability_m"] = figures["cross_track_mean"]["std"]
+    return figures
+
+
+def path_study(controllers: dict[str, Controller], env_id: str, paths: dict[str, ReferencePath], episodes: int, seed: int) -> dict[str, Any]:
+    """Every controller on every path, ``episodes`` each from the same start states."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
+    params = PlannerParams()
+    planner = {key: round(math.degrees(value), 3) if key in ("turn_in_place", "align_tolerance") else value for key, value in vars(params).items()}
+    results: dict[str, Any] = {
+        "env": env_id,
+        "planner": {"type": "pure pursuit on the base pose (sgpo_envs.planning.PathPlanner), angles in degrees", **planner},
+        "paths": {name: p.to_json() for name, p in paths.items()},
+        "episodes": episodes,
+        "seeds": [seed, seed + episodes - 1],
+        "results": {},
+    }
+    threads = th.get_num_threads()
+    th.set_num_threads(1)
+    try:
+        for path_name, path in paths.items():
+            for label, controller in controllers.items():
+                runs = [follow_path(controller, env_id, path, seed + i, params) for i in range(episodes)]
+                results["results"].setdefault(path_name, {})[label] = {"summary": summarize_episodes(runs), "episodes": runs}
+    finally:
+        th.set_num_threads(threads)
+    return results
+
+
+def format_path_table(results: dict[str, Any]) -> str:
+    header = f"{'path':<13} {'controller':<13} {'xtrack mean':>11} {'xtrack max':>10} {'progress %':>10} {'heading':>8} {'falls':>5} {'jitter':>8} {'>5Hz':>6}"
+    lines = [f"{results['env']}: {results['episodes']} episodes per path and controller (seeds {results['seeds'][0]}..{results['seeds'][1]})", header]
+    for path_name, per_controller in results["results"].items():
+        for label, entry in per_controller.items():
+            s = entry["summary"]
+            lines.append(
+                f"{path_name:<13} {label:<13} {s['cross_track_mean']['mean']:>11.3f} {s['cross_track_max']['mean']:>10.3f} "
+                f"{s['progress_pct']['mean']:>10.1f} {s['heading_error_mean']['mean']:>8.3f} {s['falls']:>5d} {s['jitter']['mean']:>8.4f} "
+                f"{s['power_above_5hz']['mean']:>6.3f}"
+            )
+    return "\n".join(lines)
+
+
+def write_path_results(results: dict[str, Any], folder: Path) -> list[Path]:
+    """``path_following.json`` (with trajectories), ``.csv`` (summaries) and ``.png`` (the figure); never overwriting."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    json_path = unique_path(folder / "path_following.json")
+    json_path.write_text(json.dumps(results) + "\n")
+    csv_path = unique_path(json_path.with_suffix(".csv"))
+    with csv_path.open("w", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow(["path", "controller", "episodes", "completed", "falls", "repeatability_m", *[f"{m}_{k}" for m in METRICS for k in ("mean", "std")]])
+        for path_name, per_controller in results["results"].items():
+            for label, entry in per_controller.items():
+                s = entry["summary"]
+                writer.writerow([path_name, label, s["episodes"], s["completed"], s["falls"], s["repeatability_m"], *[s[m][k] for m in METRICS for k in ("mean", "std")]])
+    return [json_path, csv_path, plot_paths(results, unique_path(json_path.with_suffix(".png")))]
+
+
+def plot_paths(results: dict[str, Any], path: Path) -> Path:
+    """Rows = controllers, columns = paths: the reference in black, each episode's base trajectory in colour,
+    markers every 2 s."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path_names = list(results["results"])
+    controllers = list(dict.fromkeys(label for per in results["results"].values() for label in per))
+    figure, axes = plt.subplots(len(controllers), len(path_names), figsize=(3.2 * len(path_names), 3.2 * len(controllers)), squeeze=False)
+    dt = None
+    for column, path_name in enumerate(path_names):
+        reference = np.array(results["paths"][path_name]["points"])
+        for row, label in enumerate(controllers):
+            axis = axes[row, column]
+            axis.plot(reference[:, 0], reference[:, 1], color="black", linewidth=1.5)
+            entry = results["results"][path_name].get(label)
+            for index, episode in enumerate(entry["episodes"] if entry else []):
+                trajectory = np.array(episode["trajectory"])
+                dt = episode["time_s"] / max(len(trajectory) - 1, 1) if dt is None and len(trajectory) > 1 else dt
+                every = max(int(round(MARKER_EVERY_S / dt)), 1) if dt else len(trajectory)
+                line = axis.plot(trajectory[:, 0], trajectory[:, 1], linewidth=1.0, alpha=0.8)[0]
+                axis.plot(trajectory[::every, 0], trajectory[::every, 1], "o", markersize=2.5, color=line.get_color())
+                if episode["fell"]:
+                    axis.plot(trajectory[-1, 0], trajectory[-1, 1], "x", color="red", markersize=7)
+            if entry:
+                s = entry["summary"]
+                axis.set_title(f"{label} / {path_name}\nxtrack {s['cross_track_mean']['mean']:.2f} m, {s['progress_pct']['mean']:.0f}%, falls {s['falls']}", fontsize=8)
+            axis.set_aspect("equal", adjustable="datalim")
+            axis.grid(alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=80)
+    plt.close(figure)
+    return path

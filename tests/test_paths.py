@@ -1,0 +1,58 @@
+"""sgpo paths: a tiny model on a short path end to end, and its bad inputs."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from sgpo_sb3.cli import main
+
+H1 = "sgpo_envs/Velocity-Flat-H1-v0"
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("logs")
+    flags = ["-n", "64", "-f", str(folder), "--no-progress", "--eval-freq", "-1", "-params", "n_envs:1", "n_steps:64", "batch_size:64"]
+    assert main(["train", "--algo", "ppo", "--env", H1, *flags]) == 0
+    return folder / "ppo" / "sgpo_envs-Velocity-Flat-H1-v0_1"
+
+
+@pytest.fixture
+def short_path(tmp_path) -> Path:
+    file = tmp_path / "line.json"
+    file.write_text(json.dumps({"name": "line", "points": [[0, 0], [0.3, 0], [0.3, 0.3]], "time_limit_s": 1.0}))
+    return file
+
+
+def test_paths_writes_metrics_and_figure_without_overwriting(tiny_run, short_path, tmp_path, capsys):
+    command = ["paths", "--env", H1, "--run", str(tiny_run), "--path-file", str(short_path), "--episodes", "2", "-o", str(tmp_path / "out")]
+    assert main(command) == 0
+    assert "line" in capsys.readouterr().out
+    results = json.loads((tmp_path / "out" / "path_following.json").read_text())
+    summary = results["results"]["line"]["ppo"]["summary"]
+    assert summary["episodes"] == 2 and 0 <= summary["progress_pct"]["mean"] <= 100
+    for metric in ("cross_track_mean", "cross_track_max", "heading_error_mean", "jitter", "power_above_5hz"):
+        assert summary[metric]["mean"] >= 0
+    assert results["results"]["line"]["ppo"]["episodes"][0]["seed"] == 1000
+    assert (tmp_path / "out" / "path_following.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(command) == 0  # a second run writes beside the first
+    assert {p.name for p in (tmp_path / "out").iterdir()} >= {"path_following.json", "path_following_2.json", "path_following_2.png"}
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--paths", "circle"], "unknown path"),
+        (["--env", "sgpo_envs/Velocity-Flat-G1-v0"], "another env"),
+        (["--env", "Pendulum-v1"], "not a velocity task"),
+        (["--episodes", "0"], "episodes"),
+    ],
+)
+def test_paths_bad_input_is_refused(tiny_run, tmp_path, capsys, extra, message):
+    command = ["paths", "--env", H1, "--run", str(tiny_run), "-o", str(tmp_path / "out"), *extra]
+    if "--env" in extra:  # the later --env wins
+        command = ["paths", "--run", str(tiny_run), "-o", str(tmp_path / "out"), *extra]
+    assert main(command) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
