@@ -6,6 +6,7 @@
     sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
     sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (velocity tasks, held command)
     sgpo study STUDY.yml [--workers N] [--report]   (tasks x methods x seeds x settings, resumable)
+    sgpo export RUN_DIR|MODEL.zip|BUNDLE.zip [--env ENV] --format onnx|torchscript -o FILE
     sgpo paths --env ENV --run RUN_DIR [--run ...] [--paths NAME ...] [--path-file F] [--episodes K] [-o DIR]
     sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
 """
@@ -18,7 +19,7 @@ from pathlib import Path
 
 import torch as th
 
-from sgpo_sb3.zoo.configs import config_path, env_config, register_algorithms
+from sgpo_sb3.zoo.configs import ALGORITHMS, config_path, env_config, register_algorithms
 from sgpo_sb3.zoo.evaluation import controller_from_run, format_table, run_episodes, verdict, write_results
 from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import controller_from_steer_run, latent_wrapper_with, wrappers_with_base
@@ -181,6 +182,34 @@ def study_command(args: argparse.Namespace) -> int:
     return 1 if run_study(args.study_file, args.workers, args.runs_folder, args.results_folder) else 0
 
 
+def export_command(args: argparse.Namespace) -> Path:
+    """``sgpo export``: SteerGenPO (steer rule) or GenPO-zero of the source, as one file."""
+    import zipfile
+
+    from sgpo_sb3.common.export import export_genpo
+
+    source = Path(args.source)
+    if source.is_dir():
+        if args.env is None:
+            raise ValueError(f"{source} is a run folder: give its --env")
+        algo = source.parent.name
+        if algo == "steergenpo":
+            return controller_from_steer_run(source, args.env)[0].export(args.output, args.format)
+        if algo != "genpo":
+            raise ValueError(f"{source} is a {algo!r} run; export takes genpo and steergenpo runs (a PPO policy is SB3's own)")
+        model = run_model(source, args.env)
+        return export_genpo(ALGORITHMS["genpo"][0].load(model, device="cpu"), args.output, args.format, run_vecnormalize(source, args.env, model))
+    if not source.is_file():
+        raise FileNotFoundError(f"nothing to export at {source}")
+    with zipfile.ZipFile(source) as archive:
+        is_bundle = "sgpo_bundle.json" in archive.namelist()
+    if is_bundle:
+        from sgpo_sb3 import SteerGenPO
+
+        return SteerGenPO.load(source, device="cpu").export(args.output, args.format)
+    return export_genpo(ALGORITHMS["genpo"][0].load(source, device="cpu"), args.output, args.format, args.normalization)
+
+
 def paths_command(args: argparse.Namespace) -> dict:
     """``sgpo paths``: every controller of the given runs on every path; the table printed, results written."""
     from sgpo_envs.planning import load_path_file, reference_paths
@@ -267,6 +296,13 @@ def build_parser() -> argparse.ArgumentParser:
     paths.add_argument("--seed", type=int, default=1000)
     paths.add_argument("-o", "--output", type=Path, default=Path("path_following"), help="folder for the JSON, CSV and figure")
 
+    export = commands.add_parser("export", help="the deterministic controller as one ONNX or TorchScript file (raw observation in)")
+    export.add_argument("source", type=Path, help="a SteerGenPO bundle, a GenPO model zip, or a genpo / steergenpo run folder")
+    export.add_argument("--env", default=None, help="the env id (needed for a run folder)")
+    export.add_argument("--format", choices=["onnx", "torchscript"], default="onnx")
+    export.add_argument("--normalization", type=Path, default=None, help="a GenPO model zip's VecNormalize statistics (trusted pickle)")
+    export.add_argument("-o", "--output", type=Path, required=True)
+
     study = commands.add_parser("study", help="run a multi-seed study (studies/*.yml) as resumable cells, or --report it")
     study.add_argument("study_file", type=Path, help="the study file (YAML)")
     study.add_argument("--workers", type=int, default=None, help="worker processes, one torch thread each (default: one per core)")
@@ -283,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     args, rest = parser.parse_known_args(argv)
-    if rest and args.command in ("pipeline", "eval", "track", "study", "paths"):
+    if rest and args.command in ("pipeline", "eval", "track", "study", "paths", "export"):
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         if args.command == "train":
@@ -300,9 +336,11 @@ def main(argv: list[str] | None = None) -> int:
             return study_command(args)
         elif args.command == "paths":
             paths_command(args)
+        elif args.command == "export":
+            print(f"wrote {export_command(args)}")
         else:
             _passthrough("rl_zoo3.enjoy" if args.command == "enjoy" else "rl_zoo3.record_video", rest)
-    except (ValueError, FileNotFoundError) as error:
+    except (ValueError, FileNotFoundError, FileExistsError) as error:
         print(f"sgpo {args.command}: error: {error}", file=sys.stderr)
         return 2
     return 0

@@ -154,6 +154,29 @@ class SteerGenPO:
         action = self.base_policy.decode(self.generator.generator_input(obs), z).cpu().numpy()
         return (action if batched else action[0]), None
 
+    # ----- deployment -----
+
+    def export(self, path: str | Path, format: str = "onnx") -> Path:
+        """Write the deterministic steered controller a = D(s, mu(s)) as one ONNX or TorchScript file that takes the
+        raw observation (both normalisers, the latent clip, the flow, h and the action clip inside)."""
+        from torch import nn
+
+        from sgpo_sb3.common.export import DeployedController, check_exportable, export_metadata, write_controller
+
+        size = check_exportable(self.observation_space)
+        policy = self.latent_policy
+        actor = nn.Sequential(policy.pi_features_extractor, policy.mlp_extractor.policy_net, policy.action_net)  # mu(s)
+        controller = DeployedController(
+            self.base_policy.flow,
+            size,
+            self.action_space,
+            self.generator.normalizer,
+            actor,
+            self.latent_normalizer,
+            self.generator.latent_bound,
+        )
+        return write_controller(controller, export_metadata(controller, self.observation_space, self.action_space, "steer"), path, format)
+
     # ----- one self-contained bundle -----
 
     def save(self, path: str | Path) -> None:

@@ -1,0 +1,108 @@
+"""Exported controllers (ONNX, TorchScript) equal predict(deterministic=True); what cannot be exported is refused."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import onnx
+import onnxruntime as ort
+import pytest
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sgpo_envs import LatentSteerVecEnv
+from sgpo_sb3 import GenPO, SteerGenPO
+from sgpo_sb3.cli import main
+from sgpo_sb3.common.export import export_genpo
+from sgpo_sb3.common.normalization import ObservationNormalizer
+
+from conftest import make_genpo, roughen
+
+TASKS = ["Hopper-v5", "sgpo_envs/Velocity-Flat-H1-v0"]  # a Box task and a robot task
+
+
+def statistics(env_id: str) -> ObservationNormalizer:
+    """Observation statistics far from (0, 1), from random play."""
+    env = VecNormalize(make_vec_env(env_id, n_envs=2, seed=0))
+    env.reset()
+    for _ in range(30):
+        env.step(np.stack([env.action_space.sample() for _ in range(2)]))
+    return ObservationNormalizer.from_vecnormalize(env)
+
+
+@pytest.fixture(scope="module", params=TASKS)
+def steered(request):
+    env_id = request.param
+    base = make_genpo(env_id, seed=0)
+    roughen(base.policy, scale=1.0)
+    base_statistics = statistics(env_id)
+    latent_env = VecNormalize(LatentSteerVecEnv(make_vec_env(env_id, n_envs=2, seed=1), base, base_normalization=base_statistics))
+    latent = PPO("MlpPolicy", latent_env, n_steps=32, batch_size=32, n_epochs=1, seed=0)
+    latent.learn(64)
+    observations = np.random.default_rng(0).normal(scale=2.0, size=(1000, *base.observation_space.shape)).astype(np.float32)
+    return env_id, base, base_statistics, latent, latent_env, observations
+
+
+def run_exported(path, observations: np.ndarray) -> np.ndarray:
+    if str(path).endswith(".onnx"):
+        return ort.InferenceSession(str(path)).run(None, {"observation": observations})[0]
+    return th.jit.load(str(path))(th.as_tensor(observations)).numpy()
+
+
+@pytest.mark.parametrize("format, suffix", [("onnx", "onnx"), ("torchscript", "pt")])
+@pytest.mark.parametrize("normalized", [True, False])
+def test_steergenpo_export_equals_predict(steered, tmp_path, format, suffix, normalized):
+    env_id, base, base_statistics, latent, latent_env, observations = steered
+    controller = SteerGenPO(base, latent, base_statistics if normalized else None, latent_env if normalized else None, device="cpu")
+    path = controller.export(tmp_path / f"steer.{suffix}", format)
+    assert np.max(np.abs(run_exported(path, observations) - controller.predict(observations)[0])) <= 1e-5
+    one = run_exported(path, observations[:1])  # the batch dimension is dynamic
+    assert one.shape == (1, *base.action_space.shape)
+
+
+@pytest.mark.parametrize("format, suffix", [("onnx", "onnx"), ("torchscript", "pt")])
+@pytest.mark.parametrize("normalized", [True, False])
+def test_genpo_zero_export_equals_predict(steered, tmp_path, format, suffix, normalized):
+    env_id, base, base_statistics, _, _, observations = steered
+    normalizer = base_statistics if normalized else None
+    path = export_genpo(base, tmp_path / f"zero.{suffix}", format, normalizer)
+    inputs = observations if normalizer is None else normalizer(observations)
+    expected = base.predict(inputs, deterministic=True)[0]
+    assert np.max(np.abs(run_exported(path, observations) - expected)) <= 1e-5
+
+
+def test_onnx_file_carries_its_metadata_and_is_never_overwritten(steered, tmp_path):
+    env_id, base, base_statistics, latent, latent_env, _ = steered
+    controller = SteerGenPO(base, latent, base_statistics, latent_env, device="cpu")
+    path = controller.export(tmp_path / "steer.onnx")
+    metadata = {prop.key: prop.value for prop in onnx.load(str(path)).metadata_props}
+    assert metadata["latent_rule"] == "steer" and json.loads(metadata["observation_shape"]) == list(base.observation_space.shape)
+    assert json.loads(metadata["action_low"]) == base.action_space.low.tolist()
+    before = path.read_bytes()
+    with pytest.raises(FileExistsError):
+        controller.export(path)
+    assert path.read_bytes() == before
+
+
+def test_dict_observations_are_refused_before_writing(tmp_path):
+    from sgpo_sb3.common.export import check_exportable
+
+    with pytest.raises(ValueError, match="flat Box"):
+        check_exportable(gym.spaces.Dict({"a": gym.spaces.Box(-1, 1, (2,))}))
+    assert not list(tmp_path.iterdir())
+
+
+def test_export_command_takes_bundles_and_model_zips(steered, tmp_path, capsys):
+    env_id, base, base_statistics, latent, latent_env, observations = steered
+    controller = SteerGenPO(base, latent, base_statistics, latent_env, device="cpu")
+    controller.save(tmp_path / "bundle.zip")
+    assert main(["export", str(tmp_path / "bundle.zip"), "-o", str(tmp_path / "bundle.onnx")]) == 0
+    assert np.max(np.abs(run_exported(tmp_path / "bundle.onnx", observations) - controller.predict(observations)[0])) <= 1e-5
+    base.save(tmp_path / "genpo.zip")
+    assert main(["export", str(tmp_path / "genpo.zip"), "--format", "torchscript", "-o", str(tmp_path / "zero.pt")]) == 0
+    loaded = GenPO.load(tmp_path / "genpo.zip", device="cpu")
+    assert np.max(np.abs(run_exported(tmp_path / "zero.pt", observations) - loaded.predict(observations, deterministic=True)[0])) <= 1e-5
+    assert main(["export", str(tmp_path / "bundle.zip"), "-o", str(tmp_path / "bundle.onnx")]) == 2  # exists: refused
+    assert "never overwrites" in capsys.readouterr().err
