@@ -1,6 +1,10 @@
 """Exported controllers (ONNX, TorchScript) equal predict(deterministic=True); what cannot be exported is refused."""
 
 import json
+import runpy
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -106,3 +110,30 @@ def test_export_command_takes_bundles_and_model_zips(steered, tmp_path, capsys):
     assert np.max(np.abs(run_exported(tmp_path / "zero.pt", observations) - loaded.predict(observations, deterministic=True)[0])) <= 1e-5
     assert main(["export", str(tmp_path / "bundle.zip"), "-o", str(tmp_path / "bundle.onnx")]) == 2  # exists: refused
     assert "never overwrites" in capsys.readouterr().err
+
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "run_onnx_hopper.py"
+
+
+def test_torch_free_example_runs_an_exported_controller(tmp_path):
+    base = make_genpo("Hopper-v5", seed=0)
+    path = export_genpo(base, tmp_path / "hopper.onnx")
+    probe = (
+        "import runpy, sys; sys.argv = ['example', sys.argv[1], '--episodes', '2']; runpy.run_path("
+        f"{str(EXAMPLE)!r}, run_name='__main__'); "
+        "loaded = [m for m in ('torch', 'stable_baselines3', 'gymnasium') if m in sys.modules]; assert not loaded, loaded"
+    )
+    done = subprocess.run([sys.executable, "-c", probe, str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.count("episode") == 2 and "return" in done.stdout
+
+
+def test_example_observation_and_health_match_gymnasium():
+    example = runpy.run_path(str(EXAMPLE))
+    env = gym.make("Hopper-v5").unwrapped
+    env.reset(seed=0)
+    for _ in range(40):
+        env.step(env.action_space.sample())
+        np.testing.assert_array_equal(example["observation"](env.data), env._get_obs().astype(np.float32))
+        assert example["healthy"](env.data) == env.is_healthy
+    env.close()
