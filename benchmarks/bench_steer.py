@@ -4,9 +4,12 @@ Everything printed is measured in this run; ratios compare figures from the same
 GenPO is untrained (throughput and latency do not depend on its weights).
 
     python benchmarks/bench_steer.py                  # Ant-v5, 8 envs, Ant-sized networks
+    python benchmarks/bench_steer.py --env sgpo_envs/Velocity-Flat-H1-v0 --net 512 256 128 --latent-net 1024 512 256 --threads 1
 """
 
 import argparse
+import tempfile
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -26,24 +29,29 @@ def main() -> None:
     parser.add_argument("--env", default="Ant-v5")
     parser.add_argument("--n-envs", type=int, default=8)
     parser.add_argument("--timesteps", type=int, default=16384)
-    parser.add_argument("--net", type=int, nargs="+", default=[400, 200, 100])
+    parser.add_argument("--net", type=int, nargs="+", default=[400, 200, 100], help="the frozen GenPO's (and the Gaussian MLP's) hidden sizes")
+    parser.add_argument("--latent-net", type=int, nargs="+", default=None, help="the latent actor's hidden sizes (default: --net)")
+    parser.add_argument("--latency-only", action="store_true", help="skip the stage-2 training throughput")
     parser.add_argument("--threads", type=int, default=th.get_num_threads())
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
     base = GenPO("MlpPolicy", args.env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), seed=args.seed, device="cpu")
+    latent_net = args.latent_net or args.net
     latent_kwargs = dict(
         n_steps=256, batch_size=512, n_epochs=3, learning_rate=2e-4, seed=args.seed, device="cpu",
-        policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net), activation_fn=th.nn.ELU, log_std_init=float(np.log(0.01))),
+        policy_kwargs=dict(net_arch=dict(pi=latent_net, vf=latent_net), activation_fn=th.nn.ELU, log_std_init=float(np.log(0.01))),
     )  # fmt: skip
     batched = LatentSteerVecEnv(make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed), base)
     per_env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed, wrapper_class=LatentSteerWrapper, wrapper_kwargs=dict(base=base), vec_env_cls=DummyVecEnv)
 
-    print(f"# {args.env}, {args.n_envs} envs, networks {args.net}, torch threads {args.threads}; {args.timesteps} timed steps each")
-    batched_sps = training_throughput(PPO("MlpPolicy", batched, **latent_kwargs), args.timesteps)
-    per_env_sps = training_throughput(PPO("MlpPolicy", per_env, **latent_kwargs), args.timesteps)
-    print(f"stage-2 training env-steps/s   per-env LatentSteerWrapper {per_env_sps:8.0f}   batched LatentSteerVecEnv {batched_sps:8.0f}   ratio {batched_sps / per_env_sps:.2f}")
+    print(f"# {args.env}, {args.n_envs} envs, networks {args.net}, latent actor {latent_net}, torch threads {args.threads}; {args.timesteps} timed steps each")
+    if not args.latency_only:
+        batched_sps = training_throughput(PPO("MlpPolicy", batched, **latent_kwargs), args.timesteps)
+        per_env_sps = training_throughput(PPO("MlpPolicy", per_env, **latent_kwargs), args.timesteps)
+        print(f"stage-2 training env-steps/s   per-env LatentSteerWrapper {per_env_sps:8.0f}   batched LatentSteerVecEnv {batched_sps:8.0f}   "
+              f"ratio {batched_sps / per_env_sps:.2f}")  # fmt: skip
 
     latent = PPO("MlpPolicy", batched, **latent_kwargs)
     controller = SteerGenPO(base, latent, device="cpu")
@@ -52,6 +60,18 @@ def main() -> None:
     steer_ms = median_latency_ms(lambda o: controller.predict(o, deterministic=True), obs)
     gaussian_ms = median_latency_ms(lambda o: gaussian.predict(o, deterministic=True), obs)
     print(f"predict latency (1 obs)   SB3 Gaussian MLP {gaussian_ms:.3f} ms   SteerGenPO {steer_ms:.3f} ms   ratio {steer_ms / gaussian_ms:.1f}x")
+
+    import onnxruntime
+
+    with tempfile.TemporaryDirectory() as folder:
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = args.threads
+        session = onnxruntime.InferenceSession(str(controller.export(Path(folder) / "steergenpo.onnx")), options)
+        batch = obs[None]
+        gap = float(np.max(np.abs(session.run(None, {"observation": batch})[0][0] - controller.predict(obs)[0])))
+        onnx_ms = median_latency_ms(lambda o: session.run(None, {"observation": o}), batch)
+    print(f"exported SteerGenPO under onnxruntime (1 obs) {onnx_ms:.3f} ms   ratio to SB3 Gaussian predict {onnx_ms / gaussian_ms:.2f}x   "
+          f"(max |onnx - predict| {gap:.1e})")  # fmt: skip
 
 
 if __name__ == "__main__":
