@@ -178,3 +178,16 @@ def test_track_holds_a_command_and_measures_the_base(tmp_path, capsys):
     assert "outside the ranges" in capsys.readouterr().err
     assert main(["track", "--env", env_id, "--run", str(tmp_path)]) == 2
     assert "rl-zoo3 log" in capsys.readouterr().err
+
+
+def test_a_built_wheel_ships_the_zoo_configs(tmp_path):
+    """``pip install .`` (not editable) must give an sgpo that finds its configs: they are package data."""
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", str(root), "-w", str(tmp_path)],
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    (wheel,) = tmp_path.glob("sgpo-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    assert {f"sgpo_sb3/zoo_configs/{file}" for _, file in ALGORITHMS.values()} <= names

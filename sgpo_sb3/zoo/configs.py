@@ -19,10 +19,11 @@ ALGORITHMS: dict[str, tuple[type, str]] = {
 
 
 def config_folder() -> Path:
-    """``zoo_configs/`` of the source tree, or the folder named by ``SGPO_ZOO_CONFIGS``."""
-    folder = Path(os.environ.get("SGPO_ZOO_CONFIGS", Path(__file__).resolve().parents[2] / "zoo_configs"))
+    """The project's ``zoo_configs/`` (shipped as package data, ``sgpo_sb3/zoo_configs``; in the source tree a
+    link to the top-level folder), or the folder named by ``SGPO_ZOO_CONFIGS``."""
+    folder = Path(os.environ.get("SGPO_ZOO_CONFIGS", Path(__file__).resolve().parents[1] / "zoo_configs"))
     if not folder.is_dir():
-        raise FileNotFoundError(f"zoo_configs folder not found at {folder}; install sgpo from its source tree (pip install -e .) or set SGPO_ZOO_CONFIGS")
+        raise FileNotFoundError(f"zoo_configs folder not found at {folder}; reinstall sgpo (pip install .) or set SGPO_ZOO_CONFIGS")
     return folder
 
 
