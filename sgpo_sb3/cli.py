@@ -32,6 +32,17 @@ DEFAULT_STAGE2_TIMESTEPS = 50_000
 LATENT_RULES = ("random", "zero", "steer")
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1 (episode counts)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
 @contextmanager
 def _argv(argv: list[str]):
     saved = sys.argv
@@ -122,6 +133,8 @@ def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Pa
 
     ``loaded``: the (controller, wrapper arguments) of ``controller_from_steer_run``, if already loaded.
     """
+    if ppo_run is not None and Path(ppo_run).parent.name != "ppo":
+        raise ValueError(f"--ppo-run {ppo_run} is not a PPO run (it is inside {Path(ppo_run).parent.name!r}, not <log>/ppo/)")
     controller, wrapper = loaded if loaded is not None else controller_from_steer_run(steer_run, env_id)
     results = {}
     with _one_thread():
@@ -269,14 +282,14 @@ def build_parser() -> argparse.ArgumentParser:
     pipe.add_argument("--n-timesteps", type=int, default=DEFAULT_STAGE1_TIMESTEPS, help="stage-1 budget (-1: genpo.yml's)")
     pipe.add_argument("--steer-timesteps", type=int, default=DEFAULT_STAGE2_TIMESTEPS, help="stage-2 budget (-1: steergenpo.yml's)")
     pipe.add_argument("--log-folder", type=Path, default=Path("logs"))
-    pipe.add_argument("--episodes", type=int, default=10)
+    pipe.add_argument("--episodes", type=positive_int, default=10)
     pipe.add_argument("--eval-seed", type=int, default=1000)
     pipe.add_argument("--no-progress", action="store_true")
 
     evaluation = commands.add_parser("eval", help="random / zero / steer latent rules on one frozen generator")
     evaluation.add_argument("--env", required=True)
     evaluation.add_argument("--run", required=True, type=Path, help="a steer run folder")
-    evaluation.add_argument("--episodes", type=int, default=10)
+    evaluation.add_argument("--episodes", type=positive_int, default=10)
     evaluation.add_argument("--seed", type=int, default=1000)
     evaluation.add_argument("--ppo-run", type=Path, default=None)
 
@@ -284,7 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
     tracking.add_argument("--env", required=True)
     tracking.add_argument("--run", required=True, type=Path, help="a ppo, genpo or steergenpo run folder")
     tracking.add_argument("--command", dest="velocity_command", type=float, nargs=3, default=(1.0, 0.0, 0.0), metavar=("VX", "VY", "WZ"))
-    tracking.add_argument("--episodes", type=int, default=5)
+    tracking.add_argument("--episodes", type=positive_int, default=5)
     tracking.add_argument("--seed", type=int, default=1000)
 
     paths = commands.add_parser("paths", help="closed-loop path following with the shared planner, every run on every path")
@@ -292,7 +305,7 @@ def build_parser() -> argparse.ArgumentParser:
     paths.add_argument("--run", dest="runs", required=True, type=Path, action="append", help="a ppo, genpo or steergenpo run folder (repeatable)")
     paths.add_argument("--paths", nargs="+", default=None, help="reference paths (default: all five)")
     paths.add_argument("--path-file", type=Path, action="append", default=[], help="a path of your own (JSON: name, points, time_limit_s)")
-    paths.add_argument("--episodes", type=int, default=3)
+    paths.add_argument("--episodes", type=positive_int, default=3)
     paths.add_argument("--seed", type=int, default=1000)
     paths.add_argument("-o", "--output", type=Path, default=Path("path_following"), help="folder for the JSON, CSV and figure")
 

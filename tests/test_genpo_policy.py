@@ -181,3 +181,9 @@ def test_compression_sample_size_and_weight_zero():
     assert "train/compression_loss" not in unweighted.logger.name_to_value
     with pytest.raises(ValueError, match="compress_batch_size"):
         make_genpo("Pendulum-v1", compress_batch_size=0)
+
+
+def test_predict_refuses_finite_float64_beyond_float32(trained_pendulum):
+    obs = np.array([1e300, 0.0, 0.0], dtype=np.float64)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        trained_pendulum.predict(obs, deterministic=True)

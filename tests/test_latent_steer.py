@@ -262,3 +262,21 @@ def test_warm_start_begins_stage_two_at_the_frozen_genpo(bases, tmp_path):
     critic, actor_mean = model.policy.value_net, model.policy.action_net.weight.detach().clone()
     model.learn(64, callback=LatentWarmStart(), reset_num_timesteps=False)  # a resumed run: nothing is replaced
     assert model.policy.value_net is critic and th.count_nonzero(actor_mean) > 0
+
+
+@pytest.mark.parametrize("penalty", [float("nan"), float("inf"), -0.1])
+def test_latent_penalty_must_be_finite_and_non_negative(bases, penalty):
+    with pytest.raises(ValueError, match="latent_penalty"):
+        LatentSteerWrapper(gym.make("Pendulum-v1"), bases["Pendulum-v1"][1], latent_penalty=penalty)
+
+
+def test_steergenpo_refuses_statistics_of_another_shape(bases):
+    from sgpo_sb3.common.normalization import ObservationNormalizer
+
+    model, _ = bases["Hopper-v5"]
+    latent = PPO("MlpPolicy", LatentSteerVecEnv(make_vec_env("Hopper-v5", n_envs=1), model), n_steps=64, batch_size=64)
+    wrong = ObservationNormalizer(np.zeros(5), np.ones(5), 10.0, 1e-8)
+    with pytest.raises(ValueError, match="shape"):
+        SteerGenPO(model, latent, base_normalization=wrong, device="cpu")
+    with pytest.raises(ValueError, match="shape"):
+        SteerGenPO(model, latent, latent_normalization=wrong, device="cpu")

@@ -191,3 +191,18 @@ def test_a_built_wheel_ships_the_zoo_configs(tmp_path):
     (wheel,) = tmp_path.glob("sgpo-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
     assert {f"sgpo_sb3/zoo_configs/{file}" for _, file in ALGORITHMS.values()} <= names
+
+
+@pytest.mark.parametrize("command", ["eval", "track", "pipeline", "paths"])
+def test_episode_counts_below_one_are_refused(command, capsys):
+    argv = [command, "--episodes", "0"] + ([] if command == "pipeline" else ["--env", "Pendulum-v1", "--run", "somewhere"])
+    with pytest.raises(SystemExit) as stop:
+        main(argv)
+    assert stop.value.code == 2 and "must be >= 1" in capsys.readouterr().err
+
+
+def test_eval_refuses_a_ppo_run_that_is_not_one(tmp_path, capsys):
+    genpo_run = tmp_path / "genpo" / "Pendulum-v1_1"
+    genpo_run.mkdir(parents=True)
+    assert main(["eval", "--env", "Pendulum-v1", "--run", str(tmp_path / "steer"), "--ppo-run", str(genpo_run)]) == 2
+    assert "not a PPO run" in capsys.readouterr().err

@@ -80,8 +80,8 @@ class LatentSteering:
         base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
         device: th.device | str = "auto",
     ):
-        if latent_penalty < 0:
-            raise ValueError(f"latent_penalty must be >= 0, got {latent_penalty}")
+        if not np.isfinite(latent_penalty) or latent_penalty < 0:
+            raise ValueError(f"latent_penalty must be a finite number >= 0, got {latent_penalty}")
         if not np.isfinite(latent_bound) or latent_bound <= 0:
             raise ValueError(f"latent_bound must be a positive finite number, got {latent_bound}")
         self.policy = load_frozen_genpo(base, device)

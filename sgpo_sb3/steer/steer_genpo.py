@@ -80,7 +80,12 @@ class SteerGenPO:
         self.generator = LatentSteering(base, 0.0, latent_bound, base_normalization, self.device)
         check_same_space(self.generator.latent_space, self.latent_policy.action_space, "latent action")
         check_same_space(self.generator.policy.observation_space, self.latent_policy.observation_space, "observation")
+        self.generator.check_env_spaces(self.generator.policy.observation_space, self.generator.policy.action_space)  # base statistics' shape
         self.latent_normalizer = ObservationNormalizer.from_vecnormalize(latent_normalization)
+        if self.latent_normalizer is not None and self.latent_normalizer.mean.shape != self.observation_space.shape:
+            raise ValueError(
+                f"latent_normalization has statistics of shape {self.latent_normalizer.mean.shape}, observations have {self.observation_space.shape}"
+            )
         self.latent_mode = latent_mode  # validated by the setter
         self._latent_std = th.exp(self.latent_policy.log_std).detach()
 

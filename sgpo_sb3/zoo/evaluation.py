@@ -43,6 +43,8 @@ def run_episodes(controller: Controller, env_id: str, episodes: int, seed: int) 
 
     Episode i is reset with seed ``seed + i``, so every controller meets the same initial states.
     """
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
     env = gym.make(env_id)
     returns, smoothness = [], []
     for episode in range(episodes):

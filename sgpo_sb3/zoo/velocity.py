@@ -18,6 +18,8 @@ from sgpo_sb3.zoo.evaluation import Controller, unique_path
 
 def track_command(controller: Controller, env_id: str, command: tuple[float, float, float], episodes: int, seed: int) -> dict[str, float]:
     """Return, length, falls and the base's mean heading-frame velocity (v_forward, v_lateral, w_z) under a held command."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be >= 1, got {episodes}")
     env = gym.make(env_id, resample_commands=False)
     dt = env.unwrapped.dt
     returns, lengths, falls, velocities = [], [], 0, []

@@ -159,11 +159,14 @@ class GenPOPolicy(ActorCriticPolicy):
 
     def _features(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor]:
         """State features for the flow and for the value network, in the parameters' dtype."""
-        check_finite_observation(obs)
         features = self.extract_features(obs)
         pi_features, vf_features = (features, features) if self.share_features_extractor else features
         dtype = self.flow.velocity_input.weight.dtype
-        return pi_features.to(dtype), vf_features.to(dtype)
+        pi_features, vf_features = pi_features.to(dtype), vf_features.to(dtype)
+        check_finite_observation(pi_features)  # after the cast: a finite float64 beyond float32's range is inf here
+        if not self.share_features_extractor:
+            check_finite_observation(vf_features)
+        return pi_features, vf_features
 
     def _check_latent(self, tensor: th.Tensor, name: str) -> None:
         if tensor.ndim != 2 or tensor.shape[-1] != self.latent_dim:
