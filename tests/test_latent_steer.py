@@ -1,6 +1,7 @@
 """Stage 2: latent-steering wrappers, the SteerGenPO controller and its bundle."""
 
 import copy
+import json
 import zipfile
 
 import gymnasium as gym
@@ -214,7 +215,7 @@ def test_bundle_errors(controller_parts, tmp_path):
         for item in source.namelist():
             content = source.read(item)
             if item == "sgpo_bundle.json":
-                content = content.replace(b'"version": 1', b'"version": 99')
+                content = content.replace(b'"version": 2', b'"version": 99')
             target.writestr(item, content)
     with pytest.raises(ValueError, match="version 99"):
         SteerGenPO.load(tmp_path / "future.zip")
@@ -280,3 +281,109 @@ def test_steergenpo_refuses_statistics_of_another_shape(bases):
         SteerGenPO(model, latent, base_normalization=wrong, device="cpu")
     with pytest.raises(ValueError, match="shape"):
         SteerGenPO(model, latent, latent_normalization=wrong, device="cpu")
+
+
+class Payload:
+    """A pickle that creates a file when it is unpickled (a stand-in for arbitrary code)."""
+
+    def __init__(self, sentinel):
+        self.sentinel = str(sentinel)
+
+    def __reduce__(self):
+        return (open, (self.sentinel, "w"))
+
+
+def rewrite_bundle(source, target, replace: dict, drop=()):
+    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w") as new:
+        for name in old.namelist():
+            if name not in drop:
+                new.writestr(name, replace.get(name, old.read(name)))
+        for name, content in replace.items():
+            if name not in old.namelist():
+                new.writestr(name, content)
+
+
+@pytest.mark.parametrize(
+    "member", ["sgpo_bundle.json", "base_policy.safetensors", "latent_policy.safetensors", "base_normalization.npz", "latent_normalization.npz"]
+)
+def test_a_payload_in_any_bundle_member_is_refused_without_running(controller_parts, tmp_path, member):
+    import pickle
+
+    model, base_statistics, latent, latent_env = controller_parts
+    SteerGenPO(model, latent, base_normalization=base_statistics, latent_normalization=latent_env).save(tmp_path / "good.zip")
+    sentinel = tmp_path / "code_ran"
+    rewrite_bundle(tmp_path / "good.zip", tmp_path / "evil.zip", {member: pickle.dumps(Payload(sentinel))})
+    with pytest.raises(ValueError, match=member.split(".")[0] if member != "sgpo_bundle.json" else "bundle"):
+        SteerGenPO.load(tmp_path / "evil.zip", device="cpu")
+    assert not sentinel.exists()
+
+
+def version_one_bundle(controller: SteerGenPO, path, base_member: bytes | None = None) -> None:
+    """A bundle as version 1 wrote them: SB3 policy pickles beside the JSON settings."""
+    import io
+
+    members = {"sgpo_bundle.json": json.dumps({"format": "sgpo-steergenpo-bundle", "version": 1, "latent_bound": 3.0, "latent_mode": "steer"})}
+    for name, policy in (("base_policy.pt", controller.base_policy), ("latent_policy.pt", controller.latent_policy)):
+        buffer = io.BytesIO()
+        policy.save(buffer)
+        members[name] = buffer.getvalue()
+    if base_member is not None:
+        members["base_policy.pt"] = base_member
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, content in members.items():
+            archive.writestr(name, content)
+
+
+def test_version_one_bundles_load_only_through_the_trusted_path(controller_parts, tmp_path):
+    import pickle
+
+    model, _, latent, _ = controller_parts
+    controller = SteerGenPO(model, latent, device="cpu")
+    version_one_bundle(controller, tmp_path / "v1.zip")
+    with pytest.raises(ValueError, match="allow_pickle=True"):
+        SteerGenPO.load(tmp_path / "v1.zip")
+    restored = SteerGenPO.load(tmp_path / "v1.zip", allow_pickle=True)
+    obs = np.random.default_rng(3).normal(size=(16, 11)).astype(np.float32)
+    np.testing.assert_array_equal(restored.predict(obs)[0], controller.predict(obs)[0])
+    restored.save(tmp_path / "v2.zip")  # re-saved: version 2, loads without pickles
+    np.testing.assert_array_equal(SteerGenPO.load(tmp_path / "v2.zip").predict(obs)[0], controller.predict(obs)[0])
+    sentinel = tmp_path / "code_ran"
+    version_one_bundle(controller, tmp_path / "evil_v1.zip", pickle.dumps(Payload(sentinel)))
+    with pytest.raises(ValueError, match="version-1"):
+        SteerGenPO.load(tmp_path / "evil_v1.zip")
+    assert not sentinel.exists()
+
+
+@pytest.mark.parametrize(
+    "settings, message",
+    [("[1, 2]", "not a SteerGenPO bundle"), ('{"format": "sgpo-steergenpo-bundle", "version": 2}', "lacks"),
+     ('{"format": "sgpo-steergenpo-bundle", "version": 2.0}', "version 2.0"), ('{"format": "sgpo-steergenpo-bundle", "version": true}', "version True"),
+     ('{"format": "sgpo-steergenpo-bundle", "version": 1.0}', "version 1.0")],
+)  # fmt: skip
+def test_bundle_settings_that_are_not_the_format_are_refused(controller_parts, tmp_path, settings, message):
+    model, _, latent, _ = controller_parts
+    SteerGenPO(model, latent).save(tmp_path / "good.zip")
+    rewrite_bundle(tmp_path / "good.zip", tmp_path / "bad.zip", {"sgpo_bundle.json": settings})
+    with pytest.raises(ValueError, match=message):
+        SteerGenPO.load(tmp_path / "bad.zip")
+
+
+def test_bundle_members_truncated_or_missing_are_refused(controller_parts, tmp_path):
+    model, base_statistics, latent, latent_env = controller_parts
+    SteerGenPO(model, latent, base_normalization=base_statistics, latent_normalization=latent_env).save(tmp_path / "good.zip")
+    with zipfile.ZipFile(tmp_path / "good.zip") as archive:
+        tensors = archive.read("base_policy.safetensors")
+    rewrite_bundle(tmp_path / "good.zip", tmp_path / "cut.zip", {"base_policy.safetensors": tensors[: len(tensors) // 2]})
+    with pytest.raises(ValueError, match="base_policy"):
+        SteerGenPO.load(tmp_path / "cut.zip")
+    rewrite_bundle(tmp_path / "good.zip", tmp_path / "no_normalizer.zip", {}, drop=("latent_normalization.npz",))
+    with pytest.raises(ValueError, match="latent"):
+        SteerGenPO.load(tmp_path / "no_normalizer.zip")
+
+
+def test_bundle_save_onto_a_directory_leaves_nothing(controller_parts, tmp_path):
+    model, _, latent, _ = controller_parts
+    (tmp_path / "taken.zip").mkdir()
+    with pytest.raises(IsADirectoryError):
+        SteerGenPO(model, latent).save(tmp_path / "taken.zip")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.zip"]

@@ -16,12 +16,13 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 from sgpo_sb3.common.flow.policies import GenPOPolicy
 from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
+from sgpo_sb3.steer.bundle import BundleFormatError
 from sgpo_sb3.steer.frozen import BaseSource, LatentSteering, check_same_space
 
 LatentMode = Literal["steer", "zero", "random"]
 LATENT_MODES = ("steer", "zero", "random")
 BUNDLE_FORMAT = "sgpo-steergenpo-bundle"
-BUNDLE_VERSION = 1
+BUNDLE_VERSION = 2  # 2: JSON + safetensors + npz; 1: pickled policies (read with allow_pickle=True)
 NormalizationSource = VecNormalize | ObservationNormalizer | str | Path | None
 
 
@@ -185,57 +186,92 @@ class SteerGenPO:
     # ----- one self-contained bundle -----
 
     def save(self, path: str | Path) -> None:
-        """Write both networks, both normalisers and the settings to one zip file (never over a directory)."""
+        """Write both networks, both normalisers and the settings to one zip file: JSON, safetensors and npz only,
+        so loading it runs no code. Never writes over a directory; a crash never leaves a half-written bundle."""
+        from sgpo_sb3.steer.bundle import policy_record
+
         path = Path(path)
         if path.suffix != ".zip":
             path = path.with_suffix(".zip")
-        members = {
-            "sgpo_bundle.json": json.dumps(
-                {"format": BUNDLE_FORMAT, "version": BUNDLE_VERSION, "latent_bound": self.generator.latent_bound, "latent_mode": self.latent_mode}
-            ).encode(),
-            "base_policy.pt": _policy_bytes(self.base_policy),
-            "latent_policy.pt": _policy_bytes(self.latent_policy),
+        if path.is_dir():
+            raise IsADirectoryError(f"{path} is a directory; give the bundle a file name")
+        base_record, base_tensors = policy_record(self.base_policy)
+        latent_record, latent_tensors = policy_record(self.latent_policy)
+        normalizers = {"base": self.generator.normalizer, "latent": self.latent_normalizer}
+        settings = {
+            "format": BUNDLE_FORMAT,
+            "version": BUNDLE_VERSION,
+            "latent_bound": self.generator.latent_bound,
+            "latent_mode": self.latent_mode,
+            "base_policy": base_record,
+            "latent_policy": latent_record,
+            "normalizers": sorted(name for name, normalizer in normalizers.items() if normalizer is not None),
         }
-        for name, normalizer in (("base", self.generator.normalizer), ("latent", self.latent_normalizer)):
+        members = {"sgpo_bundle.json": json.dumps(settings).encode(), "base_policy.safetensors": base_tensors, "latent_policy.safetensors": latent_tensors}
+        for name, normalizer in normalizers.items():
             if normalizer is not None:
                 buffer = io.BytesIO()
                 np.savez(buffer, **normalizer.to_arrays())
                 members[f"{name}_normalization.npz"] = buffer.getvalue()
         path.parent.mkdir(parents=True, exist_ok=True)
         temporary = path.with_suffix(".zip.tmp")
-        with zipfile.ZipFile(temporary, "w", compression=zipfile.ZIP_DEFLATED) as archive:
-            for name, data in members.items():
-                archive.writestr(name, data)
-        temporary.replace(path)  # atomic: a crash never leaves a half-written bundle at `path`
+        try:
+            with zipfile.ZipFile(temporary, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+                for name, data in members.items():
+                    archive.writestr(name, data)
+            temporary.replace(path)  # atomic
+        finally:
+            temporary.unlink(missing_ok=True)
 
     @classmethod
-    def load(cls, path: str | Path, device: th.device | str = "auto") -> "SteerGenPO":
-        """Restore a bundle written by :meth:`save`; clear errors for missing, truncated or foreign files."""
+    def load(cls, path: str | Path, device: th.device | str = "auto", allow_pickle: bool = False) -> "SteerGenPO":
+        """Restore a bundle written by :meth:`save` without running code from it; clear errors for missing,
+        truncated, foreign or incomplete files.
+
+        :param allow_pickle: also read version-1 bundles, whose policies are pickles: ONLY for files you made
+            yourself or otherwise trust (unpickling can run any code). Re-save them to get a version-2 bundle.
+        """
+        from sgpo_sb3.steer.bundle import policy_from_record
+
         path = Path(path)
         if not path.is_file() and path.with_suffix(".zip").is_file():
             path = path.with_suffix(".zip")
         if not path.is_file():
             raise FileNotFoundError(f"no SteerGenPO bundle at {path}")
+        device = get_device(device)
         try:
             with zipfile.ZipFile(path) as archive:
                 names = set(archive.namelist())
                 if "sgpo_bundle.json" not in names:
                     raise ValueError(f"{path} is not a SteerGenPO bundle (no sgpo_bundle.json)")
                 settings = json.loads(archive.read("sgpo_bundle.json"))
-                if settings.get("format") != BUNDLE_FORMAT or settings.get("version") != BUNDLE_VERSION:
-                    raise ValueError(
-                        f"{path} is a bundle of format {settings.get('format')!r} version {settings.get('version')!r}; "
-                        f"this sgpo reads {BUNDLE_FORMAT!r} version {BUNDLE_VERSION}"
-                    )
-                device = get_device(device)
-                base = GenPOPolicy.load(io.BytesIO(archive.read("base_policy.pt")), device=device)
-                latent = ActorCriticPolicy.load(io.BytesIO(archive.read("latent_policy.pt")), device=device)
-                normalizers = {
-                    name: ObservationNormalizer.from_arrays(np.load(io.BytesIO(archive.read(f"{name}_normalization.npz"))))
-                    for name in ("base", "latent")
-                    if f"{name}_normalization.npz" in names
-                }
-        except (zipfile.BadZipFile, EOFError, KeyError, json.JSONDecodeError, RuntimeError) as error:
+                if not isinstance(settings, dict) or settings.get("format") != BUNDLE_FORMAT:
+                    raise ValueError(f"{path} is not a SteerGenPO bundle (sgpo_bundle.json is not a {BUNDLE_FORMAT!r} record)")
+                version = settings.get("version")
+                if type(version) is not int or version not in (1, BUNDLE_VERSION):
+                    raise ValueError(f"{path} is a bundle of version {version!r}; this sgpo reads version {BUNDLE_VERSION} (and 1 with allow_pickle)")
+                if version == 1:
+                    if not allow_pickle:
+                        raise ValueError(
+                            f"{path} is a version-1 bundle: its policies are pickles, which can run code when loaded. If you made it "
+                            "yourself, load it with SteerGenPO.load(path, allow_pickle=True) and save() it again to get a version-2 bundle"
+                        )
+                    base, latent = _pickled_policies(archive, device)
+                    expected = {name for name in ("base", "latent") if f"{name}_normalization.npz" in names}
+                else:
+                    missing = sorted({"latent_bound", "latent_mode", "base_policy", "latent_policy", "normalizers"} - set(settings))
+                    if missing:
+                        raise ValueError(f"{path}: sgpo_bundle.json lacks {missing}")
+                    base = policy_from_record(settings["base_policy"], archive.read("base_policy.safetensors"), device, "base_policy")
+                    latent = policy_from_record(settings["latent_policy"], archive.read("latent_policy.safetensors"), device, "latent_policy")
+                    expected = set(settings["normalizers"])
+                absent = sorted(name for name in expected if f"{name}_normalization.npz" not in names)
+                if absent:
+                    raise ValueError(f"{path}: the {absent} normaliser member(s) it names are missing")
+                normalizers = {name: _read_normalizer(archive, f"{name}_normalization.npz") for name in expected}
+        except BundleFormatError as error:
+            raise ValueError(f"{path}: {error}") from None
+        except (zipfile.BadZipFile, EOFError, KeyError, json.JSONDecodeError, UnicodeDecodeError, RuntimeError, OSError) as error:
             raise ValueError(f"{path} is not a readable SteerGenPO bundle (truncated or corrupt): {error}") from error
         return cls(
             base,
@@ -248,7 +284,16 @@ class SteerGenPO:
         )
 
 
-def _policy_bytes(policy) -> bytes:
-    buffer = io.BytesIO()
-    policy.save(buffer)
-    return buffer.getvalue()
+def _read_normalizer(archive: zipfile.ZipFile, member: str) -> ObservationNormalizer:
+    """A normaliser member: an npz of plain arrays (object arrays and pickles are refused)."""
+    try:
+        return ObservationNormalizer.from_arrays(np.load(io.BytesIO(archive.read(member)), allow_pickle=False))
+    except (ValueError, KeyError, OSError, zipfile.BadZipFile) as error:
+        raise BundleFormatError(f"{member} is not an npz of normaliser statistics ({error})") from None
+
+
+def _pickled_policies(archive: zipfile.ZipFile, device: th.device):
+    """The version-1 members (SB3 policy.save pickles); only reached with allow_pickle=True."""
+    base = GenPOPolicy.load(io.BytesIO(archive.read("base_policy.pt")), device=device)
+    latent = ActorCriticPolicy.load(io.BytesIO(archive.read("latent_policy.pt")), device=device)
+    return base, latent
