@@ -206,3 +206,17 @@ def test_eval_refuses_a_ppo_run_that_is_not_one(tmp_path, capsys):
     genpo_run.mkdir(parents=True)
     assert main(["eval", "--env", "Pendulum-v1", "--run", str(tmp_path / "steer"), "--ppo-run", str(genpo_run)]) == 2
     assert "not a PPO run" in capsys.readouterr().err
+
+
+def test_run_configs_are_read_without_running_code(tmp_path):
+    from sgpo_sb3.zoo.steering import read_run_config
+
+    sentinel = tmp_path / "code_ran"
+    evil = tmp_path / "config.yml"
+    evil.write_text(f"!!python/object/apply:os.system ['touch {sentinel}']\n")
+    with pytest.raises(ValueError, match="safely"):
+        read_run_config(evil)
+    assert not sentinel.exists()
+    zoo = tmp_path / "zoo.yml"  # what rl-zoo3 writes: an OrderedDict of pairs
+    zoo.write_text("!!python/object/apply:collections.OrderedDict\n- - - n_envs\n    - 8\n  - - policy\n    - MlpPolicy\n")
+    assert read_run_config(zoo) == {"n_envs": 8, "policy": "MlpPolicy"}

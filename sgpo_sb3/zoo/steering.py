@@ -32,13 +32,35 @@ def wrappers_with_base(wrappers: Any, base_model: Path, base_statistics: Path | 
     return latent_wrapper_with(wrappers, dict(base=str(base_model), base_normalization=None if base_statistics is None else str(base_statistics)))
 
 
+class RunConfigLoader(yaml.SafeLoader):
+    """yaml.safe_load plus the one Python tag rl-zoo3 writes into a run's config.yml (an OrderedDict, read as a
+    dict); any other Python tag is refused, so reading a run folder runs no code."""
+
+
+RunConfigLoader.add_constructor(
+    "tag:yaml.org,2002:python/object/apply:collections.OrderedDict",
+    lambda loader, node: dict(loader.construct_sequence(node.value[0], deep=True)),
+)
+
+
+def read_run_config(config_file: Path) -> dict[str, Any]:
+    """A run's ``config.yml`` as a dict, read without executing anything (clear error otherwise)."""
+    try:
+        with Path(config_file).open() as file:
+            config = yaml.load(file, Loader=RunConfigLoader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError as error:
+        raise ValueError(f"{config_file} is not a config this sgpo reads safely: {error}") from None
+    if not isinstance(config, dict):
+        raise ValueError(f"{config_file} does not hold a mapping of hyper-parameters")
+    return config
+
+
 def saved_latent_wrapper(steer_run: Path, env_id: str) -> dict[str, Any]:
     """The latent wrapper's arguments recorded in a steer run's config.yml."""
     config_file = Path(steer_run) / env_name(env_id) / "config.yml"
     if not config_file.is_file():
         raise FileNotFoundError(f"{steer_run} is not a steer run: {config_file} is missing")
-    with config_file.open() as file:
-        config = dict(yaml.load(file, Loader=yaml.UnsafeLoader))
+    config = read_run_config(config_file)
     for wrapper in config.get("vec_env_wrapper") or []:
         if isinstance(wrapper, dict) and LATENT_WRAPPER in wrapper:
             return dict(wrapper[LATENT_WRAPPER])
