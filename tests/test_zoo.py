@@ -112,6 +112,7 @@ def test_resume_skips_checkpoints_written_only_in_part(tmp_path):
     def checkpoint(steps: int, truncate: bool = False, statistics: bool = True) -> None:
         path = tmp_path / f"rl_model_{steps}_steps.zip"
         with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+            archive.writestr("data", "{}")
             archive.writestr("policy.pth", os.urandom(4096))
         if truncate:
             path.write_bytes(path.read_bytes()[:2000])
@@ -220,3 +221,49 @@ def test_run_configs_are_read_without_running_code(tmp_path):
     zoo = tmp_path / "zoo.yml"  # what rl-zoo3 writes: an OrderedDict of pairs
     zoo.write_text("!!python/object/apply:collections.OrderedDict\n- - - n_envs\n    - 8\n  - - policy\n    - MlpPolicy\n")
     assert read_run_config(zoo) == {"n_envs": 8, "policy": "MlpPolicy"}
+
+
+@pytest.fixture(scope="module")
+def checkpointed_run(tmp_path_factory) -> Path:
+    """A finished tiny GenPO run with checkpoints (and manifests) at 1024 and 2048 steps."""
+    folder = tmp_path_factory.mktemp("checkpointed")
+    flags = ["-f", str(folder), "-n", "2048", "--save-freq", "1024", "--seed", "0", "--no-progress", "--eval-freq", "-1"]
+    assert main(["train", "--algo", "genpo", "--env", "HalfCheetah-v5", *flags, "-params", "n_envs:1", "n_steps:1024", "batch_size:256"]) == 0
+    return folder / "genpo" / "HalfCheetah-v5_1"
+
+
+@pytest.mark.parametrize("with_manifest", [True, False])
+def test_a_checkpoint_cut_anywhere_is_skipped(checkpointed_run, tmp_path, with_manifest):
+    """50 cut points through the newest checkpoint's zip: always skipped (the one before is taken), never a crash."""
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(checkpointed_run, run)
+    assert (run / "rl_model_2048_steps.manifest.json").is_file()
+    if not with_manifest:
+        (run / "rl_model_2048_steps.manifest.json").unlink()
+    model = (run / "rl_model_2048_steps.zip").read_bytes()
+    for cut in np.linspace(1, len(model) - 1, 50).astype(int):
+        (run / "rl_model_2048_steps.zip").write_bytes(model[:cut])
+        with pytest.warns(UserWarning, match="rl_model_2048_steps.zip"):
+            assert latest_complete_checkpoint(run) == (run / "rl_model_1024_steps.zip", 1024)
+    (run / "rl_model_2048_steps.zip").write_bytes(model)
+    assert latest_complete_checkpoint(run) == (run / "rl_model_2048_steps.zip", 2048)
+
+
+def test_checkpoint_completeness_never_unpickles(checkpointed_run, tmp_path):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(checkpointed_run, run)
+    sentinel = tmp_path / "code_ran"
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(sentinel), "w"))
+
+    for manifest in run.glob("*.manifest.json"):
+        manifest.unlink()
+    (run / "rl_model_vecnormalize_2048_steps.pkl").write_bytes(pickle.dumps(Payload()))
+    assert latest_complete_checkpoint(run) == (run / "rl_model_2048_steps.zip", 2048)  # a well-formed pickle, not run
+    assert not sentinel.exists()

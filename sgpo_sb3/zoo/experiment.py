@@ -2,6 +2,9 @@
 carry their VecNormalize statistics, and resuming a killed run inside its own folder."""
 
 import inspect
+import io
+import os
+import pickle
 from pathlib import Path
 from typing import Any
 
@@ -10,7 +13,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sgpo_sb3.zoo.runs import checkpoint_vecnormalize, latest_complete_checkpoint
+from sgpo_sb3.zoo.runs import checkpoint_manifest, checkpoint_vecnormalize, latest_complete_checkpoint, write_manifest
 
 # Keys that rl-zoo3 consumes itself instead of passing them to the algorithm.
 ZOO_KEYS = {
@@ -25,6 +28,38 @@ def check_hyperparameter_keys(algorithm: type[BaseAlgorithm], hyperparams: dict[
     unknown = sorted(set(hyperparams) - known - ZOO_KEYS)
     if unknown:
         raise ValueError(f"{where}: unknown hyper-parameter(s) {unknown} for {algorithm.__name__}; known: {sorted(known | ZOO_KEYS)}")
+
+
+class AtomicCheckpointCallback(CheckpointCallback):
+    """SB3's checkpoint (model zip + VecNormalize statistics), each file written to a temporary name and renamed,
+    then a manifest of their sizes and SHA-256 written last: a kill at any moment leaves either a complete
+    checkpoint or files that ``latest_complete_checkpoint`` skips."""
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq != 0:
+            return True
+        model_path = Path(self._checkpoint_path(extension="zip"))
+        buffer = io.BytesIO()
+        self.model.save(buffer)
+        written = [_write_atomically(model_path, buffer.getvalue())]
+        normalizer = self.model.get_vec_normalize_env()
+        if self.save_vecnormalize and normalizer is not None:
+            statistics_path = Path(self._checkpoint_path("vecnormalize_", extension="pkl"))
+            written.append(_write_atomically(statistics_path, pickle.dumps(normalizer)))
+        write_manifest(checkpoint_manifest(Path(self.save_path), self.num_timesteps), written)
+        if self.verbose >= 2:
+            print(f"Saved checkpoint {model_path}")
+        return True
+
+
+def _write_atomically(path: Path, data: bytes) -> Path:
+    temporary = path.with_name(path.name + ".tmp")
+    with open(temporary, "wb") as file:
+        file.write(data)
+        file.flush()
+        os.fsync(file.fileno())
+    os.replace(temporary, path)
+    return path
 
 
 class SgpoExperimentManager(ExperimentManager):
@@ -72,7 +107,7 @@ class SgpoExperimentManager(ExperimentManager):
         self.save_freq = save_freq
         if save_freq > 0:
             self.callbacks.append(
-                CheckpointCallback(
+                AtomicCheckpointCallback(
                     save_freq=max(save_freq // self.n_envs, 1),
                     save_path=self.save_path,
                     name_prefix="rl_model",

@@ -1,10 +1,14 @@
 """Where things live in an rl-zoo3 run folder (``<log>/<algo>/<ENV>_<id>/``)."""
 
-import pickle
+import hashlib
+import json
+import os
+import pickletools
 import re
 import warnings
 import zipfile
 from pathlib import Path
+from typing import Any
 
 from huggingface_sb3 import EnvironmentName
 
@@ -24,36 +28,75 @@ def checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
 
 def latest_complete_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
     """The newest checkpoint written to the end, and its step count, or None: what a killed run resumes from and
-    what an unfinished run is evaluated with.
+    what an unfinished run is evaluated with. Nothing is unpickled to decide it.
 
-    A run killed while saving (or one still saving) leaves its newest model zip truncated, or saved without the
-    VecNormalize statistics that follow it; such checkpoints are skipped with a warning. Statistics are required
-    when the run saved any (it normalises).
+    A checkpoint with a manifest (``rl_model_<N>_steps.manifest.json``, written last by sgpo's checkpoints) is
+    complete when every file it lists has its recorded size and SHA-256. Without one (a run killed before the
+    manifest, or checkpoints of older runs), the model zip must open, pass its CRC checks and hold SB3's ``data``
+    member, and the statistics (required when the run saved any) must parse as a pickle to its STOP opcode
+    (read with pickletools, which executes nothing). Incomplete checkpoints are skipped with a warning.
     """
     run_dir = Path(run_dir)
     with_statistics = any(run_dir.glob("rl_model_vecnormalize_*_steps.pkl"))
     for steps, path in checkpoints(run_dir):
-        statistics = checkpoint_vecnormalize(run_dir, steps)
-        if _complete_zip(path) and (not with_statistics or _complete_pickle(statistics)):
+        manifest = checkpoint_manifest(run_dir, steps)
+        if manifest.is_file():
+            complete = _manifest_matches(manifest)
+        else:
+            statistics = checkpoint_vecnormalize(run_dir, steps)
+            complete = _complete_zip(path) and (not with_statistics or _complete_pickle(statistics))
+        if complete:
             return path, steps
         warnings.warn(f"skipping checkpoint {path.name} of {run_dir}: written only in part (the run was killed while saving it)")
     return None
 
 
+def checkpoint_manifest(run_dir: Path, steps: int) -> Path:
+    return Path(run_dir) / f"rl_model_{steps}_steps.manifest.json"
+
+
+def file_digest(path: Path) -> dict[str, Any]:
+    digest = hashlib.sha256()
+    with open(path, "rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return {"size": path.stat().st_size, "sha256": digest.hexdigest()}
+
+
+def write_manifest(manifest: Path, files: list[Path]) -> None:
+    """Size and SHA-256 of each file, written to a temporary name and renamed (the checkpoint's last write)."""
+    record = {"files": {file.name: file_digest(file) for file in files}}
+    temporary = manifest.with_name(manifest.name + ".tmp")
+    temporary.write_text(json.dumps(record, indent=1) + "\n")
+    os.replace(temporary, manifest)
+
+
+def _manifest_matches(manifest: Path) -> bool:
+    try:
+        files = json.loads(manifest.read_text())["files"]
+        return all((manifest.parent / name).is_file() and file_digest(manifest.parent / name) == record for name, record in files.items())
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return False
+
+
 def _complete_zip(path: Path) -> bool:
     try:
         with zipfile.ZipFile(path) as archive:
-            return archive.testzip() is None  # reads every member and checks its CRC
+            # a truncated SB3 zip can expose the end record of the torch zip nested in it: require SB3's own member
+            return "data" in archive.namelist() and archive.testzip() is None
     except (zipfile.BadZipFile, OSError, EOFError):
         return False
 
 
 def _complete_pickle(path: Path) -> bool:
+    """The file parses as one pickle up to its STOP opcode (pickletools reads opcodes; it runs nothing)."""
     try:
         with open(path, "rb") as file:
-            pickle.load(file)
-        return True
-    except Exception:  # a corrupt pickle can raise almost anything while loading; here it only means "not usable"
+            for opcode, _, _ in pickletools.genops(file):
+                if opcode.name == "STOP":
+                    return True
+        return False
+    except Exception:  # a corrupt stream can raise almost anything while parsing; here it only means "not usable"
         return False
 
 
