@@ -102,6 +102,8 @@ def test_resume_continues_killed_run(tmp_path):
     monitor_after = monitor_rows(run / "0.monitor.csv")
     assert len(monitor_after) > len(monitor_before) > 0
     assert monitor_after[: len(monitor_before)] == monitor_before
+    times = [float(row.split(",")[2]) for row in monitor_after]
+    assert times == sorted(times)  # the clock continues across the resume
     assert tensorboard_before <= set((tmp_path / "tensorboard").rglob("events*"))
     assert (run / "rl_model_1024_steps.zip").is_file()
 
@@ -267,3 +269,16 @@ def test_checkpoint_completeness_never_unpickles(checkpointed_run, tmp_path):
     (run / "rl_model_vecnormalize_2048_steps.pkl").write_bytes(pickle.dumps(Payload()))
     assert latest_complete_checkpoint(run) == (run / "rl_model_2048_steps.zip", 2048)  # a well-formed pickle, not run
     assert not sentinel.exists()
+
+
+@pytest.mark.parametrize("algo, env_id, message", [("ppo", "HalfCheetah-v5", "'genpo' run"), ("genpo", "Hopper-v5", "another env")])
+def test_resume_refuses_a_run_of_another_algo_or_env(checkpointed_run, tmp_path, capsys, algo, env_id, message):
+    import shutil
+
+    logs = tmp_path / "logs"
+    run = logs / "genpo" / checkpointed_run.name
+    shutil.copytree(checkpointed_run, run)
+    before = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*"))
+    assert main(["train", "--algo", algo, "--env", env_id, "--resume", str(run), "-f", str(logs), "--no-progress"]) == 2
+    assert message in capsys.readouterr().err
+    assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == before  # nothing left behind

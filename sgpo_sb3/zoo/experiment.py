@@ -5,6 +5,7 @@ import inspect
 import io
 import os
 import pickle
+import time
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,27 @@ def check_hyperparameter_keys(algorithm: type[BaseAlgorithm], hyperparams: dict[
     unknown = sorted(set(hyperparams) - known - ZOO_KEYS)
     if unknown:
         raise ValueError(f"{where}: unknown hyper-parameter(s) {unknown} for {algorithm.__name__}; known: {sorted(known | ZOO_KEYS)}")
+
+
+def check_resumable(run_dir: Path, algo: str, env_name: str) -> None:
+    """Refuse to resume a run folder of another algo or env (before anything is created)."""
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"cannot resume: run folder {run_dir} does not exist")
+    if run_dir.parent.name != algo:
+        raise ValueError(f"cannot resume {run_dir} with --algo {algo}: it is a {run_dir.parent.name!r} run (<log>/<algo>/<ENV>_<id>)")
+    if not run_dir.name.startswith(f"{env_name}_") or not (run_dir / env_name).is_dir():
+        raise ValueError(f"cannot resume {run_dir} for env {env_name}: the run was made for another env (folder {run_dir.name})")
+
+
+def last_monitor_time(path: Path) -> float:
+    """The ``t`` (seconds since the monitor's start) of a monitor file's last episode, 0 if it has none."""
+    if not path.is_file():
+        return 0.0
+    rows = [line for line in path.read_text().splitlines()[2:] if line.strip()]
+    try:
+        return float(rows[-1].split(",")[2]) if rows else 0.0
+    except (IndexError, ValueError):
+        return 0.0
 
 
 class AtomicCheckpointCallback(CheckpointCallback):
@@ -77,6 +99,7 @@ class SgpoExperimentManager(ExperimentManager):
         super().__init__(*args, **kwargs)
         self._resume_from: tuple[Path, int] | None = None
         if self.resume_dir is not None:
+            check_resumable(Path(self.resume_dir), self.algo, str(self.env_name))
             checkpoint = latest_complete_checkpoint(Path(self.resume_dir))
             if checkpoint is None:
                 raise FileNotFoundError(f"cannot resume {self.resume_dir}: it holds no complete rl_model_*_steps.zip checkpoint")
@@ -128,6 +151,21 @@ class SgpoExperimentManager(ExperimentManager):
         if eval_env:
             env.training = False
             env.norm_reward = False
+        return env
+
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        if self._resume_from is None or eval_env:
+            return super().create_envs(n_envs, eval_env, no_log)
+        seed, steps = self.seed, self._resume_from[1]
+        self.seed = seed + steps  # the seed sequence continues: the run's first episodes are not replayed
+        try:
+            env = super().create_envs(n_envs, eval_env, no_log)
+        finally:
+            self.seed = seed
+        if not no_log:  # the monitor clocks continue where the files end (learning curves by time stay ordered)
+            now = time.time()
+            for index in range(n_envs):
+                env.env_method("set_wrapper_attr", "t_start", now - last_monitor_time(Path(self.save_path) / f"{index}.monitor.csv"), indices=[index])
         return env
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
