@@ -19,7 +19,7 @@ from pathlib import Path
 
 import torch as th
 
-from sgpo_sb3.zoo.configs import ALGORITHMS, config_path, env_config, register_algorithms
+from sgpo_sb3.zoo.configs import ALGORITHMS, check_params, config_path, env_config, register_algorithms
 from sgpo_sb3.zoo.evaluation import controller_from_run, format_table, run_episodes, verdict, write_results
 from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import controller_from_steer_run, latent_wrapper_with, wrappers_with_base
@@ -99,6 +99,7 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
     if flags.progress or (flags.progress is None and not flags.no_progress and sys.stdout.isatty()):
         argv.append("-P")
     params = [*flags.hyperparams, *extra_params]
+    check_params(algo, flags.hyperparams)
     if params:
         argv += ["-params", *params]
     argv += passthrough

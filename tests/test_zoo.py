@@ -282,3 +282,12 @@ def test_resume_refuses_a_run_of_another_algo_or_env(checkpointed_run, tmp_path,
     assert main(["train", "--algo", algo, "--env", env_id, "--resume", str(run), "-f", str(logs), "--no-progress"]) == 2
     assert message in capsys.readouterr().err
     assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == before  # nothing left behind
+
+
+@pytest.mark.parametrize(
+    "param, message", [("n_steps:abc", "does not evaluate"), ("policy_kwargs:'dict(foo=1)'", "takes no ['foo']"), ("n_steps", "key:value")]
+)
+def test_bad_params_are_refused_before_a_run_folder_exists(tmp_path, capsys, param, message):
+    assert main(["train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(tmp_path / "logs"), "-params", param]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "logs").exists()

@@ -51,3 +51,35 @@ def register_algorithms() -> None:
 
     for name, (algorithm, _) in ALGORITHMS.items():
         ALGOS.setdefault(name, algorithm)
+
+
+def check_params(algo: str, params: list[str]) -> None:
+    """Refuse ``-params`` entries that rl-zoo3 would fail on later (after creating the run folder): a value that
+    does not evaluate, or a ``policy_kwargs`` entry that the algorithm's policy does not take."""
+    import inspect
+
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from torch import nn
+
+    from sgpo_sb3.common.flow.policies import GenPOPolicy
+
+    for entry in params:
+        key, separator, text = entry.partition(":")
+        if not separator or not key:
+            raise ValueError(f"-params {entry!r}: expected key:value")
+        try:
+            value = eval(text, {"nn": nn})  # what rl-zoo3's StoreDict does with it (trusted command-line input)
+        except Exception as error:
+            raise ValueError(f"-params {entry!r}: the value {text!r} does not evaluate ({type(error).__name__}: {error})") from None
+        if key == "policy_kwargs":
+            try:
+                kwargs = eval(value, {"nn": nn}) if isinstance(value, str) else value
+            except Exception as error:
+                raise ValueError(f"-params {entry!r}: policy_kwargs does not evaluate ({type(error).__name__}: {error})") from None
+            if not isinstance(kwargs, dict):
+                raise ValueError(f"-params {entry!r}: policy_kwargs must be a dict, got {type(kwargs).__name__}")
+            policy_class = GenPOPolicy if algo == "genpo" else ActorCriticPolicy
+            known = set(inspect.signature(policy_class.__init__).parameters) - {"self", "observation_space", "action_space", "lr_schedule"}
+            unknown = sorted(set(kwargs) - known)
+            if unknown:
+                raise ValueError(f"-params {entry!r}: {policy_class.__name__} takes no {unknown}; it takes {sorted(known)}")
