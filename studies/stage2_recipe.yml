@@ -1,6 +1,6 @@
 # What makes stage 2 pay: the latent PPO started from the frozen GenPO (warm_start: the GenPO value
 # network as the latent critic, the base run's observation and return statistics, the latent mean
-# zeroed so stage 2 starts exactly at GenPO-zero) against stock PPO from scratch, at two initial latent
+# zeroed so stage 2 starts exactly at GenPO-zero) against stock PPO from scratch, at three initial latent
 # stds. Same bases as latent_std (GenPO 100k env steps), stage 2 100k env steps.
 study: stage2_recipe
 tasks: [Hopper-v5, HalfCheetah-v5]
@@ -13,4 +13,4 @@ methods:
     n_timesteps: 100000
     sweep:
       warm_start: [false, true]
-      latent_init_std: [0.1, 0.3]
+      latent_init_std: [0.1, 0.3, 1.0]

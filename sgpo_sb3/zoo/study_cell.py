@@ -24,6 +24,7 @@ from sgpo_sb3.zoo.study import RULES, Cell, Study, StudyError, cell_result_path,
 
 CURVE_POINTS = 50  # learning-curve bins kept in a cell's result file
 TRAINING_RECORD = "training.json"  # in the cell's run folder: written once its training has finished
+EVALUATION_RECORD = "evaluation.json"  # in the cell's run folder: its evaluation, with the protocol it used
 
 
 def final_model(run: Path, env_id: str) -> Path:
@@ -127,6 +128,20 @@ def evaluate(cell: Cell, run: Path, study: Study) -> tuple[dict[str, Any], dict[
     return figures, at_steps
 
 
+def cached_evaluation(cell: Cell, run: Path, study: Study) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``evaluate``, or its record in the run folder when another study already evaluated this run (the run
+    folder is keyed by everything that determines it) under the same protocol (episodes, episode seeds)."""
+    record_path = run / EVALUATION_RECORD
+    protocol = {"episodes": study.episodes, "eval_seed": study.eval_seed, "eval_at": list(cell.eval_at)}
+    if record_path.is_file():
+        record = json.loads(record_path.read_text())
+        if record.get("protocol") == protocol:
+            return record["eval"], record["eval_at"]
+    figures, at_steps = evaluate(cell, run, study)
+    write_result(record_path, {"protocol": protocol, "eval": figures, "eval_at": at_steps})
+    return figures, at_steps
+
+
 def run_cell(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) -> dict[str, Any]:
     """Train and evaluate one cell; the result as written to its file."""
     th.set_num_threads(1)
@@ -139,7 +154,7 @@ def run_cell(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) 
     steps_offset = 0 if base is None else base["total_env_steps"]
     wall_offset = 0.0 if base is None else base["total_wall_s"]
     started = time.monotonic()
-    figures, at_steps = evaluate(cell, run, study)
+    figures, at_steps = cached_evaluation(cell, run, study)
     result = {
         "study": study.name,
         "cell": cell.name,
@@ -180,7 +195,7 @@ def _wrapper_args(run: Path, cell: Cell) -> dict[str, Any]:
 def write_result(path: Path, result: dict[str, Any]) -> None:
     """Write to a temporary name and rename: a killed worker never leaves a half-written result."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_suffix(".json.tmp")
+    temporary = path.with_name(path.name + ".tmp")
     temporary.write_text(json.dumps(result, indent=1) + "\n")
     os.replace(temporary, path)
 
