@@ -119,3 +119,11 @@ def test_smoke_study_resumes_after_a_kill_and_reports(tmp_path):
     assert "| PPO (4.096k) |" in markdown and "steer − zero" in markdown
     for figure in ("learning_curves.png", "latent_rules.png"):
         assert (results / figure).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_iqm_interval_from_three_seeds():
+    from sgpo_sb3.zoo.study_report import _iqm_interval
+
+    assert _iqm_interval([1.0, 2.0]) is None  # below 3 seeds: none
+    point, low, high = _iqm_interval([1.0, 2.0, 3.0, 10.0])
+    assert low <= point <= high and point == pytest.approx(2.5)
