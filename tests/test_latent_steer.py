@@ -387,3 +387,17 @@ def test_bundle_save_onto_a_directory_leaves_nothing(controller_parts, tmp_path)
     with pytest.raises(IsADirectoryError):
         SteerGenPO(model, latent).save(tmp_path / "taken.zip")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.zip"]
+
+
+def test_zero_rule_is_genpo_zero_exactly_on_float64_observations(bases, tmp_path):
+    """HalfCheetah-like tasks return float64 observations: the controller normalises them before the cast, as
+    VecNormalize did in training, so its zero rule and GenPO-zero give the same actions bit for bit."""
+    from sgpo_sb3.common.normalization import ObservationNormalizer
+
+    model, _ = bases["Hopper-v5"]
+    rng = np.random.default_rng(5)
+    statistics = ObservationNormalizer(rng.normal(size=11), rng.uniform(0.5, 2.0, size=11), 10.0, 1e-8)
+    latent = PPO("MlpPolicy", LatentSteerVecEnv(make_vec_env("Hopper-v5", n_envs=1), model), n_steps=64, batch_size=64)
+    controller = SteerGenPO(model, latent, base_normalization=statistics, latent_mode="zero", device="cpu")
+    obs = rng.normal(size=(256, 11))  # float64
+    np.testing.assert_array_equal(controller.predict(obs)[0], model.predict(statistics(obs), deterministic=True)[0])

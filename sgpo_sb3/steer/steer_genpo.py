@@ -113,7 +113,9 @@ class SteerGenPO:
         return self.base_policy.action_space
 
     def _observation_batch(self, observation: np.ndarray) -> tuple[np.ndarray, bool]:
-        obs = np.asarray(observation, dtype=np.float32)
+        # float64 until normalised, as VecNormalize computes it in training: casting first changes the rounding,
+        # and on chaotic tasks (HalfCheetah) a 1e-8 action difference is another trajectory
+        obs = np.asarray(observation, dtype=np.float64)
         shape = self.observation_space.shape
         if obs.shape == shape:
             return obs[None], False

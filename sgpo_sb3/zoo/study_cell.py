@@ -25,6 +25,7 @@ from sgpo_sb3.zoo.study import RULES, Cell, Study, StudyError, cell_result_path,
 CURVE_POINTS = 50  # learning-curve bins kept in a cell's result file
 TRAINING_RECORD = "training.json"  # in the cell's run folder: written once its training has finished
 EVALUATION_RECORD = "evaluation.json"  # in the cell's run folder: its evaluation, with the protocol it used
+EVALUATION_VERSION = 2  # 2: SteerGenPO normalises float64 observations before the float32 cast (as training did)
 
 
 def final_model(run: Path, env_id: str) -> Path:
@@ -132,7 +133,7 @@ def cached_evaluation(cell: Cell, run: Path, study: Study) -> tuple[dict[str, An
     """``evaluate``, or its record in the run folder when another study already evaluated this run (the run
     folder is keyed by everything that determines it) under the same protocol (episodes, episode seeds)."""
     record_path = run / EVALUATION_RECORD
-    protocol = {"episodes": study.episodes, "eval_seed": study.eval_seed, "eval_at": list(cell.eval_at)}
+    protocol = {"episodes": study.episodes, "eval_seed": study.eval_seed, "eval_at": list(cell.eval_at), "evaluation": EVALUATION_VERSION}
     if record_path.is_file():
         record = json.loads(record_path.read_text())
         if record.get("protocol") == protocol:
