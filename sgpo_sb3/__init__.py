@@ -1,6 +1,7 @@
 """sgpo_sb3: GenPO and SteerGenPO as Stable-Baselines3 plugins."""
 
 from sgpo_sb3.common.flow import AugmentedRolloutBuffer, CoupledFlow, GenPOPolicy
+from sgpo_sb3.common.export import DeployedController, export_genpo
 from sgpo_sb3.common.kl_adaptive import KLAdaptiveLR, kl_adaptive_learning_rate
 from sgpo_sb3.common.normalization import ObservationNormalizer
 from sgpo_sb3.genpo import GenPO
@@ -11,6 +12,7 @@ __version__ = "0.1.0"
 __all__ = [
     "AugmentedRolloutBuffer",
     "CoupledFlow",
+    "DeployedController",
     "GenPO",
     "GenPOPolicy",
     "KLAdaptiveLR",
@@ -18,6 +20,7 @@ __all__ = [
     "LatentWarmStart",
     "ObservationNormalizer",
     "SteerGenPO",
+    "export_genpo",
     "kl_adaptive_learning_rate",
     "load_frozen_genpo",
 ]
