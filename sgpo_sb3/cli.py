@@ -141,6 +141,7 @@ def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Pa
     with _one_thread():
         for rule in LATENT_RULES:
             controller.latent_mode = rule
+            th.manual_seed(seed)  # the random rule's draws, as `sgpo study` evaluates
             results[rule] = run_episodes(lambda obs: controller.predict(obs, deterministic=True)[0], env_id, episodes, seed)
         if ppo_run is not None:
             results["ppo"] = run_episodes(controller_from_run(Path(ppo_run), env_id, "ppo"), env_id, episodes, seed)
@@ -173,7 +174,9 @@ def track(env_id: str, run: Path, command: tuple[float, float, float], episodes:
 
 def pipeline(args: argparse.Namespace) -> dict:
     """Stage 1, stage 2, the SteerGenPO bundle, then the latent-rule evaluation."""
-    common = ["--seed", str(args.seed), "-f", str(args.log_folder), *(["--no-progress"] if args.no_progress else [])]
+    # one torch thread and no periodic evaluation: the same training as a `sgpo study` cell of this seed and budget
+    common = ["--seed", str(args.seed), "-f", str(args.log_folder), "--num-threads", str(args.num_threads), "--eval-freq", "-1"]
+    common += ["--no-progress"] if args.no_progress else []
     base_run = zoo_train("genpo", args.env, [*common, "-n", str(args.n_timesteps)])
     steer_run = steer(args.env, base_run, [*common, "-n", str(args.steer_timesteps)])
     loaded = controller_from_steer_run(steer_run, args.env)
@@ -285,6 +288,7 @@ def build_parser() -> argparse.ArgumentParser:
     pipe.add_argument("--log-folder", type=Path, default=Path("logs"))
     pipe.add_argument("--episodes", type=positive_int, default=10)
     pipe.add_argument("--eval-seed", type=int, default=1000)
+    pipe.add_argument("--num-threads", type=positive_int, default=1, help="torch threads for training (1: as the studies ran)")
     pipe.add_argument("--no-progress", action="store_true")
 
     evaluation = commands.add_parser("eval", help="random / zero / steer latent rules on one frozen generator")
