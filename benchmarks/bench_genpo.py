@@ -11,7 +11,6 @@ import argparse
 import platform
 import time
 
-import numpy as np
 import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
@@ -59,7 +58,8 @@ def main() -> None:
     genpo = GenPO("MlpPolicy", env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), **shared)
 
     print(f"# {args.env}, {args.n_envs} envs (DummyVecEnv), torch threads {args.threads}, {platform.processor() or platform.machine()}")
-    print(f"# networks {args.net}; rollout {shared['n_steps']} x {args.n_envs}, {shared['n_epochs']} epochs, minibatch {shared['batch_size']}; {args.timesteps} timed steps each")
+    print(f"# networks {args.net}; rollout {shared['n_steps']} x {args.n_envs}, {shared['n_epochs']} epochs, minibatch {shared['batch_size']}; "
+          f"{args.timesteps} timed steps each")  # fmt: skip
     ppo_sps = training_throughput(ppo, args.timesteps)
     genpo_sps = training_throughput(genpo, args.timesteps)
     print(f"training env-steps/s   PPO (Gaussian) {ppo_sps:8.0f}   GenPO {genpo_sps:8.0f}   ratio GenPO/PPO {genpo_sps / ppo_sps:.2f}")
@@ -74,7 +74,8 @@ def main() -> None:
         )
 
     obs = env.reset()[0]
-    ppo_ms, genpo_ms = median_latency_ms(lambda o: ppo.predict(o, deterministic=True), obs), median_latency_ms(lambda o: genpo.predict(o, deterministic=True), obs)
+    ppo_ms = median_latency_ms(lambda o: ppo.predict(o, deterministic=True), obs)
+    genpo_ms = median_latency_ms(lambda o: genpo.predict(o, deterministic=True), obs)
     print(f"predict latency (1 obs) PPO {ppo_ms:.3f} ms   GenPO {genpo_ms:.3f} ms   ratio {genpo_ms / ppo_ms:.1f}x")
 
     flow = genpo.policy.flow

@@ -44,7 +44,9 @@ def main() -> None:
         policy_kwargs=dict(net_arch=dict(pi=latent_net, vf=latent_net), activation_fn=th.nn.ELU, log_std_init=float(np.log(0.01))),
     )  # fmt: skip
     batched = LatentSteerVecEnv(make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed), base)
-    per_env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed, wrapper_class=LatentSteerWrapper, wrapper_kwargs=dict(base=base), vec_env_cls=DummyVecEnv)
+    per_env = make_vec_env(
+        args.env, n_envs=args.n_envs, seed=args.seed, wrapper_class=LatentSteerWrapper, wrapper_kwargs=dict(base=base), vec_env_cls=DummyVecEnv
+    )
 
     print(f"# {args.env}, {args.n_envs} envs, networks {args.net}, latent actor {latent_net}, torch threads {args.threads}; {args.timesteps} timed steps each")
     if not args.latency_only:

@@ -69,7 +69,9 @@ def main() -> None:
         resumes_ok += bool(resume)  # it started from a checkpoint and trained until this kill
         rows = monitor_rows(run) if run.is_dir() else {}
         # every row the files had when this attempt started is still there, in place
-        lost_rows += sum(sum(1 for i, line in enumerate(lines) if i >= len(rows.get(name, [])) or rows[name][i] != line) for name, lines in rows_at_start.items())
+        for name, lines in rows_at_start.items():
+            now = rows.get(name, [])
+            lost_rows += sum(1 for i, line in enumerate(lines) if i >= len(now) or now[i] != line)
         reached = resumed_from + logged_steps(rows) - logged_steps(rows_at_start)  # env steps this attempt got to (finished episodes)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

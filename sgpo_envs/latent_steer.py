@@ -90,8 +90,7 @@ class LatentSteerVecEnv(VecEnvWrapper):
     ):
         if unwrap_vec_normalize(venv) is not None:
             raise ValueError(
-                "LatentSteerVecEnv needs raw observations: put VecNormalize outside it, and pass the frozen run's "
-                "statistics as base_normalization"
+                "LatentSteerVecEnv needs raw observations: put VecNormalize outside it, and pass the frozen run's statistics as base_normalization"
             )
         self.steering = LatentSteering(base, latent_penalty, latent_bound, base_normalization, device)
         self.steering.check_env_spaces(venv.observation_space, venv.action_space)

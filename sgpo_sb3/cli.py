@@ -1,14 +1,14 @@
 """The ``sgpo`` command: rl-zoo3 with GenPO and SteerGenPO registered and the project's configs as defaults.
 
-    sgpo train --algo {ppo,genpo} --env ENV [--resume RUN_DIR] [rl-zoo3 train flags]
-    sgpo steer --env ENV --base RUN_DIR [--resume RUN_DIR] [rl-zoo3 train flags]
-    sgpo pipeline [--env ENV (Hopper-v5)] [--seed S] [--n-timesteps N] [--steer-timesteps M] [--log-folder DIR]
-    sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
-    sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (velocity tasks, held command)
-    sgpo study STUDY.yml [--workers N] [--report]   (tasks x methods x seeds x settings, resumable)
-    sgpo export RUN_DIR|MODEL.zip|BUNDLE.zip [--env ENV] --format onnx|torchscript -o FILE
-    sgpo paths --env ENV --run RUN_DIR [--run ...] [--paths NAME ...] [--path-file F] [--episodes K] [-o DIR]
-    sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
+sgpo train --algo {ppo,genpo} --env ENV [--resume RUN_DIR] [rl-zoo3 train flags]
+sgpo steer --env ENV --base RUN_DIR [--resume RUN_DIR] [rl-zoo3 train flags]
+sgpo pipeline [--env ENV (Hopper-v5)] [--seed S] [--n-timesteps N] [--steer-timesteps M] [--log-folder DIR]
+sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
+sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (velocity tasks, held command)
+sgpo study STUDY.yml [--workers N] [--report]   (tasks x methods x seeds x settings, resumable)
+sgpo export RUN_DIR|MODEL.zip|BUNDLE.zip [--env ENV] --format onnx|torchscript -o FILE
+sgpo paths --env ENV --run RUN_DIR [--run ...] [--paths NAME ...] [--path-file F] [--episodes K] [-o DIR]
+sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
 """
 
 import argparse

@@ -2,7 +2,6 @@
 
 import math
 
-import numpy as np
 import pytest
 import torch as th
 
@@ -80,7 +79,7 @@ def test_closed_form_log_prob_matches_autograd_jacobian(env_id, latent_std):
     for _ in range(20):
         condition = th.randn(1, flow.condition_dim, generator=generator, dtype=th.float64)
         augmented = 2.0 * th.randn(1, flow.latent_dim, generator=generator, dtype=th.float64)
-        jacobian = th.autograd.functional.jacobian(lambda a: flow.invert(condition, a[None])[0], augmented[0])
+        jacobian = th.autograd.functional.jacobian(lambda a, c=condition: flow.invert(c, a[None])[0], augmented[0])
         log_det_inverse = th.linalg.slogdet(jacobian).logabsdet
         latent_log_prob = latent_log_density.log_prob(flow.invert(condition, augmented)).sum(-1)
         autograd_log_prob = latent_log_prob + log_det_inverse

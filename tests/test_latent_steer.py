@@ -1,6 +1,5 @@
 """Stage 2: latent-steering wrappers, the SteerGenPO controller and its bundle."""
 
-import copy
 import json
 import zipfile
 

@@ -70,7 +70,7 @@ def test_default_pose_policy_feedback_and_errors():
     env = gym.make(G1, resample_commands=False)
     policy = DefaultPosePolicy(env)
     obs, _ = env.reset(seed=0, options={"command": (0.0, 0.0, 0.0)})
-    for step in range(100):  # G1's published gains alone (a = 0) tip it over its toes
+    for step in range(100):  # noqa: B007  (G1's published gains alone, a = 0, tip it over its toes)
         obs, _, terminated, _, _ = env.step(np.zeros(29))
         if terminated:
             break

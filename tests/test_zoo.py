@@ -60,12 +60,16 @@ def test_config_policy_kwargs_build_models():
     model = GenPO("MlpPolicy", "Ant-v5", policy_kwargs=eval(config["policy_kwargs"]), n_steps=8, batch_size=8)
     assert model.policy.flow.mixing == 0.95 and model.policy.flow.flow_steps == 5
     h1 = load_config("genpo")["sgpo_envs/Velocity-Flat-H1-v0"]
-    model = GenPO("MlpPolicy", "sgpo_envs/Velocity-Flat-H1-v0", policy_kwargs=eval(h1["policy_kwargs"]), compress_batch_size=h1["compress_batch_size"], n_steps=8, batch_size=8)
+    policy_kwargs = eval(h1["policy_kwargs"])
+    model = GenPO(
+        "MlpPolicy", "sgpo_envs/Velocity-Flat-H1-v0", policy_kwargs=policy_kwargs, compress_batch_size=h1["compress_batch_size"], n_steps=8, batch_size=8
+    )
     assert model.policy.flow.latent_std == 0.5 and model.compress_batch_size == 64
 
 
 def test_pipeline_tiny_budget(tmp_path, capsys):
-    assert main(["pipeline", "--env", "Pendulum-v1", "--n-timesteps", "2048", "--steer-timesteps", "2048", "--log-folder", str(tmp_path), "--episodes", "2", "--no-progress"]) == 0
+    budgets = ["--n-timesteps", "2048", "--steer-timesteps", "2048"]
+    assert main(["pipeline", "--env", "Pendulum-v1", *budgets, "--log-folder", str(tmp_path), "--episodes", "2", "--no-progress"]) == 0
     out = capsys.readouterr().out
     assert "random" in out and "zero" in out and "steer" in out
     steer_run = tmp_path / "steergenpo" / "Pendulum-v1_1"
@@ -83,7 +87,8 @@ def test_pipeline_tiny_budget(tmp_path, capsys):
 
 def test_resume_continues_killed_run(tmp_path):
     """Kill a training run after its second checkpoint, resume it in place, keep its logs."""
-    command = [*SGPO, "train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(tmp_path), "-n", "6144", "--save-freq", "1024", "--seed", "0", "--no-progress"]
+    command = [*SGPO, "train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(tmp_path), "-n", "6144", "--save-freq", "1024", "--seed", "0"]
+    command.append("--no-progress")
     run = tmp_path / "genpo" / "Pendulum-v1_1"
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 240

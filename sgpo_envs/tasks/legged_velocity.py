@@ -33,10 +33,11 @@ spec's joint group of that name.
 """
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -402,9 +403,7 @@ class LeggedVelocityEnv(MujocoEnv):
         for k, joints in enumerate(self.joint_groups.values()):
             self.group_membership[joints, k] = 1.0
         # name lookups through data.sensor(name) cost more than the physics step: resolve them once
-        self.sensor_slices = {
-            model.sensor(i).name: slice(model.sensor_adr[i], model.sensor_adr[i] + model.sensor_dim[i]) for i in range(model.nsensor)
-        }
+        self.sensor_slices = {model.sensor(i).name: slice(model.sensor_adr[i], model.sensor_adr[i] + model.sensor_dim[i]) for i in range(model.nsensor)}
         self.contact_addresses = [[self.sensor_slices[name].start for name in foot] for foot in self.robot.foot_contact_sensors]
         self.foot_velocity_addresses = [self.sensor_slices[name].start for name in self.robot.foot_velocity_sensors]  # v_x; v_y next
         self.gyro_slice = self.sensor_slices[self.robot.gyro_sensor]
@@ -566,9 +565,7 @@ class LeggedVelocityEnv(MujocoEnv):
             "base_height": lambda s: rewards.base_height(self._base_height_above_terrain(), self.robot.target_height),
             "gait": lambda s: rewards.gait(s.contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
             "feet_slide": lambda s: rewards.feet_slide(s.contacts, s.foot_speed),
-            "feet_clearance": lambda s: rewards.feet_clearance(
-                self._site_xpos[self.feet_site_ids, 2].tolist(), s.foot_speed, self.robot.foot_clearance
-            ),
+            "feet_clearance": lambda s: rewards.feet_clearance(self._site_xpos[self.feet_site_ids, 2].tolist(), s.foot_speed, self.robot.foot_clearance),
             "feet_air_time": lambda s: rewards.feet_air_time(self.landing_air_time, self.command[:2], self.robot.air_time_threshold),
             "feet_air_time_biped": lambda s: rewards.feet_air_time_biped(
                 self.contact_time, self.air_time, s.contacts, self.command[:2], self.robot.air_time_threshold

@@ -178,9 +178,7 @@ class GenPO(PPO):
             advantages = self.rollout_buffer.advantages
             self.rollout_buffer.advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
 
-        logs: dict[str, list[float]] = {
-            k: [] for k in ("policy_gradient_loss", "value_loss", "entropy_loss", "compression_loss", "kl", "clip_fraction")
-        }
+        logs: dict[str, list[float]] = {k: [] for k in ("policy_gradient_loss", "value_loss", "entropy_loss", "compression_loss", "kl", "clip_fraction")}
         continue_training = True
         for epoch in range(self.n_epochs):
             approx_kl_divs = []

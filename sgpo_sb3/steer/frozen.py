@@ -95,9 +95,7 @@ class LatentSteering:
         check_same_space(self.policy.observation_space, observation_space, "observation")
         check_same_space(self.policy.action_space, action_space, "action")
         if self.normalizer is not None and self.normalizer.mean.shape != observation_space.shape:
-            raise ValueError(
-                f"base_normalization has statistics of shape {self.normalizer.mean.shape}, observations have {observation_space.shape}"
-            )
+            raise ValueError(f"base_normalization has statistics of shape {self.normalizer.mean.shape}, observations have {observation_space.shape}")
 
     def clip_latent(self, z: np.ndarray, expected_shape: tuple[int, ...]) -> np.ndarray:
         """Validate latents of ``expected_shape`` ((2d,) or (n, 2d)) and clip them to the bound: -> (n, 2d)."""

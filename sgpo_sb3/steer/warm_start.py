@@ -65,7 +65,7 @@ class LatentWarmStart(BaseCallback):
         source = latent_env.base_normalization
         normalizer = self.model.get_vec_normalize_env()
         if source is None or normalizer is None:
-            warnings.warn("LatentWarmStart(normalization=True): the base run or stage 2 has no VecNormalize; statistics not carried over")
+            warnings.warn("LatentWarmStart(normalization=True): the base run or stage 2 has no VecNormalize; statistics not carried over", stacklevel=2)
             return
         base = source if isinstance(source, VecNormalize) else load_vecnormalize_statistics(source)
         if normalizer.norm_obs and base.norm_obs:

@@ -75,7 +75,7 @@ def power_above(actions: np.ndarray, dt: float, frequency: float = HIGH_FREQUENC
     return float(spectrum[frequencies > frequency].sum() / total) if total > 0 else 0.0
 
 
-def follow_path(controller: Controller, env_id: str, path: ReferencePath, seed: int, params: PlannerParams = PlannerParams()) -> dict[str, Any]:
+def follow_path(controller: Controller, env_id: str, path: ReferencePath, seed: int, params: PlannerParams | None = None) -> dict[str, Any]:
     """One episode of ``controller`` on ``path`` with the shared planner: metrics and the base trajectory (path frame)."""
     env = velocity_env(env_id, path.time_limit_s)
     task = env.unwrapped
@@ -83,7 +83,7 @@ def follow_path(controller: Controller, env_id: str, path: ReferencePath, seed: 
     _, info = env.reset(seed=seed, options={"command": (0.0, 0.0, 0.0)})
     origin, origin_yaw = np.array(info["base_position"][:2]), float(info["base_yaw"])
     rotation = np.array([[math.cos(origin_yaw), math.sin(origin_yaw)], [-math.sin(origin_yaw), math.cos(origin_yaw)]])
-    planner = PathPlanner(path, task.command_low, task.command_high, params)
+    planner = PathPlanner(path, task.command_low, task.command_high, params or PlannerParams())
     poses, actions, cross_track, heading, fell = [], [], [], [], False
     while True:
         xy, yaw = rotation @ (np.array(info["base_position"][:2]) - origin), float(info["base_yaw"]) - origin_yaw
@@ -179,7 +179,8 @@ def write_path_results(results: dict[str, Any], folder: Path) -> list[Path]:
         for path_name, per_controller in results["results"].items():
             for label, entry in per_controller.items():
                 s = entry["summary"]
-                writer.writerow([path_name, label, s["episodes"], s["completed"], s["falls"], s["repeatability_m"], *[s[m][k] for m in METRICS for k in ("mean", "std")]])
+                figures = [s[m][k] for m in METRICS for k in ("mean", "std")]
+                writer.writerow([path_name, label, s["episodes"], s["completed"], s["falls"], s["repeatability_m"], *figures])
     return [json_path, csv_path, plot_paths(results, unique_path(json_path.with_suffix(".png")))]
 
 
@@ -201,7 +202,7 @@ def plot_paths(results: dict[str, Any], path: Path) -> Path:
             axis = axes[row, column]
             axis.plot(reference[:, 0], reference[:, 1], color="black", linewidth=1.5)
             entry = results["results"][path_name].get(label)
-            for index, episode in enumerate(entry["episodes"] if entry else []):
+            for episode in entry["episodes"] if entry else []:
                 trajectory = np.array(episode["trajectory"])
                 dt = episode["time_s"] / max(len(trajectory) - 1, 1) if dt is None and len(trajectory) > 1 else dt
                 every = max(int(round(MARKER_EVERY_S / dt)), 1) if dt else len(trajectory)
@@ -211,7 +212,8 @@ def plot_paths(results: dict[str, Any], path: Path) -> Path:
                     axis.plot(trajectory[-1, 0], trajectory[-1, 1], "x", color="red", markersize=7)
             if entry:
                 s = entry["summary"]
-                axis.set_title(f"{label} / {path_name}\nxtrack {s['cross_track_mean']['mean']:.2f} m, {s['progress_pct']['mean']:.0f}%, falls {s['falls']}", fontsize=8)
+                figures = f"xtrack {s['cross_track_mean']['mean']:.2f} m, {s['progress_pct']['mean']:.0f}%, falls {s['falls']}"
+                axis.set_title(f"{label} / {path_name}\n{figures}", fontsize=8)
             axis.set_aspect("equal", adjustable="datalim")
             axis.grid(alpha=0.3)
     figure.tight_layout()

@@ -47,7 +47,7 @@ def latest_complete_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
             complete = _complete_zip(path) and (not with_statistics or _complete_pickle(statistics))
         if complete:
             return path, steps
-        warnings.warn(f"skipping checkpoint {path.name} of {run_dir}: written only in part (the run was killed while saving it)")
+        warnings.warn(f"skipping checkpoint {path.name} of {run_dir}: written only in part (the run was killed while saving it)", stacklevel=2)
     return None
 
 

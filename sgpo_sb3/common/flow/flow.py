@@ -130,9 +130,7 @@ class CoupledFlow(nn.Module):
         The bracket depends only on the state and the step, so it is computed once per call for all
         2N velocity evaluations. Returns W_u (h, d) and the step offsets (N, n, h).
         """
-        weight_u, weight_s, weight_t = self.velocity_input.weight.split(
-            [self.action_dim, self.condition_dim, self.time_embed_dim], dim=1
-        )
+        weight_u, weight_s, weight_t = self.velocity_input.weight.split([self.action_dim, self.condition_dim, self.time_embed_dim], dim=1)
         state_part = F.linear(condition, weight_s)  # (n, h)
         time_part = F.linear(self.time_embedding(), weight_t, self.velocity_input.bias)  # (N, h)
         return weight_u, state_part.unsqueeze(0) + time_part.unsqueeze(1)
