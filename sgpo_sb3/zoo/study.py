@@ -443,7 +443,7 @@ def _launch(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) -
     folder = cell.run_folder(runs_folder)
     folder.mkdir(parents=True, exist_ok=True)
     log = folder / "cell.log"
-    command = [sys.executable, "-m", "sgpo_sb3.zoo.study_cell", str(study.path), cell.name, str(runs_folder), str(results_folder)]
+    command = [sys.executable, "-m", "sgpo_sb3.zoo.study_cell", str(study.path), cell.name, str(runs_folder), str(results_folder), cell.key()]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     with log.open("a") as output:
         process = subprocess.Popen(command, stdout=output, stderr=subprocess.STDOUT, env=env)

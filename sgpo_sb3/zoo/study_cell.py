@@ -202,12 +202,14 @@ def write_result(path: Path, result: dict[str, Any]) -> None:
 
 
 def main(argv: list[str]) -> int:
-    study_path, cell_name, runs_folder, results_folder = argv
+    study_path, cell_name, runs_folder, results_folder, *expected_key = argv
     study = load_study(Path(study_path))
     cells = {cell.name: cell for cell in study.cells}
     if cell_name not in cells:
         raise StudyError(f"{study_path} has no cell {cell_name!r}")
     cell = cells[cell_name]
+    if expected_key and cell.key() != expected_key[0]:  # the zoo configs changed since `sgpo study` started
+        raise StudyError(f"{cell_name}: its configuration changed while the study ran (zoo_configs edited?); rerun `sgpo study`")
     path = cell_result_path(Path(results_folder), cell)
     if path.is_file():
         print(f"{cell_name}: already done ({path})")
