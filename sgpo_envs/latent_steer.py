@@ -11,7 +11,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from sgpo_sb3.common.normalization import ObservationNormalizer
-from sgpo_sb3.steer.frozen import BaseSource, LatentSteering
+from sgpo_sb3.steer.frozen import DEFAULT_LATENT_BOUND, DEFAULT_LATENT_PENALTY, BaseSource, LatentSteering
 
 
 def steering_info(info: dict[str, Any], env_reward: float, action: np.ndarray, penalty: float) -> dict[str, Any]:
@@ -42,8 +42,8 @@ class LatentSteerWrapper(gym.Wrapper, RecordConstructorArgs):
         self,
         env: gym.Env,
         base: BaseSource,
-        latent_penalty: float = 0.001,
-        latent_bound: float = 3.0,
+        latent_penalty: float = DEFAULT_LATENT_PENALTY,
+        latent_bound: float = DEFAULT_LATENT_BOUND,
         base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
         device: th.device | str = "auto",
     ):
@@ -83,8 +83,8 @@ class LatentSteerVecEnv(VecEnvWrapper):
         self,
         venv: VecEnv,
         base: BaseSource,
-        latent_penalty: float = 0.001,
-        latent_bound: float = 3.0,
+        latent_penalty: float = DEFAULT_LATENT_PENALTY,
+        latent_bound: float = DEFAULT_LATENT_BOUND,
         base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
         device: th.device | str = "auto",
     ):

@@ -14,6 +14,14 @@ from sgpo_sb3.common.flow.policies import GenPOPolicy
 from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
 
 BaseSource = BaseAlgorithm | GenPOPolicy | str | Path
+DEFAULT_LATENT_PENALTY = 0.001  # lambda_z, the paper's benchmarks (G1: 0.03)
+DEFAULT_LATENT_BOUND = 3.0  # three prior standard deviations (the paper states no bound)
+
+
+def zip_path(path: str | Path) -> Path:
+    """``path``, or ``path.zip`` when only that exists (SB3's convention for saved models)."""
+    path = Path(path)
+    return path.with_suffix(".zip") if not path.is_file() and path.with_suffix(".zip").is_file() else path
 
 
 def load_frozen_genpo(base: BaseSource, device: th.device | str = "auto") -> GenPOPolicy:
@@ -24,9 +32,7 @@ def load_frozen_genpo(base: BaseSource, device: th.device | str = "auto") -> Gen
     if isinstance(base, BaseAlgorithm):
         policy = base.policy
     elif isinstance(base, (str, Path)):
-        path = Path(base)
-        if not path.is_file() and path.with_suffix(".zip").is_file():
-            path = path.with_suffix(".zip")
+        path = zip_path(base)
         if not path.is_file():
             raise FileNotFoundError(f"no saved GenPO model at {base}")
         data, params, _ = load_from_zip_file(path, device=get_device(device))
@@ -75,8 +81,8 @@ class LatentSteering:
     def __init__(
         self,
         base: BaseSource,
-        latent_penalty: float = 0.001,
-        latent_bound: float = 3.0,
+        latent_penalty: float = DEFAULT_LATENT_PENALTY,
+        latent_bound: float = DEFAULT_LATENT_BOUND,
         base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
         device: th.device | str = "auto",
     ):

@@ -17,7 +17,7 @@ from stable_baselines3.common.vec_env import VecNormalize
 from sgpo_sb3.common.flow.policies import GenPOPolicy
 from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
 from sgpo_sb3.steer.bundle import BundleFormatError
-from sgpo_sb3.steer.frozen import BaseSource, LatentSteering, check_same_space
+from sgpo_sb3.steer.frozen import BaseSource, LatentSteering, check_same_space, zip_path
 
 LatentMode = Literal["steer", "zero", "random"]
 LATENT_MODES = ("steer", "zero", "random")
@@ -30,9 +30,10 @@ def _load_latent_policy(latent: BaseAlgorithm | ActorCriticPolicy | str | Path, 
     if isinstance(latent, (str, Path)):
         from stable_baselines3 import PPO
 
-        if not Path(latent).is_file() and not Path(f"{latent}.zip").is_file():
+        path = zip_path(latent)
+        if not path.is_file():
             raise FileNotFoundError(f"no saved latent PPO model at {latent}")
-        latent = PPO.load(latent, device=device)
+        latent = PPO.load(path, device=device)
     policy = latent.policy if isinstance(latent, BaseAlgorithm) else latent
     if not isinstance(policy, ActorCriticPolicy) or not isinstance(policy.action_dist, DiagGaussianDistribution):
         raise TypeError("latent must be a PPO model (or ActorCriticPolicy) with a Gaussian policy and use_sde=False")
@@ -235,9 +236,7 @@ class SteerGenPO:
         """
         from sgpo_sb3.steer.bundle import policy_from_record
 
-        path = Path(path)
-        if not path.is_file() and path.with_suffix(".zip").is_file():
-            path = path.with_suffix(".zip")
+        path = zip_path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no SteerGenPO bundle at {path}")
         device = get_device(device)

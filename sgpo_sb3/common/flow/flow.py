@@ -50,6 +50,12 @@ def sinusoidal_time_features(times: th.Tensor, dim: int) -> th.Tensor:
     return features.float()
 
 
+DEFAULT_FLOW_STEPS = 5  # N
+DEFAULT_MIXING = 0.95  # p
+DEFAULT_TIME_EMBED_DIM = 32
+DEFAULT_HIDDEN = (256, 256)  # the time-embedding MLP, and GenPOPolicy's pi / vf networks
+
+
 class CoupledFlow(nn.Module):
     """The state-conditioned invertible map ``F(s, .)`` of GenPO and its closed-form inverse.
 
@@ -69,10 +75,11 @@ class CoupledFlow(nn.Module):
         action_dim: int,
         condition_dim: int,
         net_arch: list[int],
+        *,
         activation_fn: type[nn.Module] = nn.Mish,
-        flow_steps: int = 5,
-        mixing: float = 0.95,
-        time_embed_dim: int = 32,
+        flow_steps: int = DEFAULT_FLOW_STEPS,
+        mixing: float = DEFAULT_MIXING,
+        time_embed_dim: int = DEFAULT_TIME_EMBED_DIM,
         time_net_arch: list[int] | None = None,
         latent_std: float = 1.0,
     ) -> None:
@@ -91,7 +98,7 @@ class CoupledFlow(nn.Module):
         self.mixing = float(mixing)
         self.time_embed_dim = time_embed_dim
         self.latent_std = float(latent_std)
-        time_net_arch = [256, 256] if time_net_arch is None else list(time_net_arch)
+        time_net_arch = list(DEFAULT_HIDDEN) if time_net_arch is None else list(time_net_arch)
 
         # The N step times are fixed (t_i = i / N): their sinusoidal features are a constant.
         times = th.arange(flow_steps, dtype=th.float64) / flow_steps

@@ -12,7 +12,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Flatten
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sgpo_sb3.common.flow.flow import CoupledFlow
+from sgpo_sb3.common.flow.flow import DEFAULT_FLOW_STEPS, DEFAULT_HIDDEN, DEFAULT_MIXING, DEFAULT_TIME_EMBED_DIM, CoupledFlow
 
 
 def check_finite_observation(obs: PyTorchObs) -> None:
@@ -68,9 +68,9 @@ class GenPOPolicy(ActorCriticPolicy):
         activation_fn: type[nn.Module] = nn.Mish,
         ortho_init: bool = True,
         use_sde: bool = False,
-        flow_steps: int = 5,
-        mixing: float = 0.95,
-        time_embed_dim: int = 32,
+        flow_steps: int = DEFAULT_FLOW_STEPS,
+        mixing: float = DEFAULT_MIXING,
+        time_embed_dim: int = DEFAULT_TIME_EMBED_DIM,
         time_net_arch: list[int] | None = None,
         latent_std: float = 1.0,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
@@ -85,11 +85,11 @@ class GenPOPolicy(ActorCriticPolicy):
         if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
             raise ValueError(f"GenPOPolicy needs a 1-D Box action space, got {action_space}")
         if net_arch is None:
-            net_arch = dict(pi=[256, 256], vf=[256, 256])
+            net_arch = dict(pi=list(DEFAULT_HIDDEN), vf=list(DEFAULT_HIDDEN))
         self.flow_steps = flow_steps
         self.mixing = mixing
         self.time_embed_dim = time_embed_dim
-        self.time_net_arch = [256, 256] if time_net_arch is None else list(time_net_arch)
+        self.time_net_arch = list(DEFAULT_HIDDEN) if time_net_arch is None else list(time_net_arch)
         self.latent_std = latent_std
         super().__init__(
             observation_space,
@@ -129,12 +129,12 @@ class GenPOPolicy(ActorCriticPolicy):
             action_dim,
             self.features_dim,
             list(arch.get("pi", [])),
-            self.activation_fn,
-            self.flow_steps,
-            self.mixing,
-            self.time_embed_dim,
-            self.time_net_arch,
-            self.latent_std,
+            activation_fn=self.activation_fn,
+            flow_steps=self.flow_steps,
+            mixing=self.mixing,
+            time_embed_dim=self.time_embed_dim,
+            time_net_arch=self.time_net_arch,
+            latent_std=self.latent_std,
         )
         self.value_net = nn.Sequential(*create_mlp(self.features_dim, 1, list(arch.get("vf", [])), self.activation_fn))
         if self.ortho_init:
