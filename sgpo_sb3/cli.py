@@ -25,10 +25,11 @@ from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import controller_from_steer_run, latent_wrapper_with, wrappers_with_base
 from sgpo_sb3.zoo.velocity import format_tracking, track_command, write_tracking
 
-# The README's main job: a MuJoCo task whose two stages and evaluation fit in about 4 minutes on 2 cores.
+# The README's main job: one cell of studies/paper_tables.yml (Hopper-v5, GenPO 100k + stage 2 100k env steps,
+# one torch thread), a case where steering beat the zero latent on every seed of the study; about 6 minutes.
 DEFAULT_ENV = "Hopper-v5"
-DEFAULT_STAGE1_TIMESTEPS = 150_000
-DEFAULT_STAGE2_TIMESTEPS = 50_000
+DEFAULT_STAGE1_TIMESTEPS = 100_000
+DEFAULT_STAGE2_TIMESTEPS = 100_000
 LATENT_RULES = ("random", "zero", "steer")
 
 
