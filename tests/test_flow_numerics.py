@@ -1,6 +1,6 @@
 """Numerics of the coupled flow: invertibility, exact likelihood, factorised velocity."""
 
-import math
+import copy
 
 import pytest
 import torch as th
@@ -35,15 +35,14 @@ def policies(dtype):
 @pytest.mark.parametrize("dtype,tol", [(th.float32, 1e-5), (th.float64, 1e-11)])
 def test_inverse_of_forward_is_identity(dtype, tol, trained_pendulum, trained_cheetah):
     generator = th.Generator().manual_seed(0)
-    for policy in policies(dtype) + [trained_pendulum.policy, trained_cheetah.policy]:
-        policy = policy.to(dtype)
+    for policy in policies(dtype) + [copy.deepcopy(trained_pendulum.policy), copy.deepcopy(trained_cheetah.policy)]:
+        policy = policy.to(dtype)  # copies: the session fixtures stay float32
         obs_dim = policy.observation_space.shape[0]
         obs = th.randn(4000, obs_dim, generator=generator, dtype=dtype)
         z = th.randn(4000, policy.latent_dim, generator=generator, dtype=dtype)
         with th.no_grad():
             recovered = policy.invert(obs, policy.generate(obs, z))
         assert (recovered - z).abs().max().item() < tol
-        policy.to(th.float32)
 
 
 def rough_cheetah_batch(seed: int, scale: float, n: int):
@@ -88,11 +87,6 @@ def test_closed_form_log_prob_matches_autograd_jacobian(env_id, latent_std):
         assert abs(log_det_inverse.item() + flow.log_det_jacobian) < 1e-9
 
 
-def test_log_det_is_2dNlogp():
-    flow = CoupledFlow(3, 4, [8], flow_steps=7, mixing=0.9)
-    assert math.isclose(flow.log_det_jacobian, 2 * 3 * 7 * math.log(0.9))
-
-
 @pytest.mark.parametrize("roughness,latent_std", [(0.0, 1.0), (1.0, 1.0), (1.5, 1.0), (1.0, 0.4)])
 def test_density_integrates_to_one_for_d1(roughness, latent_std):
     """For d = 1, integrate exp(log pi(a~ | s)) over a 2-D grid that covers the samples."""
@@ -113,20 +107,9 @@ def test_density_integrates_to_one_for_d1(roughness, latent_std):
         assert abs(density.sum().item() * cell - 1.0) < 0.01
 
 
-def test_forward_log_prob_equals_evaluate_actions(trained_cheetah):
-    policy = trained_cheetah.policy
-    obs = th.randn(2000, policy.observation_space.shape[0])
-    with th.no_grad():
-        actions, values, log_prob = policy(obs)
-        values_eval, log_prob_eval, entropy = policy.evaluate_actions(obs, actions)
-    assert log_prob.shape == (2000,) and actions.shape == (2000, policy.latent_dim)
-    assert entropy is None
-    assert th.allclose(values, values_eval)
-    assert (log_prob - log_prob_eval).abs().max().item() < 1e-3
-
-
 def test_first_ppo_ratio_is_one(trained_cheetah):
-    """Collect a rollout; at the first minibatch exp(new - old log-prob) is 1 up to round-off."""
+    """Collect a rollout; at the first minibatch exp(new - old log-prob) is 1 up to round-off: the rollout's
+    log-prob (from the latent) equals evaluate_actions' (through the inverse)."""
     model = trained_cheetah
     model.policy.set_training_mode(False)
     from stable_baselines3.common.callbacks import CallbackList
@@ -136,6 +119,8 @@ def test_first_ppo_ratio_is_one(trained_cheetah):
     model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=model.n_steps)
     data = next(model.rollout_buffer.get(model.batch_size))
     with th.no_grad():
-        _, log_prob, _ = model.policy.evaluate_actions(data.observations, data.actions)
+        values, log_prob, entropy = model.policy.evaluate_actions(data.observations, data.actions)
+    assert entropy is None and log_prob.shape == (model.batch_size,) and data.actions.shape[-1] == model.policy.latent_dim
+    assert th.allclose(values.flatten(), data.old_values, atol=1e-5)
     ratio = th.exp(log_prob - data.old_log_prob)
     assert (ratio - 1).abs().max().item() < 1e-4

@@ -158,7 +158,8 @@ def test_g1_layout_and_conventions():
     assert unwrapped.frame_skip == 5 and math.isclose(unwrapped.dt, 0.02)
     assert isinstance(unwrapped.model, mujoco.MjModel) and isinstance(unwrapped.data, mujoco.MjData)
     assert env.spec.max_episode_steps == 1000  # 20 s
-    assert len(G1_REWARD_COEFFICIENTS) == 19
+    env.reset(seed=0)
+    assert set(unwrapped.reward_terms(np.zeros(29))) == set(G1_REWARD_COEFFICIENTS)  # every weighted term is computed
 
 
 @pytest.mark.parametrize("env_id", TASKS)

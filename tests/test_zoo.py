@@ -57,14 +57,15 @@ def test_ppo_baseline_matches_genpo_budget_and_sizes():
 
 def test_config_policy_kwargs_build_models():
     config = load_config("genpo")["Ant-v5"]
-    model = GenPO("MlpPolicy", "Ant-v5", policy_kwargs=eval(config["policy_kwargs"]), n_steps=8, batch_size=8)
-    assert model.policy.flow.mixing == 0.95 and model.policy.flow.flow_steps == 5
+    kwargs = eval(config["policy_kwargs"])
+    model = GenPO("MlpPolicy", "Ant-v5", policy_kwargs=kwargs, n_steps=8, batch_size=8)
+    assert model.policy.flow.mixing == kwargs["mixing"] and model.policy.flow.flow_steps == kwargs["flow_steps"]
     h1 = load_config("genpo")["sgpo_envs/Velocity-Flat-H1-v0"]
     policy_kwargs = eval(h1["policy_kwargs"])
     model = GenPO(
         "MlpPolicy", "sgpo_envs/Velocity-Flat-H1-v0", policy_kwargs=policy_kwargs, compress_batch_size=h1["compress_batch_size"], n_steps=8, batch_size=8
     )
-    assert model.policy.flow.latent_std == 0.5 and model.compress_batch_size == 64
+    assert model.policy.flow.latent_std == policy_kwargs["latent_std"] and model.compress_batch_size == h1["compress_batch_size"]
 
 
 def test_pipeline_tiny_budget(tmp_path, capsys):
@@ -156,7 +157,11 @@ def test_clear_errors(tmp_path, capsys, monkeypatch):
     assert main(["steer", "--env", "Pendulum-v1", "--base", str(tmp_path / "empty_run"), "-f", str(tmp_path)]) == 2
     assert "holds no model" in capsys.readouterr().err
     assert main(["train", "--algo", "genpo", "--env", "Pendulum-v1", "--resume", str(tmp_path / "empty_run"), "-f", str(tmp_path)]) == 2
-    assert "checkpoint" in capsys.readouterr().err
+    assert "cannot resume" in capsys.readouterr().err  # not inside <log>/genpo/: refused
+    unfinished = tmp_path / "logs" / "genpo" / "Pendulum-v1_1"
+    (unfinished / "Pendulum-v1").mkdir(parents=True)
+    assert main(["train", "--algo", "genpo", "--env", "Pendulum-v1", "--resume", str(unfinished), "-f", str(tmp_path / "logs")]) == 2
+    assert "no complete" in capsys.readouterr().err
     bad = tmp_path / "configs"
     bad.mkdir()
     for algo in ALGORITHMS:
