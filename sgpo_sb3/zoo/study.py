@@ -51,6 +51,7 @@ WRAPPER_SETTINGS = ("latent_penalty", "latent_bound")  # arguments of the latent
 POLICY_SETTING = "policy_kwargs."  # prefix: one entry of policy_kwargs, e.g. policy_kwargs.latent_std
 LATENT_INIT_STD = "latent_init_std"  # stage 2's initial latent std: policy_kwargs log_std_init = ln(std)
 WARM_START = "warm_start"  # true: stage 2 starts from the frozen GenPO (the sgpo_sb3.LatentWarmStart callback)
+WARM_START_CALLBACK = "sgpo_sb3.LatentWarmStart"
 
 
 class StudyError(ValueError):
@@ -292,10 +293,10 @@ def split_settings(cell: Cell) -> tuple[dict[str, Any], dict[str, Any], dict[str
     """(hyper-parameters, policy_kwargs entries, latent wrapper arguments) of the cell's settings."""
     hyperparams, policy_kwargs, wrapper = {}, {}, {}
     for key, value in cell.settings:
-        if key == WARM_START:
-            if value:
-                callbacks = env_config(cell.method, cell.task).get("callback") or []
-                hyperparams["callback"] = [*(callbacks if isinstance(callbacks, list) else [callbacks]), "sgpo_sb3.LatentWarmStart"]
+        if key == WARM_START:  # the callback added to (or taken out of) the config's callback list
+            callbacks = env_config(cell.method, cell.task).get("callback") or []
+            callbacks = [c for c in (callbacks if isinstance(callbacks, list) else [callbacks]) if c != WARM_START_CALLBACK]
+            hyperparams["callback"] = [*callbacks, WARM_START_CALLBACK] if value else callbacks
         elif key == LATENT_INIT_STD:
             policy_kwargs["log_std_init"] = math.log(value)
         elif key in WRAPPER_SETTINGS:
