@@ -268,7 +268,7 @@ def plot_latent_rules(summary: dict[str, Any], cells: list[dict[str, Any]], path
                 seeds = [c["eval"][rule]["mean"] for c in cells if c["method"] == "steergenpo" and c["task"] == task and method_label(c, "steer") == variant]
                 axis.scatter([position] * len(seeds), seeds, color="black", s=8, zorder=3)
         axis.set_xticks(np.arange(len(variants)))
-        axis.set_xticklabels([v.replace("SteerGenPO ", "").replace(" ", "\n", 1) for v in variants], fontsize=7)
+        axis.set_xticklabels([v.replace("SteerGenPO ", "").replace(" ", "\n", 1).replace(", ", "\n") for v in variants], fontsize=7)
         axis.set_title(task)
         axis.set_ylabel("evaluation return (bars: mean over seeds, dots: seeds)")
         axis.legend(fontsize=7)
