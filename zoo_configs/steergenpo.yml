@@ -52,10 +52,15 @@ Ant-v5:  # table column "Ant"
   ent_coef: 0.003
   vf_coef: 1.0
   max_grad_norm: 1.0
-  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"  # std 1.0: see below
+  # CPU adaptations (studies latent_std and stage2_recipe, docs/results): initial latent std 1.0 (the prior's
+  # own scale; the table's 0.01 stays at the zero latent with the KL-adaptive rate at its floor) and stage 2
+  # started from the frozen GenPO (LatentWarmStart: its critic and statistics, mu = 0). With 100k stage-2 steps
+  # on 100k-step bases that pair beat the zero latent on 6 of 6 Hopper/HalfCheetah seeds, each by 174 or more.
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
+    - sgpo_sb3.LatentWarmStart
 
 Humanoid-v5:  # table column "Humanoid"
   n_envs: 8
@@ -100,10 +105,15 @@ HalfCheetah-v5:  # not in the paper; the Ant column
   ent_coef: 0.003
   vf_coef: 1.0
   max_grad_norm: 1.0
-  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"  # std 1.0: see below
+  # CPU adaptations (studies latent_std and stage2_recipe, docs/results): initial latent std 1.0 (the prior's
+  # own scale; the table's 0.01 stays at the zero latent with the KL-adaptive rate at its floor) and stage 2
+  # started from the frozen GenPO (LatentWarmStart: its critic and statistics, mu = 0). With 100k stage-2 steps
+  # on 100k-step bases that pair beat the zero latent on 6 of 6 Hopper/HalfCheetah seeds, each by 174 or more.
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
+    - sgpo_sb3.LatentWarmStart
 
 Hopper-v5:  # not in the paper; the Ant column
   n_envs: 8
@@ -124,10 +134,15 @@ Hopper-v5:  # not in the paper; the Ant column
   ent_coef: 0.003
   vf_coef: 1.0
   max_grad_norm: 1.0
-  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"  # std 1.0: see below
+  # CPU adaptations (studies latent_std and stage2_recipe, docs/results): initial latent std 1.0 (the prior's
+  # own scale; the table's 0.01 stays at the zero latent with the KL-adaptive rate at its floor) and stage 2
+  # started from the frozen GenPO (LatentWarmStart: its critic and statistics, mu = 0). With 100k stage-2 steps
+  # on 100k-step bases that pair beat the zero latent on 6 of 6 Hopper/HalfCheetah seeds, each by 174 or more.
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
+    - sgpo_sb3.LatentWarmStart
 
 Walker2d-v5:  # not in the paper; the Ant column
   n_envs: 8
@@ -148,10 +163,15 @@ Walker2d-v5:  # not in the paper; the Ant column
   ent_coef: 0.003
   vf_coef: 1.0
   max_grad_norm: 1.0
-  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"  # std 1.0: see below
+  # CPU adaptations (studies latent_std and stage2_recipe, docs/results): initial latent std 1.0 (the prior's
+  # own scale; the table's 0.01 stays at the zero latent with the KL-adaptive rate at its floor) and stage 2
+  # started from the frozen GenPO (LatentWarmStart: its critic and statistics, mu = 0). With 100k stage-2 steps
+  # on 100k-step bases that pair beat the zero latent on 6 of 6 Hopper/HalfCheetah seeds, each by 174 or more.
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
+    - sgpo_sb3.LatentWarmStart
 
 sgpo_envs/Velocity-Flat-G1-v0:  # paper table "Agent and training hyperparameters", Stage 2 (G1)
   n_envs: 8
