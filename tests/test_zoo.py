@@ -301,3 +301,28 @@ def test_bad_params_are_refused_before_a_run_folder_exists(tmp_path, capsys, par
     assert main(["train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(tmp_path / "logs"), "-params", param]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "logs").exists()
+
+
+def test_statistics_the_project_reads_are_npz_never_the_pickle(checkpointed_run, tmp_path):
+    """Steering a run reads its npz statistics: a payload in the run's vecnormalize.pkl never runs."""
+    import shutil
+
+    from sgpo_sb3.zoo.runs import run_vecnormalize
+
+    logs = tmp_path / "logs"
+    run = logs / "genpo" / checkpointed_run.name
+    shutil.copytree(checkpointed_run, run)
+    sentinel = tmp_path / "code_ran"
+
+    class Payload:
+        def __reduce__(self):
+            return (open, (str(sentinel), "w"))
+
+    for pickled in run.rglob("*vecnormalize*.pkl"):
+        assert pickled.with_suffix(".npz").is_file()  # written beside every pickle
+        pickled.write_bytes(pickle.dumps(Payload()))
+    assert run_vecnormalize(run, "HalfCheetah-v5", run / "HalfCheetah-v5.zip").suffix == ".npz"
+    flags = ["-f", str(logs), "-n", "256", "--no-progress", "--eval-freq", "-1", "-params", "n_envs:1", "n_steps:256", "batch_size:64"]
+    assert main(["steer", "--env", "HalfCheetah-v5", "--base", str(run), *flags]) == 0
+    assert main(["eval", "--env", "HalfCheetah-v5", "--run", str(logs / "steergenpo" / "HalfCheetah-v5_1"), "--episodes", "1"]) == 0
+    assert not sentinel.exists()

@@ -14,6 +14,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from sgpo_sb3.common.normalization import NormalizerStatistics, statistics_npz
 from sgpo_sb3.zoo.runs import checkpoint_manifest, checkpoint_vecnormalize, latest_complete_checkpoint, write_manifest
 
 # Keys that rl-zoo3 consumes itself instead of passing them to the algorithm.
@@ -67,7 +68,8 @@ class AtomicCheckpointCallback(CheckpointCallback):
         normalizer = self.model.get_vec_normalize_env()
         if self.save_vecnormalize and normalizer is not None:
             statistics_path = Path(self._checkpoint_path("vecnormalize_", extension="pkl"))
-            written.append(_write_atomically(statistics_path, pickle.dumps(normalizer)))
+            written.append(_write_atomically(statistics_path, pickle.dumps(normalizer)))  # SB3's format, for rl-zoo3's tools
+            written.append(NormalizerStatistics.of(normalizer).save(statistics_npz(statistics_path)))  # what sgpo reads
         write_manifest(checkpoint_manifest(Path(self.save_path), self.num_timesteps), written)
         if self.verbose >= 2:
             print(f"Saved checkpoint {model_path}")
@@ -143,11 +145,14 @@ class SgpoExperimentManager(ExperimentManager):
         if self._resume_from is None:
             return super()._maybe_normalize(env, eval_env)
         statistics = checkpoint_vecnormalize(Path(self.save_path), self._resume_from[1])
-        if not statistics.is_file():
-            if self.normalize:
-                raise FileNotFoundError(f"cannot resume: the checkpoint's VecNormalize statistics {statistics} are missing")
+        if statistics_npz(statistics).is_file():  # read without unpickling
+            env = NormalizerStatistics.load(statistics_npz(statistics)).restore(env)
+        elif statistics.is_file():  # a checkpoint written before sgpo wrote npz statistics (trusted: unpickled)
+            env = VecNormalize.load(str(statistics), env)
+        elif self.normalize:
+            raise FileNotFoundError(f"cannot resume: the checkpoint's VecNormalize statistics {statistics} are missing")
+        else:
             return env
-        env = VecNormalize.load(str(statistics), env)
         if eval_env:
             env.training = False
             env.norm_reward = False
@@ -167,6 +172,11 @@ class SgpoExperimentManager(ExperimentManager):
             for index in range(n_envs):
                 env.env_method("set_wrapper_attr", "t_start", now - last_monitor_time(Path(self.save_path) / f"{index}.monitor.csv"), indices=[index])
         return env
+
+    def save_trained_model(self, model: BaseAlgorithm) -> None:
+        super().save_trained_model(model)
+        if self.normalize:  # beside rl-zoo3's vecnormalize.pkl: the statistics sgpo reads, without pickle
+            NormalizerStatistics.of(model.get_vec_normalize_env()).save(Path(self.params_path) / "vecnormalize.npz")
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         if self._resume_from is None:

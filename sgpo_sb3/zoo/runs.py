@@ -120,10 +120,14 @@ def run_model(run_dir: Path, env_id: str) -> Path:
 
 
 def run_vecnormalize(run_dir: Path, env_id: str, model_path: Path) -> Path | None:
-    """The VecNormalize statistics that belong to ``model_path`` in the run, or None if the run has none."""
+    """The VecNormalize statistics that belong to ``model_path`` in the run: the ``.npz`` sgpo writes (read without
+    pickle), else SB3's ``.pkl`` (runs from before sgpo wrote npz), or None if the run has none."""
     match = CHECKPOINT_PATTERN.search(model_path.name)
-    candidate = checkpoint_vecnormalize(run_dir, int(match.group(1))) if match else Path(run_dir) / env_name(env_id) / "vecnormalize.pkl"
-    return candidate if candidate.is_file() else None
+    pickled = checkpoint_vecnormalize(run_dir, int(match.group(1))) if match else Path(run_dir) / env_name(env_id) / "vecnormalize.pkl"
+    for candidate in (pickled.with_suffix(".npz"), pickled):
+        if candidate.is_file():
+            return candidate
+    return None
 
 
 def latest_run(log_folder: Path, algo: str, env_id: str) -> Path | None:
