@@ -46,8 +46,7 @@ def test_paths_writes_metrics_and_figure_without_overwriting(tiny_run, short_pat
         (["--paths", "circle"], "unknown path"),
         (["--env", "sgpo_envs/Velocity-Flat-G1-v0"], "another env"),
         (["--env", "Pendulum-v1"], "not a velocity task"),
-        (["--episodes", "0"], "episodes"),
-    ],
+    ],  # episode counts below 1: test_zoo.test_episode_counts_below_one_are_refused
 )
 def test_paths_bad_input_is_refused(tiny_run, tmp_path, capsys, extra, message):
     command = ["paths", "--env", H1, "--run", str(tiny_run), "-o", str(tmp_path / "out"), *extra]
