@@ -54,7 +54,7 @@ Ant-v5:  # table column "Ant"
   max_grad_norm: 1.0
   policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"  # std 1.0: see below
   # CPU adaptations (studies latent_std and stage2_recipe, docs/results): initial latent std 1.0 (the prior's
-  # own scale; the table's 0.01 stays at the zero latent with the KL-adaptive rate at its floor) and stage 2
+  # own scale; the table's 0.01 stays at the zero latent on Hopper, its KL-adaptive rate falling ~8x) and stage 2
   # started from the frozen GenPO (LatentWarmStart: its critic and statistics, mu = 0). With 100k stage-2 steps
   # on 100k-step bases that pair beat the zero latent on 6 of 6 Hopper/HalfCheetah seeds, each by 174 or more.
   callback:
@@ -107,7 +107,7 @@ HalfCheetah-v5:  # not in the paper; the Ant column
   max_grad_norm: 1.0
   policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"  # std 1.0: see below
   # CPU adaptations (studies latent_std and stage2_recipe, docs/results): initial latent std 1.0 (the prior's
-  # own scale; the table's 0.01 stays at the zero latent with the KL-adaptive rate at its floor) and stage 2
+  # own scale; the table's 0.01 stays at the zero latent on Hopper, its KL-adaptive rate falling ~8x) and stage 2
   # started from the frozen GenPO (LatentWarmStart: its critic and statistics, mu = 0). With 100k stage-2 steps
   # on 100k-step bases that pair beat the zero latent on 6 of 6 Hopper/HalfCheetah seeds, each by 174 or more.
   callback:
@@ -136,7 +136,7 @@ Hopper-v5:  # not in the paper; the Ant column
   max_grad_norm: 1.0
   policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"  # std 1.0: see below
   # CPU adaptations (studies latent_std and stage2_recipe, docs/results): initial latent std 1.0 (the prior's
-  # own scale; the table's 0.01 stays at the zero latent with the KL-adaptive rate at its floor) and stage 2
+  # own scale; the table's 0.01 stays at the zero latent on Hopper, its KL-adaptive rate falling ~8x) and stage 2
   # started from the frozen GenPO (LatentWarmStart: its critic and statistics, mu = 0). With 100k stage-2 steps
   # on 100k-step bases that pair beat the zero latent on 6 of 6 Hopper/HalfCheetah seeds, each by 174 or more.
   callback:
@@ -165,7 +165,7 @@ Walker2d-v5:  # not in the paper; the Ant column
   max_grad_norm: 1.0
   policy_kwargs: "dict(net_arch=dict(pi=[400, 200, 100], vf=[400, 200, 100]), activation_fn=nn.ELU, log_std_init=0.0)"  # std 1.0: see below
   # CPU adaptations (studies latent_std and stage2_recipe, docs/results): initial latent std 1.0 (the prior's
-  # own scale; the table's 0.01 stays at the zero latent with the KL-adaptive rate at its floor) and stage 2
+  # own scale; the table's 0.01 stays at the zero latent on Hopper, its KL-adaptive rate falling ~8x) and stage 2
   # started from the frozen GenPO (LatentWarmStart: its critic and statistics, mu = 0). With 100k stage-2 steps
   # on 100k-step bases that pair beat the zero latent on 6 of 6 Hopper/HalfCheetah seeds, each by 174 or more.
   callback:
