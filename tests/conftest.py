@@ -1,3 +1,5 @@
+import pickle
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -37,3 +39,17 @@ def trained_cheetah() -> GenPO:
     model = make_genpo("HalfCheetah-v5", seed=2)
     model.learn(512)
     return model
+
+
+class Payload:
+    """A pickle that creates ``sentinel`` when it is unpickled (a stand-in for arbitrary code)."""
+
+    def __init__(self, sentinel):
+        self.sentinel = str(sentinel)
+
+    def __reduce__(self):
+        return (open, (self.sentinel, "w"))
+
+
+def payload(sentinel) -> bytes:
+    return pickle.dumps(Payload(sentinel))

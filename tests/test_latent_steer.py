@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 from sgpo_envs import LatentSteerVecEnv, LatentSteerWrapper
 from sgpo_sb3 import SteerGenPO
 
-from conftest import make_genpo
+from conftest import make_genpo, payload
 
 
 @pytest.fixture(scope="module")
@@ -282,16 +282,6 @@ def test_steergenpo_refuses_statistics_of_another_shape(bases):
         SteerGenPO(model, latent, latent_normalization=wrong, device="cpu")
 
 
-class Payload:
-    """A pickle that creates a file when it is unpickled (a stand-in for arbitrary code)."""
-
-    def __init__(self, sentinel):
-        self.sentinel = str(sentinel)
-
-    def __reduce__(self):
-        return (open, (self.sentinel, "w"))
-
-
 def rewrite_bundle(source, target, replace: dict, drop=()):
     with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w") as new:
         for name in old.namelist():
@@ -306,12 +296,10 @@ def rewrite_bundle(source, target, replace: dict, drop=()):
     "member", ["sgpo_bundle.json", "base_policy.safetensors", "latent_policy.safetensors", "base_normalization.npz", "latent_normalization.npz"]
 )
 def test_a_payload_in_any_bundle_member_is_refused_without_running(controller_parts, tmp_path, member):
-    import pickle
-
     model, base_statistics, latent, latent_env = controller_parts
     SteerGenPO(model, latent, base_normalization=base_statistics, latent_normalization=latent_env).save(tmp_path / "good.zip")
     sentinel = tmp_path / "code_ran"
-    rewrite_bundle(tmp_path / "good.zip", tmp_path / "evil.zip", {member: pickle.dumps(Payload(sentinel))})
+    rewrite_bundle(tmp_path / "good.zip", tmp_path / "evil.zip", {member: payload(sentinel)})
     with pytest.raises(ValueError, match=member.split(".")[0] if member != "sgpo_bundle.json" else "bundle"):
         SteerGenPO.load(tmp_path / "evil.zip", device="cpu")
     assert not sentinel.exists()
@@ -334,8 +322,6 @@ def version_one_bundle(controller: SteerGenPO, path, base_member: bytes | None =
 
 
 def test_version_one_bundles_load_only_through_the_trusted_path(controller_parts, tmp_path):
-    import pickle
-
     model, _, latent, _ = controller_parts
     controller = SteerGenPO(model, latent, device="cpu")
     version_one_bundle(controller, tmp_path / "v1.zip")
@@ -347,7 +333,7 @@ def test_version_one_bundles_load_only_through_the_trusted_path(controller_parts
     restored.save(tmp_path / "v2.zip")  # re-saved: version 2, loads without pickles
     np.testing.assert_array_equal(SteerGenPO.load(tmp_path / "v2.zip").predict(obs)[0], controller.predict(obs)[0])
     sentinel = tmp_path / "code_ran"
-    version_one_bundle(controller, tmp_path / "evil_v1.zip", pickle.dumps(Payload(sentinel)))
+    version_one_bundle(controller, tmp_path / "evil_v1.zip", payload(sentinel))
     with pytest.raises(ValueError, match="version-1"):
         SteerGenPO.load(tmp_path / "evil_v1.zip")
     assert not sentinel.exists()

@@ -23,6 +23,8 @@ from sgpo_sb3.zoo.configs import ALGORITHMS, config_path, load_config
 from sgpo_sb3.zoo.experiment import check_hyperparameter_keys
 from sgpo_sb3.zoo.runs import latest_complete_checkpoint
 
+from conftest import payload
+
 PAPER_ENVS = {"Ant-v5", "Humanoid-v5", "HalfCheetah-v5", "Hopper-v5", "Pendulum-v1"}
 SGPO = [sys.executable, "-m", "sgpo_sb3.cli"]
 
@@ -270,13 +272,9 @@ def test_checkpoint_completeness_never_unpickles(checkpointed_run, tmp_path):
     shutil.copytree(checkpointed_run, run)
     sentinel = tmp_path / "code_ran"
 
-    class Payload:
-        def __reduce__(self):
-            return (open, (str(sentinel), "w"))
-
     for manifest in run.glob("*.manifest.json"):
         manifest.unlink()
-    (run / "rl_model_vecnormalize_2048_steps.pkl").write_bytes(pickle.dumps(Payload()))
+    (run / "rl_model_vecnormalize_2048_steps.pkl").write_bytes(payload(sentinel))
     assert latest_complete_checkpoint(run) == (run / "rl_model_2048_steps.zip", 2048)  # a well-formed pickle, not run
     assert not sentinel.exists()
 
@@ -314,13 +312,9 @@ def test_statistics_the_project_reads_are_npz_never_the_pickle(checkpointed_run,
     shutil.copytree(checkpointed_run, run)
     sentinel = tmp_path / "code_ran"
 
-    class Payload:
-        def __reduce__(self):
-            return (open, (str(sentinel), "w"))
-
     for pickled in run.rglob("*vecnormalize*.pkl"):
         assert pickled.with_suffix(".npz").is_file()  # written beside every pickle
-        pickled.write_bytes(pickle.dumps(Payload()))
+        pickled.write_bytes(payload(sentinel))
     assert run_vecnormalize(run, "HalfCheetah-v5", run / "HalfCheetah-v5.zip").suffix == ".npz"
     flags = ["-f", str(logs), "-n", "256", "--no-progress", "--eval-freq", "-1", "-params", "n_envs:1", "n_steps:256", "batch_size:64"]
     assert main(["steer", "--env", "HalfCheetah-v5", "--base", str(run), *flags]) == 0
