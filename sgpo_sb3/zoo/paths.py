@@ -75,9 +75,11 @@ def power_above(actions: np.ndarray, dt: float, frequency: float = HIGH_FREQUENC
     return float(spectrum[frequencies > frequency].sum() / total) if total > 0 else 0.0
 
 
-def follow_path(controller: Controller, env_id: str, path: ReferencePath, seed: int, params: PlannerParams | None = None) -> dict[str, Any]:
-    """One episode of ``controller`` on ``path`` with the shared planner: metrics and the base trajectory (path frame)."""
-    env = velocity_env(env_id, path.time_limit_s)
+def follow_path(controller: Controller, env: gym.Env, path: ReferencePath, seed: int, params: PlannerParams | None = None) -> dict[str, Any]:
+    """One episode of ``controller`` on ``path`` with the shared planner: metrics and the base trajectory (path frame).
+
+    :param env: the velocity task made by ``velocity_env`` for this path's time limit
+    """
     task = env.unwrapped
     th.manual_seed(seed)
     _, info = env.reset(seed=seed, options={"command": (0.0, 0.0, 0.0)})
@@ -99,7 +101,6 @@ def follow_path(controller: Controller, env_id: str, path: ReferencePath, seed: 
         if terminated or truncated:
             fell = bool(terminated)
             break
-    env.close()
     actions = np.array(actions)
     jumps = np.sum(np.diff(actions, axis=0) ** 2, axis=1) if len(actions) > 1 else np.zeros(1)
     return {
@@ -144,9 +145,11 @@ def path_study(controllers: dict[str, Controller], env_id: str, paths: dict[str,
     th.set_num_threads(1)
     try:
         for path_name, path in paths.items():
+            env = velocity_env(env_id, path.time_limit_s)  # one env per path: every episode resets it with its seed
             for label, controller in controllers.items():
-                runs = [follow_path(controller, env_id, path, seed + i, params) for i in range(episodes)]
+                runs = [follow_path(controller, env, path, seed + i, params) for i in range(episodes)]
                 results["results"].setdefault(path_name, {})[label] = {"summary": summarize_episodes(runs), "episodes": runs}
+            env.close()
     finally:
         th.set_num_threads(threads)
     return results
