@@ -5,6 +5,7 @@ import importlib.util
 import math
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 import os
 import subprocess
 import sys
@@ -21,12 +22,13 @@ import sgpo_envs  # noqa: F401
 from sgpo_envs import DefaultPosePolicy
 from sgpo_sb3.zoo.velocity import track_command
 from sgpo_envs.tasks import rewards
+from sgpo_envs.tasks.rewards import RewardTerm
 from sgpo_envs.tasks.franka_lift import LIFT_REWARD_COEFFICIENTS, MINIMAL_HEIGHT, FrankaLiftEnv
 from sgpo_envs.tasks.terrain import HeightScanner, RoughTerrain, add_height_field
 from sgpo_envs.tasks.legged_velocity import (
-    G1_REWARD_COEFFICIENTS,
-    ISAAC_LAB_H1_COEFFICIENTS,
-    ISAAC_LAB_QUADRUPED_COEFFICIENTS,
+    G1_REWARDS,
+    ISAAC_LAB_H1_REWARDS,
+    ISAAC_LAB_QUADRUPED_REWARDS,
     LeggedVelocityEnv,
     _contiguous,
     h1_flat_spec,
@@ -99,9 +101,10 @@ def test_spot_uses_isaac_lab_velocity_terms_and_air_time():
     env = gym.make(SPOT).unwrapped
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(12))
-    assert set(info["reward_terms"]) == set(ISAAC_LAB_QUADRUPED_COEFFICIENTS)
-    assert rewards.feet_air_time(np.array([0.0, 0.7, 0.0, 0.2]), np.array([0.5, 0.0])) == pytest.approx(0.2 - 0.3)
-    assert rewards.feet_air_time(np.array([0.0, 0.7, 0.0, 0.2]), np.array([0.05, 0.0])) == 0.0
+    assert set(info["reward_terms"]) == set(ISAAC_LAB_QUADRUPED_REWARDS)
+    landing = [0.0, 0.7, 0.0, 0.2]
+    assert rewards.feet_air_time(state(landing_air_time=landing, command=np.array([0.5, 0.0, 0.0])), threshold=0.5) == pytest.approx(0.2 - 0.3)
+    assert rewards.feet_air_time(state(landing_air_time=landing, command=np.array([0.05, 0.0, 0.5])), threshold=0.5) == 0.0
     env.last_contacts = [False] * 4  # all feet were in the air for 0.3 s; those in contact now have landed
     env.air_time, env.contact_time = [0.3] * 4, [0.1] * 4
     contacts = np.array(env._foot_contacts())
@@ -113,8 +116,14 @@ def test_spot_uses_isaac_lab_velocity_terms_and_air_time():
 
 
 def test_specs_that_the_task_cannot_serve_are_rejected():
-    with pytest.raises(ValueError, match="no reward term named \\['feet_air_tim'\\]"):  # a typo in a coefficient table
-        LeggedVelocityEnv(robot=replace(h1_flat_spec(), reward_coefficients={"feet_air_tim": 1.0}))
+    with pytest.raises(ValueError, match="names joint group 'ankle'"):  # a typo in a term's group
+        LeggedVelocityEnv(robot=replace(h1_flat_spec(), rewards={"dof_pos_limits_ankles": RewardTerm(rewards.dof_pos_limits, -1.0, {"group": "ankle"})}))
+    with pytest.raises(ValueError, match="feet_air_time_biped: parameters"):  # a parameter the term does not take
+        RewardTerm(rewards.feet_air_time_biped, 1.0, {"treshold": 0.4})
+    with pytest.raises(ValueError, match="feet_clearance: parameters"):  # one it needs, missing
+        RewardTerm(rewards.feet_clearance, 1.0, {"target": 0.1})
+    with pytest.raises(ValueError, match="weight must be finite"):
+        RewardTerm(rewards.alive, float("nan"))
     assert _contiguous(np.array([7, 8, 9]), "qpos") == slice(7, 10)
     with pytest.raises(ValueError, match="contiguous and in actuator order in qvel"):
         _contiguous(np.array([6, 8, 7]), "qvel")
@@ -124,7 +133,7 @@ def test_h1_uses_isaac_lab_h1_terms():
     env = gym.make(H1, resample_commands=False).unwrapped
     env.reset(seed=0, options={"command": (0.5, 0.0, 0.0)})
     _, _, _, _, info = env.step(np.zeros(19))
-    assert set(info["reward_terms"]) == set(ISAAC_LAB_H1_COEFFICIENTS)
+    assert set(info["reward_terms"]) == set(ISAAC_LAB_H1_REWARDS)
     with pytest.raises(ValueError, match="outside the ranges"):
         env.set_command(0.5, 0.1, 0.0)  # Isaac Lab's H1 commands have v_y = 0
     # joint groups by name: hip yaw/roll (not pitch), ankles, torso
@@ -159,7 +168,7 @@ def test_g1_layout_and_conventions():
     assert isinstance(unwrapped.model, mujoco.MjModel) and isinstance(unwrapped.data, mujoco.MjData)
     assert env.spec.max_episode_steps == 1000  # 20 s
     env.reset(seed=0)
-    assert set(unwrapped.reward_terms(np.zeros(29))) == set(G1_REWARD_COEFFICIENTS)  # every weighted term is computed
+    assert set(unwrapped.reward_terms(np.zeros(29))) == set(G1_REWARDS)  # every weighted term is computed
 
 
 @pytest.mark.parametrize("env_id", TASKS)
@@ -203,7 +212,7 @@ def test_g1_commands_and_info():
         _, _, _, _, info = env.step(np.zeros(29))
     np.testing.assert_allclose(info["command"], [0.5, 0.0, 0.2])
     assert info["base_position"].shape == (3,) and np.isfinite(info["base_yaw"])
-    assert set(info["reward_terms"]) == set(G1_REWARD_COEFFICIENTS)
+    assert set(info["reward_terms"]) == set(G1_REWARDS)
     env.elapsed = 100.0  # well past the resampling period: held commands stay
     env.step(np.zeros(29))
     np.testing.assert_allclose(env.command, [0.5, 0.0, 0.2])
@@ -230,34 +239,54 @@ def test_g1_tracking_reward_rises_when_base_moves_with_command():
     assert terms["with"] > 0.9 > terms["still"] > terms["against"]
 
 
+def state(**fields) -> SimpleNamespace:
+    """A stand-in for one step's StepState holding just the fields a term reads."""
+    return SimpleNamespace(**fields)
+
+
 def test_reward_terms_match_their_formulas():
-    assert rewards.track_lin_vel_xy(np.array([1.0, 0.0]), np.array([0.5, 0.5])) == pytest.approx(math.exp(-0.5 / 0.25))
-    assert rewards.track_ang_vel_z(1.0, 0.0) == pytest.approx(math.exp(-4.0))
-    assert rewards.squared_norm(np.array([3.0, 4.0])) == 25.0
+    moving = np.array([1.0, 0.0, 1.0])
+    assert rewards.track_lin_vel_xy(state(command=moving, velocity=[0.5, 0.5, 9.0]), sigma=0.5) == pytest.approx(math.exp(-0.5 / 0.25))
+    assert rewards.track_lin_vel_xy_yaw_frame(state(command=moving, yaw_frame_velocity=(0.5, 0.5)), sigma=1.0) == pytest.approx(math.exp(-0.5))
+    assert rewards.track_ang_vel_z(state(command=moving, gyro=[9.0, 9.0, 0.0]), sigma=0.5) == pytest.approx(math.exp(-4.0))
+    assert rewards.track_ang_vel_z_world(state(command=moving, world_yaw_rate=0.5), sigma=0.5) == pytest.approx(math.exp(-1.0))
+    assert rewards.termination(state(terminated=True)) == 1.0 and rewards.alive(state()) == 1.0
+    assert rewards.base_linear_velocity(state(velocity=[9.0, 9.0, 2.0])) == 4.0
+    assert rewards.base_angular_velocity(state(gyro=[3.0, 4.0, 9.0])) == 25.0
+    assert rewards.action_rate(state(action=np.array([1.0, 2.0]), last_action=np.array([0.0, 4.0]))) == 5.0
+    assert rewards.joint_vel(state(joint_velocity=np.array([3.0, 4.0]))) == 25.0
+    assert rewards.flat_orientation(state(rotation=[9.0] * 6 + [0.3, 0.4, 9.0])) == pytest.approx(0.25)
     groups = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])  # joint 2 in both groups
     np.testing.assert_allclose(rewards.l1_deviation(np.array([1.0, -2.0, 0.25]), np.array([0.5, 0.0, 0.0]), groups), [0.75, 2.25])
     violation = rewards.dof_pos_limit_violation(np.array([1.5, -2.0, 0.0]), np.array([-1.0, -1.0, -1.0]), np.array([1.0, 1.0, 1.0]))
     np.testing.assert_allclose(violation, [0.5, 1.0, 0.0])
-    assert rewards.energy(np.array([2.0, -3.0]), np.array([-1.0, 0.5])) == 3.5
-    assert rewards.base_height(0.7, 0.78) == pytest.approx(0.0064)
+    limits = state(limit_violation=violation, group_limit_violation={"ankles": 0.5})
+    assert rewards.dof_pos_limits(limits) == 1.5 and rewards.dof_pos_limits(limits, group="ankles") == 0.5
+    assert rewards.joint_deviation(state(group_deviation={"arms": 0.75}), group="arms") == 0.75
+    assert rewards.energy(state(actuator_force=np.array([2.0, -3.0]), joint_velocity=np.array([-1.0, 0.5]))) == 3.5
+    assert rewards.base_height(state(base_height=0.7), target=0.78) == pytest.approx(0.0064)
     np.testing.assert_allclose(rewards.gait_phases(0.8, np.array([0.0, 0.5])), [0.8, 0.3])
     # stance when phi < 0.55: foot 0 in swing (0.8), foot 1 in stance (0.3)
-    phases = np.array([0.8, 0.3])
-    assert rewards.gait(np.array([0.0, 1.0]), phases, np.array([0.5, 0.0, 0.0])) == 2.0
-    assert rewards.gait(np.array([1.0, 1.0]), phases, np.array([0.5, 0.0, 0.0])) == 1.0
-    assert rewards.gait(np.array([0.0, 1.0]), phases, np.array([0.05, 0.0, 0.0])) == 0.0  # no command
-    velocity = np.array([[0.3, 0.4], [1.0, 0.0]])
-    np.testing.assert_allclose(rewards.planar_speed(velocity), [0.5, 1.0])
-    assert rewards.feet_slide(np.array([1.0, 0.0]), rewards.planar_speed(velocity)) == pytest.approx(0.5)
+    phases, walk = [0.8, 0.3], np.array([0.5, 0.0, 0.0])
+    assert rewards.gait(state(contacts=[False, True], foot_phases=phases, command=walk), stance_fraction=0.55) == 2.0
+    assert rewards.gait(state(contacts=[True, True], foot_phases=phases, command=walk), stance_fraction=0.55) == 1.0
+    assert rewards.gait(state(contacts=[False, True], foot_phases=phases, command=walk * 0.1), stance_fraction=0.55) == 0.0  # no command
+    speed = rewards.planar_speed(np.array([[0.3, 0.4], [1.0, 0.0]]))
+    np.testing.assert_allclose(speed, [0.5, 1.0])
+    assert rewards.feet_slide(state(contacts=[True, False], foot_speed=speed)) == pytest.approx(0.5)
     expected = math.exp(-((0.05 - 0.1) ** 2 * math.tanh(1.0) + (0.1 - 0.1) ** 2 * math.tanh(2.0)) / 0.05)
-    assert rewards.feet_clearance(np.array([0.05, 0.1]), rewards.planar_speed(velocity)) == pytest.approx(expected)
-    assert rewards.undesired_contacts(np.array([0.5, 1.5, 20.0])) == 2.0
+    assert rewards.feet_clearance(state(foot_height=[0.05, 0.1], foot_speed=speed), target=0.1, scale=0.05) == pytest.approx(expected)
+    assert rewards.feet_clearance(state(foot_height=[0.0, 0.0], foot_speed=[0.0, 0.0]), target=0.1, scale=0.05) == 1.0  # still feet: full
+    assert rewards.undesired_contacts(state(undesired_contact_forces=np.array([0.5, 1.5, 20.0])), threshold=1.0) == 2.0
+
     # biped air time: single stance only, the smaller in-mode time, capped at the threshold
-    command = np.array([0.5, 0.0])
-    assert rewards.feet_air_time_biped(np.array([0.3, 0.0]), np.array([0.0, 0.2]), np.array([1, 0]), command) == pytest.approx(0.2)
-    assert rewards.feet_air_time_biped(np.array([0.9, 0.0]), np.array([0.0, 0.7]), np.array([1, 0]), command, 0.6) == 0.6
-    assert rewards.feet_air_time_biped(np.array([0.3, 0.3]), np.array([0.0, 0.0]), np.array([1, 1]), command) == 0.0
-    assert rewards.feet_air_time_biped(np.array([0.3, 0.0]), np.array([0.0, 0.2]), np.array([1, 0]), command * 0.1) == 0.0
+    def biped(contact_time, air_time, contacts, command=walk, threshold=0.4):
+        return rewards.feet_air_time_biped(state(contact_time=contact_time, air_time=air_time, contacts=contacts, command=command), threshold=threshold)
+
+    assert biped([0.3, 0.0], [0.0, 0.2], [1, 0]) == pytest.approx(0.2)
+    assert biped([0.9, 0.0], [0.0, 0.7], [1, 0], threshold=0.6) == 0.6
+    assert biped([0.3, 0.3], [0.0, 0.0], [1, 1]) == 0.0
+    assert biped([0.3, 0.0], [0.0, 0.2], [1, 0], command=walk * 0.1) == 0.0
 
 
 def test_g1_weighted_terms_use_paper_coefficients_and_dt():
@@ -267,7 +296,7 @@ def test_g1_weighted_terms_use_paper_coefficients_and_dt():
     _, reward, _, _, info = env.step(action)
     raw = env.reward_terms(action)  # same state; action_rate now compares with the stored action
     for name in ("track_lin_vel_xy", "alive", "flat_orientation", "base_height", "energy"):
-        assert info["reward_terms"][name] == pytest.approx(G1_REWARD_COEFFICIENTS[name] * raw[name] * 0.02)
+        assert info["reward_terms"][name] == pytest.approx(G1_REWARDS[name].weight * raw[name] * 0.02)
     assert info["reward_terms"]["action_rate"] == pytest.approx(-0.01 * 0.29 * 0.02)
 
 

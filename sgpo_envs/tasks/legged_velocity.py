@@ -25,15 +25,14 @@ Isaac Lab's own base-velocity and gyro sensors; otherwise the layout follows Isa
 Rough tasks: the base height for the fall check is measured above the terrain under the base, and an
 episode is truncated (``info["out_of_terrain"]``, not a failure) when the base leaves the height field.
 
-Reward: the weighted sum of the robot's terms (G1: the paper's 19 terms, table "Reward terms,
-formulae, and coefficients"; H1: Isaac Lab's H1 flat terms; quadrupeds: Isaac Lab's velocity-task
-terms), each scaled by the policy step dt as Isaac Lab does; ``info["reward_terms"]`` holds every
-weighted term. Terms named ``joint_deviation_<group>`` and ``dof_pos_limits_<group>`` act on the
-spec's joint group of that name.
+Reward: the weighted sum of the robot's terms, each one record (function, weight, params) in its spec's
+``rewards`` (G1: the paper's 19 terms, table "Reward terms, formulae, and coefficients"; H1: Isaac Lab's H1
+flat terms; quadrupeds: Isaac Lab's velocity-task terms), each scaled by the policy step dt as Isaac Lab
+does; ``info["reward_terms"]`` holds every weighted term. A term with a ``group`` parameter acts on the
+spec's joint group of that name. To change a task's reward, ``replace`` its spec's ``rewards``.
 """
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -45,62 +44,64 @@ from gymnasium import spaces
 from gymnasium.envs.mujoco import MujocoEnv
 
 from sgpo_envs.tasks import rewards
+from sgpo_envs.tasks.rewards import RewardTerm
 from sgpo_envs.tasks.actions import checked_action
 from sgpo_envs.tasks.assets import PLAYGROUND_LOCOMOTION, asset_file, playground_humanoid_scene
 from sgpo_envs.tasks.terrain import HeightScanner, RoughTerrain, add_height_field
 
-# The paper's table: term -> coefficient (G1).
-G1_REWARD_COEFFICIENTS = {
-    "track_lin_vel_xy": 1.0,
-    "track_ang_vel_z": 0.5,
-    "alive": 0.15,
-    "base_linear_velocity": -2.0,
-    "base_angular_velocity": -0.05,
-    "joint_vel": -0.001,
-    "joint_acc": -2.5e-7,
-    "action_rate": -0.01,
-    "dof_pos_limits": -5.0,
-    "energy": -2e-5,
-    "joint_deviation_arms": -0.1,
-    "joint_deviation_waists": -1.0,
-    "joint_deviation_legs": -1.0,
-    "flat_orientation": -5.0,
-    "base_height": -10.0,
-    "gait": 0.5,
-    "feet_slide": -0.2,
-    "feet_clearance": 1.0,
-    "undesired_contacts": -1.0,
+# One record per term: (function, weight, params). The paper's table "Reward terms, formulae, and coefficients" (G1).
+G1_REWARDS = {
+    "track_lin_vel_xy": RewardTerm(rewards.track_lin_vel_xy, 1.0, {"sigma": 0.5}),
+    "track_ang_vel_z": RewardTerm(rewards.track_ang_vel_z, 0.5, {"sigma": 0.5}),
+    "alive": RewardTerm(rewards.alive, 0.15),
+    "base_linear_velocity": RewardTerm(rewards.base_linear_velocity, -2.0),
+    "base_angular_velocity": RewardTerm(rewards.base_angular_velocity, -0.05),
+    "joint_vel": RewardTerm(rewards.joint_vel, -0.001),
+    "joint_acc": RewardTerm(rewards.joint_acc, -2.5e-7),
+    "action_rate": RewardTerm(rewards.action_rate, -0.01),
+    "dof_pos_limits": RewardTerm(rewards.dof_pos_limits, -5.0),
+    "energy": RewardTerm(rewards.energy, -2e-5),
+    "joint_deviation_arms": RewardTerm(rewards.joint_deviation, -0.1, {"group": "arms"}),
+    "joint_deviation_waists": RewardTerm(rewards.joint_deviation, -1.0, {"group": "waists"}),
+    "joint_deviation_legs": RewardTerm(rewards.joint_deviation, -1.0, {"group": "legs"}),
+    "flat_orientation": RewardTerm(rewards.flat_orientation, -5.0),
+    "base_height": RewardTerm(rewards.base_height, -10.0, {"target": 0.78}),
+    "gait": RewardTerm(rewards.gait, 0.5, {"stance_fraction": 0.55}),
+    "feet_slide": RewardTerm(rewards.feet_slide, -0.2),
+    "feet_clearance": RewardTerm(rewards.feet_clearance, 1.0, {"target": 0.1, "scale": 0.05}),
+    "undesired_contacts": RewardTerm(rewards.undesired_contacts, -1.0, {"threshold": 1.0}),
 }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class LeggedSpec:
-    """Everything robot-specific of a legged velocity task, in one place per robot."""
+    """Everything robot-specific of a legged velocity task, in one place per robot.
+
+    The defaults are MuJoCo Playground's timing (sim 0.004 s, control 0.02 s) and its joystick tasks' gait
+    frequency and command period.
+    """
 
     name: str
     scene: Path
     keyframe: str  # default pose (joint targets at a = 0)
-    physics_dt: float
-    frame_skip: int
+    physics_dt: float = 0.004
+    frame_skip: int = 5
     action_scale: float
-    action_bound: float
+    action_bound: float = 2.0
     base_body: str
     feet_sites: tuple[str, ...]
     foot_contact_sensors: tuple[tuple[str, ...], ...]  # per foot: touch sensors, any one found = contact
     foot_velocity_sensors: tuple[str, ...]
-    gyro_sensor: str
-    local_velocity_sensor: str
-    joint_groups: dict[str, tuple[str, ...]]  # group -> substrings of joint names
-    undesired_contact_geoms: tuple[str, ...] | None  # None: every colliding robot geom except the feet
-    target_height: float
-    foot_clearance: float
-    gait_frequency: float  # Hz
+    gyro_sensor: str = "gyro"
+    local_velocity_sensor: str = "local_linvel"
+    joint_groups: dict[str, tuple[str, ...]] = field(default_factory=dict)  # group -> substrings of joint names
+    undesired_contact_geoms: tuple[str, ...] | None = None  # None: every colliding robot geom except the feet
+    gait_frequency: float = 1.25  # Hz
     gait_offsets: tuple[float, ...]
     command_ranges: tuple[tuple[float, float], ...]  # (v_x, v_y, w_z)
-    command_resample_s: float
+    command_resample_s: float = 10.0
     termination_height: float
-    reward_coefficients: dict[str, float] = field(default_factory=dict)
-    air_time_threshold: float = 0.5  # s, of feet_air_time (quadrupeds) and feet_air_time_biped
+    rewards: dict[str, RewardTerm]  # term name -> record
     terrain: RoughTerrain | None = None  # generated onto the scene's floor; None keeps the scene's own floor
     height_scan: bool = False  # Isaac Lab's rough-task height scan in the observation
     # DefaultPosePolicy's feedback gains K towards the default pose, per joint-name substring (others 0)
@@ -112,18 +113,14 @@ def g1_flat_spec() -> LeggedSpec:
 
     Sources: the scene's "knees_bent" keyframe and position actuators (kp 75 hips/knees/waist and
     shoulders, 20 ankle pitch, 2 ankle roll and wrists; joint damping from the model); MuJoCo
-    Playground's G1 joystick task for the timing (sim 0.004 s, control 0.02 s), command ranges and
-    gait frequency; Isaac Lab's action scale 0.5; the paper for target height 0.78, clearance 0.1
-    and the reward coefficients.
+    Playground's G1 joystick task for the timing, command ranges and gait frequency; Isaac Lab's action
+    scale 0.5; the paper for the reward terms (G1_REWARDS: target height 0.78, clearance 0.1).
     """
     return LeggedSpec(
         name="G1",
         scene=playground_humanoid_scene("g1", "scene_mjx_feetonly_flat_terrain.xml"),
         keyframe="knees_bent",
-        physics_dt=0.004,
-        frame_skip=5,
         action_scale=0.5,
-        action_bound=2.0,
         base_body="pelvis",
         feet_sites=("left_foot", "right_foot"),
         foot_contact_sensors=(("left_foot_floor_found",), ("right_foot_floor_found",)),
@@ -132,14 +129,10 @@ def g1_flat_spec() -> LeggedSpec:
         local_velocity_sensor="local_linvel_pelvis",
         joint_groups={"legs": ("hip", "knee", "ankle"), "waists": ("waist",), "arms": ("shoulder", "elbow", "wrist")},
         undesired_contact_geoms=("left_thigh", "left_shin", "right_thigh", "right_shin", "left_hand_collision", "right_hand_collision"),
-        target_height=0.78,
-        foot_clearance=0.1,
-        gait_frequency=1.25,
         gait_offsets=(0.0, 0.5),
         command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
-        command_resample_s=10.0,
         termination_height=0.4,
-        reward_coefficients=dict(G1_REWARD_COEFFICIENTS),
+        rewards=dict(G1_REWARDS),
         # this project's: the gains above do not hold the default pose on a = 0; these raise hips/knees to
         # kp x 3, ankles x 11, waist x 2 (10 of 10 seeded episodes stand 20 s; hips/knees x 4 fall in 2 of 10)
         default_pose_gains={"hip": 4.0, "knee": 4.0, "ankle": 20.0, "waist": 2.0},
@@ -148,20 +141,20 @@ def g1_flat_spec() -> LeggedSpec:
 
 # Isaac Lab's H1 flat velocity task (H1Rewards with the H1RoughEnvCfg and H1FlatEnvCfg overrides):
 # undesired contacts, v_z and torque penalties off; air time weight 1.0 with threshold 0.6 s.
-ISAAC_LAB_H1_COEFFICIENTS = {
-    "termination": -200.0,
-    "track_lin_vel_xy_yaw_frame": 1.0,
-    "track_ang_vel_z_world": 1.0,
-    "base_angular_velocity": -0.05,
-    "joint_acc": -1.25e-7,
-    "action_rate": -0.005,
-    "feet_air_time_biped": 1.0,
-    "feet_slide": -0.25,
-    "dof_pos_limits_ankles": -1.0,
-    "joint_deviation_hips": -0.2,
-    "joint_deviation_arms": -0.2,
-    "joint_deviation_torso": -0.1,
-    "flat_orientation": -1.0,
+ISAAC_LAB_H1_REWARDS = {
+    "termination": RewardTerm(rewards.termination, -200.0),
+    "track_lin_vel_xy_yaw_frame": RewardTerm(rewards.track_lin_vel_xy_yaw_frame, 1.0, {"sigma": 0.5}),
+    "track_ang_vel_z_world": RewardTerm(rewards.track_ang_vel_z_world, 1.0, {"sigma": 0.5}),
+    "base_angular_velocity": RewardTerm(rewards.base_angular_velocity, -0.05),
+    "joint_acc": RewardTerm(rewards.joint_acc, -1.25e-7),
+    "action_rate": RewardTerm(rewards.action_rate, -0.005),
+    "feet_air_time_biped": RewardTerm(rewards.feet_air_time_biped, 1.0, {"threshold": 0.6}),
+    "feet_slide": RewardTerm(rewards.feet_slide, -0.25),
+    "dof_pos_limits_ankles": RewardTerm(rewards.dof_pos_limits, -1.0, {"group": "ankles"}),
+    "joint_deviation_hips": RewardTerm(rewards.joint_deviation, -0.2, {"group": "hips"}),
+    "joint_deviation_arms": RewardTerm(rewards.joint_deviation, -0.2, {"group": "arms"}),
+    "joint_deviation_torso": RewardTerm(rewards.joint_deviation, -0.1, {"group": "torso"}),
+    "flat_orientation": RewardTerm(rewards.flat_orientation, -1.0),
 }
 
 
@@ -169,10 +162,9 @@ def h1_flat_spec() -> LeggedSpec:
     """Unitree H1 (19 joints), MuJoCo Menagerie model as MuJoCo Playground's feet-only flat scene.
 
     Sources: the scene's "home" keyframe and position actuators (kp 800 legs, 400 torso and arms) and
-    timestep 0.004 s; Isaac Lab's H1 flat task for the reward terms (ISAAC_LAB_H1_COEFFICIENTS, the
-    paper benchmarks H1 on Isaac Lab), their joint groups and the command ranges (v_x in [0, 1],
-    v_y = 0, w_z in [-1, 1]); H1's standing base height 0.98 from the keyframe; everything else
-    (timing, action scale 0.5, gait phase) as for G1.
+    timestep 0.004 s; Isaac Lab's H1 flat task for the reward terms (ISAAC_LAB_H1_REWARDS, the paper
+    benchmarks H1 on Isaac Lab), their joint groups and the command ranges (v_x in [0, 1], v_y = 0,
+    w_z in [-1, 1]); everything else (timing, action scale 0.5, gait phase) as for G1.
     """
     return replace(
         g1_flat_spec(),
@@ -187,29 +179,11 @@ def h1_flat_spec() -> LeggedSpec:
         local_velocity_sensor="local_linvel",
         joint_groups={"hips": ("hip_yaw", "hip_roll"), "arms": ("shoulder", "elbow"), "torso": ("torso",), "ankles": ("ankle",)},
         undesired_contact_geoms=("head", "torso", "hip", "left_shoulder", "right_shoulder"),
-        target_height=0.98,
         command_ranges=((0.0, 1.0), (0.0, 0.0), (-1.0, 1.0)),
         termination_height=0.5,
-        reward_coefficients=dict(ISAAC_LAB_H1_COEFFICIENTS),
+        rewards=dict(ISAAC_LAB_H1_REWARDS),
         default_pose_gains={},  # kp 800 legs hold the pose on a = 0
-        air_time_threshold=0.6,
     )
-
-
-# Isaac Lab's locomotion velocity terms (LocomotionVelocityRoughEnvCfg with the flat-terrain overrides of
-# its ANYmal-D flat task: flat_orientation -5.0, feet_air_time 0.25; dof_pos_limits weight 0 left out).
-ISAAC_LAB_QUADRUPED_COEFFICIENTS = {
-    "track_lin_vel_xy": 1.0,
-    "track_ang_vel_z": 0.5,
-    "base_linear_velocity": -2.0,
-    "base_angular_velocity": -0.05,
-    "joint_torques": -1e-5,
-    "joint_acc": -2.5e-7,
-    "action_rate": -0.01,
-    "feet_air_time": 0.25,
-    "undesired_contacts": -1.0,
-    "flat_orientation": -5.0,
-}
 
 
 def h1_rough_spec() -> LeggedSpec:
@@ -218,11 +192,26 @@ def h1_rough_spec() -> LeggedSpec:
     return replace(
         h1_flat_spec(),
         name="H1-rough",
-        reward_coefficients={**ISAAC_LAB_H1_COEFFICIENTS, "feet_air_time_biped": 0.25},
-        air_time_threshold=0.4,
+        rewards={**ISAAC_LAB_H1_REWARDS, "feet_air_time_biped": RewardTerm(rewards.feet_air_time_biped, 0.25, {"threshold": 0.4})},
         terrain=RoughTerrain(noise_range=(0.02, 0.10), noise_step=0.02),
         height_scan=True,
     )
+
+
+# Isaac Lab's locomotion velocity terms (LocomotionVelocityRoughEnvCfg with the flat-terrain overrides of
+# its ANYmal-D flat task: flat_orientation -5.0, feet_air_time 0.25; dof_pos_limits weight 0 left out).
+ISAAC_LAB_QUADRUPED_REWARDS = {
+    "track_lin_vel_xy": RewardTerm(rewards.track_lin_vel_xy, 1.0, {"sigma": 0.5}),
+    "track_ang_vel_z": RewardTerm(rewards.track_ang_vel_z, 0.5, {"sigma": 0.5}),
+    "base_linear_velocity": RewardTerm(rewards.base_linear_velocity, -2.0),
+    "base_angular_velocity": RewardTerm(rewards.base_angular_velocity, -0.05),
+    "joint_torques": RewardTerm(rewards.joint_torques, -1e-5),
+    "joint_acc": RewardTerm(rewards.joint_acc, -2.5e-7),
+    "action_rate": RewardTerm(rewards.action_rate, -0.01),
+    "feet_air_time": RewardTerm(rewards.feet_air_time, 0.25, {"threshold": 0.5}),
+    "undesired_contacts": RewardTerm(rewards.undesired_contacts, -1.0, {"threshold": 1.0}),
+    "flat_orientation": RewardTerm(rewards.flat_orientation, -5.0),
+}
 
 
 def spot_flat_spec() -> LeggedSpec:
@@ -230,47 +219,31 @@ def spot_flat_spec() -> LeggedSpec:
 
     Sources: MuJoCo Menagerie's model in MuJoCo Playground's flat scene ("home" keyframe, position
     actuators kp 400, timestep 0.004 s); Isaac Lab's Spot action scale 0.2; Isaac Lab's ANYmal-D
-    flat velocity rewards (ISAAC_LAB_QUADRUPED_COEFFICIENTS) and command ranges (+/-1 m/s, +/-1 rad/s);
+    flat velocity rewards (ISAAC_LAB_QUADRUPED_REWARDS) and command ranges (+/-1 m/s, +/-1 rad/s);
     undesired contacts on every robot geom but the feet; trot phase offsets for the phase observation.
     """
     return LeggedSpec(
         name="Spot",
         scene=asset_file("envpool_assets_mujoco_large", f"{PLAYGROUND_LOCOMOTION}/spot/xmls/scene_mjx_flat_terrain.xml"),
         keyframe="home",
-        physics_dt=0.004,
-        frame_skip=5,
         action_scale=0.2,
-        action_bound=2.0,
         base_body="body",
         feet_sites=("FL", "FR", "HL", "HR"),
         foot_contact_sensors=(("FL_floor_found",), ("FR_floor_found",), ("HL_floor_found",), ("HR_floor_found",)),
         foot_velocity_sensors=("FL_global_linvel", "FR_global_linvel", "HL_global_linvel", "HR_global_linvel"),
-        gyro_sensor="gyro",
-        local_velocity_sensor="local_linvel",
-        joint_groups={},
-        undesired_contact_geoms=None,
-        target_height=0.44,
-        foot_clearance=0.1,
-        gait_frequency=1.25,
         gait_offsets=(0.0, 0.5, 0.5, 0.0),
         command_ranges=((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0)),
-        command_resample_s=10.0,
         termination_height=0.2,
-        reward_coefficients=dict(ISAAC_LAB_QUADRUPED_COEFFICIENTS),
+        rewards=dict(ISAAC_LAB_QUADRUPED_REWARDS),
     )
 
 
 # Isaac Lab's Go2 rough velocity task (UnitreeGo2RoughEnvCfg): the base terms with its overrides; it turns
 # undesired contacts and flat orientation off (Go1's feet-only model has no other colliding geoms anyway).
-ISAAC_LAB_GO2_ROUGH_COEFFICIENTS = {
-    "track_lin_vel_xy": 1.5,
-    "track_ang_vel_z": 0.75,
-    "base_linear_velocity": -2.0,
-    "base_angular_velocity": -0.05,
-    "joint_torques": -2e-4,
-    "joint_acc": -2.5e-7,
-    "action_rate": -0.01,
-    "feet_air_time": 0.01,
+ISAAC_LAB_GO2_ROUGH_REWARDS = {
+    name: replace(term, weight={"track_lin_vel_xy": 1.5, "track_ang_vel_z": 0.75, "joint_torques": -2e-4, "feet_air_time": 0.01}.get(name, term.weight))
+    for name, term in ISAAC_LAB_QUADRUPED_REWARDS.items()
+    if name not in ("undesired_contacts", "flat_orientation")
 }
 
 
@@ -279,7 +252,7 @@ def go1_rough_spec() -> LeggedSpec:
 
     Sources: MuJoCo Playground's Go1 feet-only rough scene as shipped (its 20 m x 20 m height field of up to
     0.05 m, "home" keyframe, position actuators kp 35, timestep 0.004 s); Isaac Lab's Go2 rough task for the
-    action scale 0.25, the rewards (ISAAC_LAB_GO2_ROUGH_COEFFICIENTS), command ranges (+/-1 m/s, +/-1 rad/s)
+    action scale 0.25, the rewards (ISAAC_LAB_GO2_ROUGH_REWARDS), command ranges (+/-1 m/s, +/-1 rad/s)
     and the height scan; trot phase offsets for the phase observation.
     """
     return replace(
@@ -291,10 +264,8 @@ def go1_rough_spec() -> LeggedSpec:
         feet_sites=("FR", "FL", "RR", "RL"),
         foot_contact_sensors=(("FR_floor_found",), ("FL_floor_found",), ("RR_floor_found",), ("RL_floor_found",)),
         foot_velocity_sensors=("FR_global_linvel", "FL_global_linvel", "RR_global_linvel", "RL_global_linvel"),
-        target_height=0.27,
-        gait_offsets=(0.0, 0.5, 0.5, 0.0),
         termination_height=0.12,
-        reward_coefficients=dict(ISAAC_LAB_GO2_ROUGH_COEFFICIENTS),
+        rewards=dict(ISAAC_LAB_GO2_ROUGH_REWARDS),
         height_scan=True,
         # this project's: kp 35 lets a = 0 sink and fall on the rough ground within ~7 s; x 1.5 stands (10 of 10
         # seeded 20 s episodes; x 2 falls in 2 of 5)
@@ -318,7 +289,7 @@ def _contiguous(addresses: np.ndarray, array: str) -> slice:
 
 
 class StepState:
-    """What the reward terms read from the state after one step (n = n_joints, f = n_feet, g = n_groups).
+    """What the reward terms read from the state after one step (n = n_joints, f = n_feet).
 
     The derived quantities are computed on first use, once per step, and only when one of the robot's terms
     reads them. Base and per-foot quantities are lists of Python floats (see ``rewards``).
@@ -327,15 +298,50 @@ class StepState:
     def __init__(self, env: "LeggedVelocityEnv", action: np.ndarray, terminated: bool):
         self.env = env
         self.action = action  # this step's action, (n,)
+        self.last_action = env.last_action  # the previous step's action, (n,)
         self.terminated = terminated  # the step ended the episode by a fall
+        self.command = env.command  # (v_x, v_y, w_z), (3,)
         # every sensor as one list: one conversion costs less than one fancy-index gather, the readers index it
         self.sensors = env._sensordata.tolist()
         self.contacts = env._foot_contacts(self.sensors)  # whether each foot touches the floor, f entries
         self.q = env._joint_pos  # joint positions, (n,)
         self.joint_velocity = env._joint_vel  # (n,)
+        self.joint_acc = env._joint_acc  # (n,)
+        self.actuator_force = env._actuator_force  # joint torques, (n,)
         self.gyro = self.sensors[env.gyro_slice]  # base angular velocity, base frame, 3
         self.velocity = self.sensors[env.local_velocity_slice]  # base linear velocity, base frame, 3
         self.rotation = env._base_rotation.tolist()  # base rotation matrix R, row-major, 9
+
+    # per-foot times after this step's contacts are counted (the env updates them between the step and the terms)
+    @property
+    def air_time(self) -> list[float]:
+        """Each foot's time in the air (0 in contact), f entries."""
+        return self.env.air_time
+
+    @property
+    def contact_time(self) -> list[float]:
+        """Each foot's time in contact (0 in the air), f entries."""
+        return self.env.contact_time
+
+    @property
+    def landing_air_time(self) -> list[float]:
+        """The air time of the feet that touch down this step, else 0, f entries."""
+        return self.env.landing_air_time
+
+    @cached_property
+    def yaw_frame_velocity(self) -> tuple[float, float]:
+        """Base linear velocity (v_x, v_y) in the heading (yaw-only) frame."""
+        return self.env._yaw_frame_velocity_xy()
+
+    @cached_property
+    def world_yaw_rate(self) -> float:
+        """World-frame yaw rate w_z."""
+        return self.env._world_yaw_rate()
+
+    @cached_property
+    def base_height(self) -> float:
+        """Base height above the terrain under the base (m)."""
+        return self.env._base_height_above_terrain()
 
     @cached_property
     def foot_speed(self) -> list[float]:
@@ -344,19 +350,35 @@ class StepState:
         return rewards.planar_speed([(sensors[i], sensors[i + 1]) for i in self.env.foot_velocity_addresses])
 
     @cached_property
+    def foot_height(self) -> list[float]:
+        """Feet sites' world heights z, f entries."""
+        return self.env._site_xpos[self.env.feet_site_ids, 2].tolist()
+
+    @cached_property
+    def foot_phases(self) -> list[float]:
+        """Each foot's gait phase in [0, 1), f entries."""
+        return rewards.gait_phases(self.env.phase, self.env.gait_offsets)
+
+    @cached_property
+    def undesired_contact_forces(self) -> np.ndarray:
+        """Force magnitudes of the contacts that touch an undesired geom, (n_contacts_found,)."""
+        return self.env._undesired_contact_forces()
+
+    @cached_property
     def limit_violation(self) -> np.ndarray:
         """How far each joint is past its limits, (n,)."""
         return rewards.dof_pos_limit_violation(self.q, self.env.joint_lower, self.env.joint_upper)
 
     @cached_property
-    def group_deviation(self) -> np.ndarray:
-        """||q - q_default||_1 per joint group, (g,)."""
-        return rewards.l1_deviation(self.q, self.env.default_joint_pos, self.env.group_membership)
+    def group_deviation(self) -> dict[str, float]:
+        """||q - q_default||_1 per joint group."""
+        values = rewards.l1_deviation(self.q, self.env.default_joint_pos, self.env.group_membership)
+        return dict(zip(self.env.joint_groups, values.tolist()))
 
     @cached_property
-    def group_limit_violation(self) -> np.ndarray:
-        """limit_violation summed per joint group, (g,)."""
-        return self.limit_violation @ self.env.group_membership
+    def group_limit_violation(self) -> dict[str, float]:
+        """limit_violation summed per joint group."""
+        return dict(zip(self.env.joint_groups, (self.limit_violation @ self.env.group_membership).tolist()))
 
 
 class LeggedVelocityEnv(MujocoEnv):
@@ -436,7 +458,7 @@ class LeggedVelocityEnv(MujocoEnv):
         self.phase = 0.0
         self.elapsed = 0.0
         self._reset_air_time()
-        self.reward_functions = self._reward_functions()
+        self._check_reward_terms()
 
     def _reset_air_time(self) -> None:
         n_feet = len(self.robot.feet_sites)
@@ -544,41 +566,12 @@ class LeggedVelocityEnv(MujocoEnv):
             dtype=np.float32,
         )
 
-    def _reward_functions(self) -> dict[str, Callable[[StepState], float]]:
-        """Every reward term as a function of one StepState; built once, as each robot uses its own subset."""
-        functions: dict[str, Callable[[StepState], float]] = {
-            "track_lin_vel_xy": lambda s: rewards.track_lin_vel_xy(self.command[:2], s.velocity[:2]),
-            "track_lin_vel_xy_yaw_frame": lambda s: rewards.track_lin_vel_xy(self.command[:2], self._yaw_frame_velocity_xy()),
-            "track_ang_vel_z": lambda s: rewards.track_ang_vel_z(self.command[2], s.gyro[2]),
-            "track_ang_vel_z_world": lambda s: rewards.track_ang_vel_z(self.command[2], self._world_yaw_rate()),
-            "alive": lambda s: 1.0,
-            "termination": lambda s: float(s.terminated),
-            "base_linear_velocity": lambda s: rewards.squared_norm(s.velocity[2:3]),
-            "base_angular_velocity": lambda s: rewards.squared_norm(s.gyro[:2]),
-            "joint_vel": lambda s: rewards.squared_norm(s.joint_velocity),
-            "joint_acc": lambda s: rewards.squared_norm(self._joint_acc),
-            "joint_torques": lambda s: rewards.squared_norm(self._actuator_force),
-            "action_rate": lambda s: rewards.squared_norm(s.action - self.last_action),
-            "dof_pos_limits": lambda s: float(s.limit_violation.sum()),
-            "energy": lambda s: rewards.energy(self._actuator_force, s.joint_velocity),
-            "flat_orientation": lambda s: rewards.squared_norm(s.rotation[6:8]),  # = ||g_xy||^2: g = -R[2, :]
-            "base_height": lambda s: rewards.base_height(self._base_height_above_terrain(), self.robot.target_height),
-            "gait": lambda s: rewards.gait(s.contacts, rewards.gait_phases(self.phase, self.gait_offsets), self.command),
-            "feet_slide": lambda s: rewards.feet_slide(s.contacts, s.foot_speed),
-            "feet_clearance": lambda s: rewards.feet_clearance(self._site_xpos[self.feet_site_ids, 2].tolist(), s.foot_speed, self.robot.foot_clearance),
-            "feet_air_time": lambda s: rewards.feet_air_time(self.landing_air_time, self.command[:2], self.robot.air_time_threshold),
-            "feet_air_time_biped": lambda s: rewards.feet_air_time_biped(
-                self.contact_time, self.air_time, s.contacts, self.command[:2], self.robot.air_time_threshold
-            ),
-            "undesired_contacts": lambda s: rewards.undesired_contacts(self._undesired_contact_forces()),
-        }
-        for k, name in enumerate(self.joint_groups):  # bind the group now, not when the function runs
-            functions[f"joint_deviation_{name}"] = lambda s, k=k: float(s.group_deviation[k])
-            functions[f"dof_pos_limits_{name}"] = lambda s, k=k: float(s.group_limit_violation[k])
-        unknown = set(self.robot.reward_coefficients) - set(functions)
-        if unknown:
-            raise ValueError(f"{self.robot.name}: no reward term named {sorted(unknown)}; terms: {sorted(functions)}")
-        return {name: functions[name] for name in self.robot.reward_coefficients}
+    def _check_reward_terms(self) -> None:
+        """Every term's joint group exists (a typo in a group name would otherwise fail at the first step)."""
+        for name, term in self.robot.rewards.items():
+            group = term.params.get("group")
+            if group is not None and group not in self.joint_groups:
+                raise ValueError(f"{self.robot.name}: reward term {name!r} names joint group {group!r}; groups: {sorted(self.joint_groups)}")
 
     def step_state(self, action: np.ndarray, terminated: bool = False) -> StepState:
         """What the reward terms read after a step with ``action`` (which ended the episode by a fall when
@@ -587,10 +580,8 @@ class LeggedVelocityEnv(MujocoEnv):
 
     def reward_terms(self, action: np.ndarray, terminated: bool = False) -> dict[str, float]:
         """The unweighted value of each of the robot's reward terms in the current state (arguments as ``step_state``)."""
-        return self._term_values(self.step_state(action, terminated))
-
-    def _term_values(self, state: StepState) -> dict[str, float]:
-        return {name: function(state) for name, function in self.reward_functions.items()}
+        state = self.step_state(action, terminated)
+        return {name: term(state) for name, term in self.robot.rewards.items()}
 
     def _update_air_time(self, contacts: list[bool]) -> None:
         """Per-foot time in the air and in contact; ``landing_air_time`` holds the air time of feet touching
@@ -626,9 +617,7 @@ class LeggedVelocityEnv(MujocoEnv):
         terminated = diverged or self._fallen()
         state = self.step_state(action, terminated)
         self._update_air_time(state.contacts)  # before the terms: the air-time terms read this step's times
-        terms = self._term_values(state)
-        coefficients = self.robot.reward_coefficients
-        weighted = {name: coefficients[name] * value * dt for name, value in terms.items()}
+        weighted = {name: term.weight * term(state) * dt for name, term in self.robot.rewards.items()}
         self.last_action = action
         out_of_terrain = not self.scanner.contains(self._base_position[:2])
         info = {**self._info(weighted), "simulation_diverged": diverged, "out_of_terrain": out_of_terrain}

@@ -1,32 +1,52 @@
-"""Reward terms of the velocity-tracking tasks, one pure function per row of the paper's table.
+"""Reward terms of the tasks, one function per row of the paper's table; a task lists its terms as records.
 
-Each takes one state and returns the (unweighted) term; the tasks weight them with the coefficients
-of their robot's spec and, as Isaac Lab does, by the policy step dt. Joint quantities are numpy arrays;
-base quantities (3-vectors) and per-foot quantities (2 or 4 feet) are any sequence of floats, the tasks pass
-lists: on so few entries plain Python costs less than numpy's per-call overhead, which is what the step's
-overhead is made of.
+A velocity-task term is ``term(s, **params) -> float``: it reads one step's state ``s`` (a
+:class:`~sgpo_envs.tasks.legged_velocity.StepState`; each field is documented there) and returns the
+unweighted value. A robot's spec holds one :class:`RewardTerm` per term (function, weight, params), as Isaac
+Lab's manager-based tasks do; the task adds weight * value * dt. Joint quantities are numpy arrays; base
+quantities (3-vectors) and per-foot quantities (2 or 4 feet) are lists of floats: on so few entries plain
+Python costs less than numpy's per-call overhead, which is what the step's overhead is made of.
 """
 
+import inspect
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
 
-def track_lin_vel_xy(command_xy: np.ndarray, velocity_xy: "np.ndarray | tuple[float, float]", sigma: float = 0.5) -> float:
-    """exp(-||v_cmd_xy - v_xy||^2 / sigma^2), base-frame (or heading-frame) velocities."""
-    error_x, error_y = command_xy[0] - velocity_xy[0], command_xy[1] - velocity_xy[1]
-    return math.exp(-(error_x * error_x + error_y * error_y) / sigma**2)
+@dataclass(frozen=True)
+class RewardTerm:
+    """One reward term: ``func(state, **params)`` weighted by ``weight`` (and by the policy step dt).
+
+    :param func: the term, a function of the step's state and the parameters
+    :param weight: its coefficient in the reward
+    :param params: its parameters, by name (checked against ``func``'s signature)
+    """
+
+    func: Callable[..., float]
+    weight: float
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        try:
+            inspect.signature(self.func).bind(None, **self.params)
+        except TypeError as error:
+            raise ValueError(f"reward term {self.func.__name__}: parameters {dict(self.params)} do not fit ({error})") from None
+        if not math.isfinite(self.weight):
+            raise ValueError(f"reward term {self.func.__name__}: weight must be finite, got {self.weight}")
+
+    def __call__(self, state: Any) -> float:
+        return self.func(state, **self.params)
 
 
-def track_ang_vel_z(command_wz: float, wz: float, sigma: float = 0.5) -> float:
-    """exp(-(w_cmd_z - w_z)^2 / sigma^2)."""
-    return math.exp(-((command_wz - wz) ** 2) / sigma**2)
+# ----- helpers -----
 
 
 def squared_norm(x: "np.ndarray | Sequence[float]") -> float:
-    """||x||^2: base_linear_velocity (v_z), base_angular_velocity (w_xy), joint_vel, joint_acc,
-    action_rate (a_t - a_t-1), flat_orientation (projected gravity g_xy)."""
+    """||x||^2."""
     if isinstance(x, np.ndarray):
         x = x.ravel()
         return float(x @ x)
@@ -34,26 +54,14 @@ def squared_norm(x: "np.ndarray | Sequence[float]") -> float:
 
 
 def l1_deviation(q: np.ndarray, q_default: np.ndarray, membership: np.ndarray) -> np.ndarray:
-    """||q_G - q_default_G||_1 for every joint group G (joint_deviation_*): membership (n_joints, n_groups) of
-    0/1 -> (n_groups,)."""
+    """||q_G - q_default_G||_1 for every joint group G: membership (n_joints, n_groups) of 0/1 -> (n_groups,)."""
     return np.abs(q - q_default) @ membership
 
 
 def dof_pos_limit_violation(q: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
-    """max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0) per joint, (n_joints,): dof_pos_limits sums it over all
-    joints, dof_pos_limits_<group> over the group's."""
+    """max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0) per joint, (n_joints,)."""
     excess = np.maximum(q - upper, lower - q)  # with lower <= upper at most one of the two is positive
     return np.maximum(excess, 0.0, out=excess)
-
-
-def energy(torque: np.ndarray, joint_velocity: np.ndarray) -> float:
-    """sum_i |tau_i| |qdot_i|."""
-    return float(np.abs(torque) @ np.abs(joint_velocity))
-
-
-def base_height(height: float, target: float) -> float:
-    """(h - h*)^2."""
-    return float((height - target) ** 2)
 
 
 def planar_speed(velocity_xy: Iterable[Sequence[float]]) -> list[float]:
@@ -66,47 +74,143 @@ def gait_phases(phase: float, offsets: Sequence[float]) -> list[float]:
     return [(phase + offset) % 1.0 for offset in offsets]
 
 
-def gait(contacts: Sequence[float], foot_phases: Sequence[float], command: np.ndarray, stance_fraction: float = 0.55) -> float:
-    """sum_i 1[c_i == 1(phi_i < 0.55)] * 1[||v_cmd|| > 0.1]."""
-    if float(command @ command) <= 0.01:  # ||v_cmd|| <= 0.1
+def _tracking_xy(command: np.ndarray, velocity_xy: Sequence[float], sigma: float) -> float:
+    error_x, error_y = command[0] - velocity_xy[0], command[1] - velocity_xy[1]
+    return math.exp(-(error_x * error_x + error_y * error_y) / sigma**2)
+
+
+def _command_moves(command_xy: np.ndarray) -> bool:
+    """||v_cmd_xy|| > 0.1 (or ||v_cmd|| > 0.1 for the full command)."""
+    return float(command_xy @ command_xy) > 0.01
+
+
+# ----- velocity-tracking terms -----
+
+
+def track_lin_vel_xy(s, sigma: float) -> float:
+    """exp(-||v_cmd_xy - v_xy||^2 / sigma^2), base-frame velocity."""
+    return _tracking_xy(s.command, s.velocity, sigma)
+
+
+def track_lin_vel_xy_yaw_frame(s, sigma: float) -> float:
+    """exp(-||v_cmd_xy - v_xy||^2 / sigma^2), velocity in the heading (yaw-only) frame (Isaac Lab's H1)."""
+    return _tracking_xy(s.command, s.yaw_frame_velocity, sigma)
+
+
+def track_ang_vel_z(s, sigma: float) -> float:
+    """exp(-(w_cmd_z - w_z)^2 / sigma^2), base-frame yaw rate (gyro)."""
+    return math.exp(-((s.command[2] - s.gyro[2]) ** 2) / sigma**2)
+
+
+def track_ang_vel_z_world(s, sigma: float) -> float:
+    """exp(-(w_cmd_z - w_z)^2 / sigma^2), world-frame yaw rate (Isaac Lab's H1)."""
+    return math.exp(-((s.command[2] - s.world_yaw_rate) ** 2) / sigma**2)
+
+
+def alive(s) -> float:
+    """1 every step."""
+    return 1.0
+
+
+def termination(s) -> float:
+    """1 on the step that ends the episode by a fall."""
+    return float(s.terminated)
+
+
+def base_linear_velocity(s) -> float:
+    """v_z^2 (base frame)."""
+    return squared_norm(s.velocity[2:3])
+
+
+def base_angular_velocity(s) -> float:
+    """||w_xy||^2 (base frame)."""
+    return squared_norm(s.gyro[:2])
+
+
+def joint_vel(s) -> float:
+    """||qdot||^2."""
+    return squared_norm(s.joint_velocity)
+
+
+def joint_acc(s) -> float:
+    """||qddot||^2."""
+    return squared_norm(s.joint_acc)
+
+
+def joint_torques(s) -> float:
+    """||tau||^2."""
+    return squared_norm(s.actuator_force)
+
+
+def action_rate(s) -> float:
+    """||a_t - a_t-1||^2."""
+    return squared_norm(s.action - s.last_action)
+
+
+def dof_pos_limits(s, group: str | None = None) -> float:
+    """sum_i max(q_i - q_max_i, 0) + max(q_min_i - q_i, 0), over all joints or over one joint group."""
+    return float(s.limit_violation.sum()) if group is None else s.group_limit_violation[group]
+
+
+def joint_deviation(s, group: str) -> float:
+    """||q_G - q_default_G||_1 over one joint group G."""
+    return s.group_deviation[group]
+
+
+def energy(s) -> float:
+    """sum_i |tau_i| |qdot_i|."""
+    return float(np.abs(s.actuator_force) @ np.abs(s.joint_velocity))
+
+
+def flat_orientation(s) -> float:
+    """||g_xy||^2, projected gravity g = -R[2, :]."""
+    return squared_norm(s.rotation[6:8])
+
+
+def base_height(s, target: float) -> float:
+    """(h - h*)^2, h the base height above the terrain under it."""
+    return float((s.base_height - target) ** 2)
+
+
+def gait(s, stance_fraction: float) -> float:
+    """sum_i 1[c_i == 1(phi_i < stance_fraction)] * 1[||v_cmd|| > 0.1]."""
+    if not _command_moves(s.command):
         return 0.0
-    return float(sum(bool(c) == (phi < stance_fraction) for c, phi in zip(contacts, foot_phases)))
+    return float(sum(bool(c) == (phi < stance_fraction) for c, phi in zip(s.contacts, s.foot_phases)))
 
 
-def feet_slide(contacts: Sequence[float], foot_speed: Sequence[float]) -> float:
-    """sum_i ||v_foot_i_xy|| 1[c_i = 1]; foot_speed = ||v_foot_i_xy|| per foot."""
-    return float(sum(speed for c, speed in zip(contacts, foot_speed) if c))
+def feet_slide(s) -> float:
+    """sum_i ||v_foot_i_xy|| 1[c_i = 1]."""
+    return float(sum(speed for c, speed in zip(s.contacts, s.foot_speed) if c))
 
 
-def feet_clearance(foot_height: Sequence[float], foot_speed: Sequence[float], target: float = 0.1, scale: float = 0.05) -> float:
-    """exp(-sum_i (z_i - z*)^2 tanh(2 ||v_foot_i_xy||) / 0.05); foot_speed = ||v_foot_i_xy|| per foot."""
-    return math.exp(-sum((z - target) ** 2 * math.tanh(2.0 * speed) for z, speed in zip(foot_height, foot_speed)) / scale)
+def feet_clearance(s, target: float, scale: float) -> float:
+    """exp(-sum_i (z_i - z*)^2 tanh(2 ||v_foot_i_xy||) / scale), as the paper writes it (full weight for still feet)."""
+    return math.exp(-sum((z - target) ** 2 * math.tanh(2.0 * speed) for z, speed in zip(s.foot_height, s.foot_speed)) / scale)
 
 
-def feet_air_time(landing_air_time: Sequence[float], command_xy: np.ndarray, threshold: float = 0.5) -> float:
-    """Isaac Lab's feet_air_time: sum_i (t_air_i - 0.5) * 1[foot i lands now], when ||v_cmd_xy|| > 0.1."""
-    if float(command_xy @ command_xy) <= 0.01:
+def feet_air_time(s, threshold: float) -> float:
+    """Isaac Lab's feet_air_time: sum_i (t_air_i - threshold) * 1[foot i lands now], when ||v_cmd_xy|| > 0.1."""
+    if not _command_moves(s.command[:2]):
         return 0.0
-    return float(sum(t_air - threshold for t_air in landing_air_time if t_air > 0.0))
+    return float(sum(t_air - threshold for t_air in s.landing_air_time if t_air > 0.0))
 
 
-def feet_air_time_biped(
-    contact_time: Sequence[float], air_time: Sequence[float], contacts: Sequence[float], command_xy: np.ndarray, threshold: float = 0.4
-) -> float:
+def feet_air_time_biped(s, threshold: float) -> float:
     """Isaac Lab's feet_air_time_positive_biped: min(t_mode_i, threshold) in single stance, else 0.
 
     t_mode_i is foot i's time in its current mode (contact time if in contact, else air time); the
     reward is the smaller of the two feet's, only while exactly one foot touches and ||v_cmd_xy|| > 0.1.
     """
-    if sum(bool(c) for c in contacts) != 1 or float(command_xy @ command_xy) <= 0.01:
+    if sum(bool(c) for c in s.contacts) != 1 or not _command_moves(s.command[:2]):
         return 0.0
-    in_mode_time = [t_contact if c else t_air for c, t_contact, t_air in zip(contacts, contact_time, air_time)]
+    in_mode_time = [t_contact if c else t_air for c, t_contact, t_air in zip(s.contacts, s.contact_time, s.air_time)]
     return float(min(min(in_mode_time), threshold))
 
 
-def undesired_contacts(contact_forces: np.ndarray, threshold: float = 1.0) -> float:
-    """sum_j 1[F_j > 1] over the non-ankle bodies' contact-force magnitudes."""
-    return float((contact_forces > threshold).sum())
+def undesired_contacts(s, threshold: float) -> float:
+    """sum_j 1[F_j > threshold] over the undesired geoms' contact-force magnitudes."""
+    return float((s.undesired_contact_forces > threshold).sum())
 
 
 # ----- manipulation (Isaac Lab's lift task) -----

@@ -112,15 +112,18 @@ class GenPOPolicy(ActorCriticPolicy):
         data = super()._get_constructor_parameters()
         for gaussian_only in ("use_sde", "log_std_init", "squash_output", "full_std", "use_expln"):
             data.pop(gaussian_only)
-        data.update(
+        data.update(self._flow_kwargs(), share_features_extractor=self.share_features_extractor)
+        return data
+
+    def _flow_kwargs(self) -> dict[str, Any]:
+        """The flow's own constructor arguments (CoupledFlow's keywords)."""
+        return dict(
             flow_steps=self.flow_steps,
             mixing=self.mixing,
             time_embed_dim=self.time_embed_dim,
             time_net_arch=self.time_net_arch,
             latent_std=self.latent_std,
-            share_features_extractor=self.share_features_extractor,
         )
-        return data
 
     def _build(self, lr_schedule: Schedule) -> None:
         arch = self.net_arch if isinstance(self.net_arch, dict) else dict(pi=self.net_arch, vf=self.net_arch)
@@ -130,11 +133,7 @@ class GenPOPolicy(ActorCriticPolicy):
             self.features_dim,
             list(arch.get("pi", [])),
             activation_fn=self.activation_fn,
-            flow_steps=self.flow_steps,
-            mixing=self.mixing,
-            time_embed_dim=self.time_embed_dim,
-            time_net_arch=self.time_net_arch,
-            latent_std=self.latent_std,
+            **self._flow_kwargs(),
         )
         self.value_net = nn.Sequential(*create_mlp(self.features_dim, 1, list(arch.get("vf", [])), self.activation_fn))
         if self.ortho_init:
