@@ -6,6 +6,7 @@ import pytest
 import torch as th
 
 from sgpo_sb3 import CoupledFlow
+from sgpo_sb3.common.flow.flow import Mish
 
 from conftest import SMALL_POLICY, make_genpo, roughen
 
@@ -124,3 +125,32 @@ def test_first_ppo_ratio_is_one(trained_cheetah):
     assert th.allclose(values.flatten(), data.old_values, atol=1e-5)
     ratio = th.exp(log_prob - data.old_log_prob)
     assert (ratio - 1).abs().max().item() < 1e-4
+
+
+class AtenMish(th.nn.Mish):
+    """ATen's fused mish kernel (a subclass, so the networks keep it instead of the written-out Mish)."""
+
+
+def test_written_out_mish_equals_aten_mish_to_round_off():
+    x = th.linspace(-40.0, 40.0, 20001, dtype=th.float64)
+    for dtype, tol in ((th.float32, 2e-6), (th.float64, 1e-13)):
+        fast, aten = x.to(dtype).requires_grad_(), x.to(dtype).requires_grad_()
+        Mish()(fast).sum().backward()
+        th.nn.functional.mish(aten).sum().backward()
+        assert (Mish()(fast) - th.nn.functional.mish(aten)).abs().max().item() < tol * 40
+        assert (fast.grad - aten.grad).abs().max().item() < tol * 40
+    policy = make_genpo("Pendulum-v1").policy
+    assert all(not isinstance(m, th.nn.Mish) for m in policy.modules()) and any(isinstance(m, Mish) for m in policy.modules())
+
+
+def test_a_few_genpo_updates_are_the_same_with_aten_mish():
+    """The written-out Mish (the default) against ATen's kernel: the same updates to round-off (a fixed learning
+    rate: the KL-adaptive schedule's discrete steps would turn a round-off difference into another rate)."""
+    runs = []
+    for activation_fn in (th.nn.Mish, AtenMish):
+        kwargs = dict(policy_kwargs={**SMALL_POLICY, "activation_fn": activation_fn}, learning_rate=3e-4, desired_kl=None)
+        model = make_genpo("Pendulum-v1", seed=7, **kwargs)
+        model.learn(3 * model.n_steps)
+        runs.append(th.nn.utils.parameters_to_vector(model.policy.parameters()).detach())
+    assert any(isinstance(m, AtenMish) for m in model.policy.modules())
+    assert (runs[0] - runs[1]).abs().max().item() < 1e-6

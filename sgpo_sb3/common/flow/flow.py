@@ -50,6 +50,19 @@ def sinusoidal_time_features(times: th.Tensor, dim: int) -> th.Tensor:
     return features.float()
 
 
+class Mish(nn.Module):
+    """Mish, x tanh(softplus(x)), written out: the same function as ``nn.Mish`` to float32 round-off, and on CPU
+    its forward and backward cost ~0.6x of ATen's fused mish kernel (``benchmarks/profile_genpo.py``)."""
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return x * th.tanh(F.softplus(x))
+
+
+def fast_activation(activation_fn: type[nn.Module]) -> type[nn.Module]:
+    """The activation class the networks are built with: ``nn.Mish`` -> :class:`Mish`, any other as given."""
+    return Mish if activation_fn is nn.Mish else activation_fn
+
+
 DEFAULT_FLOW_STEPS = 5  # N
 DEFAULT_MIXING = 0.95  # p
 DEFAULT_TIME_EMBED_DIM = 32
@@ -99,6 +112,7 @@ class CoupledFlow(nn.Module):
         self.time_embed_dim = time_embed_dim
         self.latent_std = float(latent_std)
         time_net_arch = list(DEFAULT_HIDDEN) if time_net_arch is None else list(time_net_arch)
+        activation_fn = fast_activation(activation_fn)
 
         # The N step times are fixed (t_i = i / N): their sinusoidal features are a constant.
         times = th.arange(flow_steps, dtype=th.float64) / flow_steps
@@ -131,25 +145,30 @@ class CoupledFlow(nn.Module):
         time = self.time_embedding()[step].expand(u.shape[0], -1)
         return self.velocity_body(self.velocity_input(th.cat([u, condition, time], dim=-1)))
 
-    def _step_inputs(self, condition: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    def _step_inputs(self, condition: th.Tensor) -> tuple[th.Tensor, list[th.Tensor]]:
         """Split the first velocity layer: W [u; s; e_i] + b = W_u u + (W_s s + W_e e_i + b).
 
         The bracket depends only on the state and the step, so it is computed once per call for all
-        2N velocity evaluations. Returns W_u (h, d) and the step offsets (N, n, h).
+        2N velocity evaluations. Returns W_u^T (d, h) and the N step offsets, each (n, h).
         """
         weight_u, weight_s, weight_t = self.velocity_input.weight.split([self.action_dim, self.condition_dim, self.time_embed_dim], dim=1)
         state_part = F.linear(condition, weight_s)  # (n, h)
         time_part = F.linear(self.time_embedding(), weight_t, self.velocity_input.bias)  # (N, h)
-        return weight_u, state_part.unsqueeze(0) + time_part.unsqueeze(1)
+        # unbind, not indexing: the backward of N selects would build N zero-filled (N, n, h) tensors
+        return weight_u.t(), list((state_part.unsqueeze(0) + time_part.unsqueeze(1)).unbind(0))
 
     def generate(self, condition: th.Tensor, z: th.Tensor) -> th.Tensor:
-        """Forward map a~ = F(s, z): (n, c), (n, 2d) -> (n, 2d)."""
+        """Forward map a~ = F(s, z): (n, c), (n, 2d) -> (n, 2d).
+
+        ``th.addmm(offset, u, W_u^T)`` is the first velocity layer W_u u + offset, ``th.add(x, v, alpha=dt)`` is
+        x + dt v: one operation each instead of two.
+        """
         weight_u, offsets = self._step_inputs(condition)
         p, dt = self.mixing, 1.0 / self.flow_steps
         x, y = z.split(self.action_dim, dim=-1)
         for i in range(self.flow_steps):
-            x = x + dt * self.velocity_body(F.linear(y, weight_u) + offsets[i])
-            y = y + dt * self.velocity_body(F.linear(x, weight_u) + offsets[i])
+            x = th.add(x, self.velocity_body(th.addmm(offsets[i], y, weight_u)), alpha=dt)
+            y = th.add(y, self.velocity_body(th.addmm(offsets[i], x, weight_u)), alpha=dt)
             x = p * x + (1.0 - p) * y
             y = p * y + (1.0 - p) * x
         return th.cat([x, y], dim=-1)
@@ -162,8 +181,8 @@ class CoupledFlow(nn.Module):
         for i in reversed(range(self.flow_steps)):
             y = (y - (1.0 - p) * x) / p
             x = (x - (1.0 - p) * y) / p
-            y = y - dt * self.velocity_body(F.linear(x, weight_u) + offsets[i])
-            x = x - dt * self.velocity_body(F.linear(y, weight_u) + offsets[i])
+            y = th.sub(y, self.velocity_body(th.addmm(offsets[i], x, weight_u)), alpha=dt)
+            x = th.sub(x, self.velocity_body(th.addmm(offsets[i], y, weight_u)), alpha=dt)
         return th.cat([x, y], dim=-1)
 
     def log_prob_from_latent(self, z: th.Tensor) -> th.Tensor:

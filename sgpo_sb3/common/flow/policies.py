@@ -12,7 +12,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Flatten
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sgpo_sb3.common.flow.flow import DEFAULT_FLOW_STEPS, DEFAULT_HIDDEN, DEFAULT_MIXING, DEFAULT_TIME_EMBED_DIM, CoupledFlow
+from sgpo_sb3.common.flow.flow import DEFAULT_FLOW_STEPS, DEFAULT_HIDDEN, DEFAULT_MIXING, DEFAULT_TIME_EMBED_DIM, CoupledFlow, fast_activation
 
 
 def check_finite_observation(obs: PyTorchObs) -> None:
@@ -135,7 +135,7 @@ class GenPOPolicy(ActorCriticPolicy):
             activation_fn=self.activation_fn,
             **self._flow_kwargs(),
         )
-        self.value_net = nn.Sequential(*create_mlp(self.features_dim, 1, list(arch.get("vf", [])), self.activation_fn))
+        self.value_net = nn.Sequential(*create_mlp(self.features_dim, 1, list(arch.get("vf", [])), fast_activation(self.activation_fn)))
         if self.ortho_init:
             module_gains = {self.flow: np.sqrt(2), self.value_net: np.sqrt(2)}
             if self.share_features_extractor:
