@@ -68,7 +68,9 @@ G1_REWARDS = {
     "base_height": RewardTerm(rewards.base_height, -10.0, {"target": 0.78}),
     "gait": RewardTerm(rewards.gait, 0.5, {"stance_fraction": 0.55}),
     "feet_slide": RewardTerm(rewards.feet_slide, -0.2),
-    "feet_clearance": RewardTerm(rewards.feet_clearance, 1.0, {"target": 0.1, "scale": 0.05}),
+    # this project's: the paper's exp(-sum_i (z_i - 0.1)^2 tanh(2 ||v_i||) / 0.05) less its value for still feet (1),
+    # which paid a robot that stands its full weight (docs/experiments.md, "G1")
+    "feet_clearance": RewardTerm(rewards.feet_clearance_shifted, 1.0, {"target": 0.1, "scale": 0.05}),
     "undesired_contacts": RewardTerm(rewards.undesired_contacts, -1.0, {"threshold": 1.0}),
 }
 
@@ -114,7 +116,7 @@ def g1_flat_spec() -> LeggedSpec:
     Sources: the scene's "knees_bent" keyframe and position actuators (kp 75 hips/knees/waist and
     shoulders, 20 ankle pitch, 2 ankle roll and wrists; joint damping from the model); MuJoCo
     Playground's G1 joystick task for the timing, command ranges and gait frequency; Isaac Lab's action
-    scale 0.5; the paper for the reward terms (G1_REWARDS: target height 0.78, clearance 0.1).
+    scale 0.5; the paper for the reward terms (G1_REWARDS: target height 0.78, clearance 0.1; two changes there, stated).
     """
     return LeggedSpec(
         name="G1",
@@ -127,7 +129,8 @@ def g1_flat_spec() -> LeggedSpec:
         foot_velocity_sensors=("left_foot_global_linvel", "right_foot_global_linvel"),
         gyro_sensor="gyro_pelvis",
         local_velocity_sensor="local_linvel_pelvis",
-        joint_groups={"legs": ("hip", "knee", "ankle"), "waists": ("waist",), "arms": ("shoulder", "elbow", "wrist")},
+        # legs: hip roll and yaw, as Unitree RL Lab's G1 velocity task (whose weights the paper's table gives) has it
+        joint_groups={"legs": ("hip_roll", "hip_yaw"), "waists": ("waist",), "arms": ("shoulder", "elbow", "wrist")},
         undesired_contact_geoms=("left_thigh", "left_shin", "right_thigh", "right_shin", "left_hand_collision", "right_hand_collision"),
         gait_offsets=(0.0, 0.5),
         command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),

@@ -189,6 +189,12 @@ def feet_clearance(s, target: float, scale: float) -> float:
     return math.exp(-sum((z - target) ** 2 * math.tanh(2.0 * speed) for z, speed in zip(s.foot_height, s.foot_speed)) / scale)
 
 
+def feet_clearance_shifted(s, target: float, scale: float) -> float:
+    """feet_clearance - 1, in (-1, 0]: 0 for still feet and for moving feet at the target height, so standing
+    earns nothing from it (the paper's form pays its full weight to feet that never move)."""
+    return feet_clearance(s, target, scale) - 1.0
+
+
 def feet_air_time(s, threshold: float) -> float:
     """Isaac Lab's feet_air_time: sum_i (t_air_i - threshold) * 1[foot i lands now], when ||v_cmd_xy|| > 0.1."""
     if not _command_moves(s.command[:2]):
