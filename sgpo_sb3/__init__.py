@@ -1,6 +1,6 @@
 """sgpo_sb3: GenPO and SteerGenPO as Stable-Baselines3 plugins."""
 
-from sgpo_sb3.common.flow import AugmentedRolloutBuffer, CoupledFlow, GenPOPolicy
+from sgpo_sb3.common.flow import AugmentedDictRolloutBuffer, AugmentedRolloutBuffer, CnnGenPOPolicy, CoupledFlow, GenPOPolicy, MultiInputGenPOPolicy
 from sgpo_sb3.common.export import DeployedController, export_genpo
 from sgpo_sb3.common.kl_adaptive import KLAdaptiveLR, kl_adaptive_learning_rate
 from sgpo_sb3.common.normalization import ObservationNormalizer
@@ -10,7 +10,9 @@ from sgpo_sb3.steer import LatentSteering, LatentWarmStart, SteerGenPO, load_fro
 __version__ = "0.1.0"
 
 __all__ = [
+    "AugmentedDictRolloutBuffer",
     "AugmentedRolloutBuffer",
+    "CnnGenPOPolicy",
     "CoupledFlow",
     "DeployedController",
     "GenPO",
@@ -18,6 +20,7 @@ __all__ = [
     "KLAdaptiveLR",
     "LatentSteering",
     "LatentWarmStart",
+    "MultiInputGenPOPolicy",
     "ObservationNormalizer",
     "SteerGenPO",
     "export_genpo",

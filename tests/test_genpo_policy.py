@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 import torch as th
 from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.env_util import make_vec_env
 
 from sgpo_sb3 import AugmentedRolloutBuffer, GenPO, GenPOPolicy
@@ -74,6 +75,8 @@ def test_string_alias_and_policy_class():
     assert isinstance(GenPO("GenPOPolicy", env, policy_kwargs=SMALL_POLICY).policy, GenPOPolicy)
     assert isinstance(GenPO(GenPOPolicy, env, policy_kwargs=SMALL_POLICY).policy, GenPOPolicy)
     with pytest.raises(ValueError, match="Policy"):
+        GenPO("TransformerPolicy", env)
+    with pytest.raises(AssertionError, match="NatureCNN only with images"):  # SB3's own check, as for PPO
         GenPO("CnnPolicy", env)
 
 
@@ -187,3 +190,71 @@ def test_predict_refuses_finite_float64_beyond_float32(trained_pendulum):
     obs = np.array([1e300, 0.0, 0.0], dtype=np.float64)
     with pytest.raises(ValueError, match="NaN or inf"):
         trained_pendulum.predict(obs, deterministic=True)
+
+
+class DictPendulum(gym.ObservationWrapper):
+    """Pendulum with a Dict observation: {"angle": (cos, sin), "velocity": (theta_dot,)}."""
+
+    def __init__(self):
+        super().__init__(gym.make("Pendulum-v1"))
+        self.observation_space = gym.spaces.Dict(
+            {"angle": gym.spaces.Box(-1.0, 1.0, (2,), np.float32), "velocity": gym.spaces.Box(-8.0, 8.0, (1,), np.float32)}
+        )
+
+    def observation(self, obs):
+        return {"angle": obs[:2], "velocity": obs[2:]}
+
+
+def image_env():
+    from stable_baselines3.common.envs import FakeImageEnv
+
+    return FakeImageEnv(screen_height=36, screen_width=36, n_channels=1, discrete=False)
+
+
+@pytest.mark.parametrize("policy,make_env", [("MultiInputPolicy", DictPendulum), ("CnnPolicy", image_env)])
+def test_dict_and_image_observations_train_save_load_predict(policy, make_env, tmp_path):
+    """GenPO with Dict (CombinedExtractor) and image (NatureCNN) features: a few updates, then the
+    exact-likelihood checks, save/load and identical predictions."""
+    kwargs = dict(net_arch=dict(pi=[32, 32], vf=[32, 32]), time_net_arch=[32], time_embed_dim=16)
+    if policy == "CnnPolicy":
+        kwargs["features_extractor_kwargs"] = dict(features_dim=32)
+    model = GenPO(policy, make_env(), n_steps=64, batch_size=32, n_epochs=2, policy_kwargs=kwargs, seed=0)
+    expected_buffer = "AugmentedDictRolloutBuffer" if policy == "MultiInputPolicy" else "AugmentedRolloutBuffer"
+    assert type(model.rollout_buffer).__name__ == expected_buffer
+    model.learn(128)
+    policy_net = model.policy
+    # a fresh rollout's log-prob (from the latent) equals evaluate_actions' (through the inverse), and the inverse
+    # of the forward map is the identity on these features
+    callback = CallbackList([])
+    callback.init_callback(model)
+    model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=model.n_steps)
+    data = next(model.rollout_buffer.get(32))
+    with th.no_grad():
+        _, log_prob, _ = policy_net.evaluate_actions(data.observations, data.actions)
+        assert (log_prob - data.old_log_prob).abs().max().item() < 1e-4
+        z = policy_net.sample_latent(32)
+        assert (policy_net.invert(data.observations, policy_net.generate(data.observations, z)) - z).abs().max().item() < 1e-5
+    obs = model.env.reset()
+    model.save(tmp_path / "model")
+    loaded = GenPO.load(tmp_path / "model")
+    assert type(loaded.policy) is type(policy_net)
+    for deterministic in (True, False):
+        th.manual_seed(3)
+        first = model.predict(obs, deterministic=deterministic)[0]
+        th.manual_seed(3)
+        np.testing.assert_array_equal(loaded.predict(obs, deterministic=deterministic)[0], first)
+
+
+def test_multi_input_policy_needs_a_dict_space():
+    with pytest.raises(ValueError, match="MultiInputPolicy needs a Dict observation space"):
+        GenPO("MultiInputPolicy", "Pendulum-v1")
+
+
+def test_stock_ppo_trains_the_multi_input_policy():
+    from sgpo_sb3 import AugmentedDictRolloutBuffer, MultiInputGenPOPolicy
+
+    kwargs = dict(net_arch=dict(pi=[32], vf=[32]), time_net_arch=[32], time_embed_dim=16)
+    model = PPO(MultiInputGenPOPolicy, DictPendulum(), n_steps=64, batch_size=32, rollout_buffer_class=AugmentedDictRolloutBuffer, policy_kwargs=kwargs, seed=0)
+    model.learn(128)
+    action = model.predict(model.env.reset(), deterministic=True)[0]
+    assert action.shape == (1, 1) and np.all(np.abs(action) <= 2.0)

@@ -1,4 +1,4 @@
 from sgpo_sb3.genpo.genpo import GenPO
-from sgpo_sb3.genpo.policies import GenPOPolicy, MlpPolicy
+from sgpo_sb3.genpo.policies import CnnGenPOPolicy, CnnPolicy, GenPOPolicy, MlpPolicy, MultiInputGenPOPolicy, MultiInputPolicy
 
-__all__ = ["GenPO", "GenPOPolicy", "MlpPolicy"]
+__all__ = ["CnnGenPOPolicy", "CnnPolicy", "GenPO", "GenPOPolicy", "MlpPolicy", "MultiInputGenPOPolicy", "MultiInputPolicy"]

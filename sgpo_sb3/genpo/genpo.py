@@ -10,10 +10,10 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, PyTorchObs, Schedule
 from stable_baselines3.common.utils import explained_variance, update_learning_rate
 
-from sgpo_sb3.common.flow.buffers import AugmentedRolloutBuffer
+from sgpo_sb3.common.flow.buffers import augmented_buffer_class
 from sgpo_sb3.common.flow.policies import GenPOPolicy
 from sgpo_sb3.common.kl_adaptive import kl_adaptive_learning_rate
-from sgpo_sb3.genpo.policies import MlpPolicy
+from sgpo_sb3.genpo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 CompressNorm = Literal["l2", "squared"]
 
@@ -52,8 +52,9 @@ class GenPO(PPO):
 
     Differences from :class:`~stable_baselines3.PPO` (all from the GenPO paper / rsl_rl):
 
-    - the policy is a :class:`~sgpo_sb3.GenPOPolicy` and rollouts go to an
-      :class:`~sgpo_sb3.AugmentedRolloutBuffer` (default);
+    - the policy is a :class:`~sgpo_sb3.GenPOPolicy` ("MlpPolicy"; "CnnPolicy" and "MultiInputPolicy" for image
+      and Dict observations) and rollouts go to an :class:`~sgpo_sb3.AugmentedRolloutBuffer` (Dict observations:
+      :class:`~sgpo_sb3.AugmentedDictRolloutBuffer`; the default);
     - a compression loss ``compress_coef * E||x - y||`` (or squared) on a fresh reparameterised
       sample ``F(s, z)`` with z from the policy's latent distribution, with gradient (on the first
       ``compress_batch_size`` states of each minibatch: a Monte-Carlo estimate of the same expectation);
@@ -76,7 +77,12 @@ class GenPO(PPO):
     :param desired_kl: KL target of the adaptive learning rate, or None to disable it
     """
 
-    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {"MlpPolicy": MlpPolicy, "GenPOPolicy": GenPOPolicy}
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+        "GenPOPolicy": GenPOPolicy,
+    }
     policy: GenPOPolicy
 
     def __init__(
@@ -137,7 +143,7 @@ class GenPO(PPO):
             ent_coef=ent_coef,
             vf_coef=vf_coef,
             max_grad_norm=max_grad_norm,
-            rollout_buffer_class=AugmentedRolloutBuffer if rollout_buffer_class is None else rollout_buffer_class,
+            rollout_buffer_class=rollout_buffer_class,
             rollout_buffer_kwargs=rollout_buffer_kwargs,
             target_kl=target_kl,
             stats_window_size=stats_window_size,
@@ -153,7 +159,9 @@ class GenPO(PPO):
 
     def _setup_model(self) -> None:
         if not (isinstance(self.policy_class, type) and issubclass(self.policy_class, GenPOPolicy)):
-            raise TypeError(f"GenPO needs a GenPOPolicy (or 'MlpPolicy'), got {self.policy_class}")
+            raise TypeError(f"GenPO needs a GenPOPolicy (or 'MlpPolicy', 'CnnPolicy', 'MultiInputPolicy'), got {self.policy_class}")
+        if self.rollout_buffer_class is None:  # as PPO picks DictRolloutBuffer for Dict observations
+            self.rollout_buffer_class = augmented_buffer_class(self.observation_space)
         super()._setup_model()
         # State of the adaptive schedule; saved with the model (and restored before this runs in
         # load()), so a resumed run keeps it.

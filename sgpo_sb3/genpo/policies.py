@@ -1,6 +1,8 @@
-from sgpo_sb3.common.flow.policies import GenPOPolicy
+from sgpo_sb3.common.flow.policies import CnnGenPOPolicy, GenPOPolicy, MultiInputGenPOPolicy
 
-# SB3-style alias, so that GenPO("MlpPolicy", env) works like PPO("MlpPolicy", env).
+# SB3-style aliases, so that GenPO("MlpPolicy", env) works like PPO("MlpPolicy", env).
 MlpPolicy = GenPOPolicy
+CnnPolicy = CnnGenPOPolicy
+MultiInputPolicy = MultiInputGenPOPolicy
 
-__all__ = ["GenPOPolicy", "MlpPolicy"]
+__all__ = ["CnnGenPOPolicy", "CnnPolicy", "GenPOPolicy", "MlpPolicy", "MultiInputGenPOPolicy", "MultiInputPolicy"]

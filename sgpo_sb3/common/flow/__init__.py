@@ -1,5 +1,15 @@
-from sgpo_sb3.common.flow.buffers import AugmentedRolloutBuffer, augmented_action_space
+from sgpo_sb3.common.flow.buffers import AugmentedDictRolloutBuffer, AugmentedRolloutBuffer, augmented_action_space, augmented_buffer_class
 from sgpo_sb3.common.flow.flow import CoupledFlow, standard_normal_log_prob
-from sgpo_sb3.common.flow.policies import GenPOPolicy
+from sgpo_sb3.common.flow.policies import CnnGenPOPolicy, GenPOPolicy, MultiInputGenPOPolicy
 
-__all__ = ["AugmentedRolloutBuffer", "CoupledFlow", "GenPOPolicy", "augmented_action_space", "standard_normal_log_prob"]
+__all__ = [
+    "AugmentedDictRolloutBuffer",
+    "AugmentedRolloutBuffer",
+    "CnnGenPOPolicy",
+    "CoupledFlow",
+    "GenPOPolicy",
+    "MultiInputGenPOPolicy",
+    "augmented_action_space",
+    "augmented_buffer_class",
+    "standard_normal_log_prob",
+]

@@ -1,9 +1,9 @@
-"""Rollout buffer that stores GenPO's augmented actions a~ = (x, y) instead of env actions."""
+"""Rollout buffers that store GenPO's augmented actions a~ = (x, y) instead of env actions."""
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 
 
 def augmented_action_space(action_space: spaces.Box) -> spaces.Box:
@@ -13,13 +13,9 @@ def augmented_action_space(action_space: spaces.Box) -> spaces.Box:
     return spaces.Box(-np.inf, np.inf, shape=(2 * action_space.shape[0],), dtype=np.float32)
 
 
-class AugmentedRolloutBuffer(RolloutBuffer):
-    """:class:`RolloutBuffer` whose actions have shape ``(buffer_size, n_envs, 2d)``.
-
-    Built from the env's ``d``-dim action space, like every SB3 buffer, so that stock PPO can
-    use it through ``rollout_buffer_class``. The stored (unclipped) augmented actions are what
-    ``GenPOPolicy.evaluate_actions`` inverts in the update.
-    """
+class _AugmentedActions:
+    """Builds the buffer from the env's ``d``-dim action space, like every SB3 buffer (so that stock PPO can use
+    it through ``rollout_buffer_class``), and stores actions of shape ``(buffer_size, n_envs, 2d)``."""
 
     def __init__(
         self,
@@ -40,3 +36,17 @@ class AugmentedRolloutBuffer(RolloutBuffer):
             gamma=gamma,
             n_envs=n_envs,
         )
+
+
+class AugmentedRolloutBuffer(_AugmentedActions, RolloutBuffer):
+    """:class:`RolloutBuffer` of augmented actions: the stored (unclipped) a~ are what
+    ``GenPOPolicy.evaluate_actions`` inverts in the update."""
+
+
+class AugmentedDictRolloutBuffer(_AugmentedActions, DictRolloutBuffer):
+    """:class:`DictRolloutBuffer` of augmented actions, for Dict observations (``MultiInputPolicy``)."""
+
+
+def augmented_buffer_class(observation_space: spaces.Space) -> type[RolloutBuffer]:
+    """The augmented buffer for an observation space, as SB3 picks DictRolloutBuffer for Dict observations."""
+    return AugmentedDictRolloutBuffer if isinstance(observation_space, spaces.Dict) else AugmentedRolloutBuffer

@@ -8,7 +8,7 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.distributions import Distribution
 from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor, create_mlp
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, CombinedExtractor, FlattenExtractor, NatureCNN, create_mlp
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
@@ -252,3 +252,22 @@ class GenPOPolicy(ActorCriticPolicy):
 
     def scale_action(self, action: np.ndarray) -> np.ndarray:
         raise NotImplementedError("GenPOPolicy has no bijection between env actions and its outputs (h is many-to-one)")
+
+
+class MultiInputGenPOPolicy(GenPOPolicy):
+    """GenPOPolicy for Dict observations: SB3's CombinedExtractor (each key flattened, image keys through NatureCNN)
+    gives the state features the flow and the value network read. Arguments as :class:`GenPOPolicy`."""
+
+    def __init__(self, observation_space: spaces.Dict, action_space: spaces.Space, lr_schedule: Schedule, **kwargs: Any):
+        if not isinstance(observation_space, spaces.Dict):
+            raise ValueError(f"MultiInputPolicy needs a Dict observation space, got {observation_space}")
+        kwargs.setdefault("features_extractor_class", CombinedExtractor)
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+
+
+class CnnGenPOPolicy(GenPOPolicy):
+    """GenPOPolicy for image observations: SB3's NatureCNN gives the state features. Arguments as :class:`GenPOPolicy`."""
+
+    def __init__(self, observation_space: spaces.Box, action_space: spaces.Space, lr_schedule: Schedule, **kwargs: Any):
+        kwargs.setdefault("features_extractor_class", NatureCNN)
+        super().__init__(observation_space, action_space, lr_schedule, **kwargs)
