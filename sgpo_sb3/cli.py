@@ -7,7 +7,7 @@ sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
 sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (velocity tasks, held command)
 sgpo study STUDY.yml [--workers N] [--report]   (tasks x methods x seeds x settings, resumable)
 sgpo export RUN_DIR|MODEL.zip|BUNDLE.zip [--env ENV] --format onnx|torchscript -o FILE
-sgpo paths --env ENV --run RUN_DIR [--run ...] [--paths NAME ...] [--path-file F] [--episodes K] [-o DIR]
+sgpo paths --env ENV --run RUN_DIR [--run ...] [--paths NAME ...] [--path-file F] [--episodes K] [-o DIR] [--record]
 sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
 """
 
@@ -247,7 +247,7 @@ def paths_command(args: argparse.Namespace) -> dict:
     for run in args.runs:
         for label, controller in run_controllers(run, args.env).items():
             controllers[label if label not in controllers else f"{label} ({run.name})"] = controller
-    results = path_study(controllers, args.env, selected, args.episodes, args.seed)
+    results = path_study(controllers, args.env, selected, args.episodes, args.seed, record=args.output if args.record else None)
     print(format_path_table(results))
     for path in write_path_results(results, args.output):
         print(f"wrote {path}")
@@ -314,6 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
     paths.add_argument("--episodes", type=positive_int, default=3)
     paths.add_argument("--seed", type=int, default=1000)
     paths.add_argument("-o", "--output", type=Path, default=Path("path_following"), help="folder for the JSON, CSV and figure")
+    paths.add_argument("--record", action="store_true", help="also write each controller's first episode on each path as an mp4 (MUJOCO_GL=egl)")
 
     export = commands.add_parser("export", help="the deterministic controller as one ONNX or TorchScript file (raw observation in)")
     export.add_argument("source", type=Path, help="a SteerGenPO bundle, a GenPO model zip, or a genpo / steergenpo run folder")

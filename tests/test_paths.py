@@ -1,6 +1,9 @@
 """sgpo paths: a tiny model on a short path end to end, and its bad inputs."""
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -55,3 +58,15 @@ def test_paths_bad_input_is_refused(tiny_run, tmp_path, capsys, extra, message):
     assert main(command) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_paths_records_a_video_headless(tiny_run, short_path, tmp_path):
+    """--record writes the first episode of each controller on each path as an mp4 (MUJOCO_GL=egl, no display)."""
+    command = [sys.executable, "-m", "sgpo_sb3.cli", "paths", "--env", H1, "--run", str(tiny_run), "--path-file", str(short_path)]
+    command += ["--episodes", "1", "-o", str(tmp_path / "out"), "--record"]
+    done = subprocess.run(command, env={**os.environ, "MUJOCO_GL": "egl", "DISPLAY": ""}, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    video = tmp_path / "out" / "line_ppo.mp4"
+    assert video.read_bytes()[4:8] == b"ftyp" and video.stat().st_size > 1000
+    results = json.loads((tmp_path / "out" / "path_following.json").read_text())
+    assert results["results"]["line"]["ppo"]["video"] == str(video)

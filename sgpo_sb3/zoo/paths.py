@@ -29,6 +29,8 @@ from sgpo_sb3.zoo.runs import env_name, run_model, run_vecnormalize
 
 HIGH_FREQUENCY_HZ = 5.0
 MARKER_EVERY_S = 2.0
+VIDEO_SIZE = (320, 240)  # width, height of a recorded episode
+VIDEO_EVERY = 2  # one frame per two control steps: 25 fps at the tasks' 50 Hz
 METRICS = ("cross_track_mean", "cross_track_max", "progress_pct", "heading_error_mean", "jitter", "power_above_5hz", "time_s")
 
 
@@ -55,14 +57,16 @@ def run_controllers(run: Path, env_id: str) -> dict[str, Controller]:
     return {"genpo-zero": controller_from_model("genpo", model, statistics, True), "genpo-random": controller_from_model("genpo", model, statistics, False)}
 
 
-def velocity_env(env_id: str, time_limit_s: float) -> gym.Env:
-    """The task with commands held (the planner sets them) and the path's time limit as its episode length."""
+def velocity_env(env_id: str, time_limit_s: float, render: bool = False) -> gym.Env:
+    """The task with commands held (the planner sets them) and the path's time limit as its episode length;
+    ``render``: rgb_array frames of VIDEO_SIZE (headless with MUJOCO_GL=egl)."""
     probe = gym.make(env_id)
     task = probe.unwrapped
     probe.close()
     if not hasattr(task, "set_command") or not hasattr(task, "command_low"):
         raise ValueError(f"{env_id} is not a velocity task (it takes no velocity commands); path following needs one")
-    return gym.make(env_id, resample_commands=False, max_episode_steps=int(math.ceil(time_limit_s / task.dt)))
+    video = dict(render_mode="rgb_array", width=VIDEO_SIZE[0], height=VIDEO_SIZE[1]) if render else {}
+    return gym.make(env_id, resample_commands=False, max_episode_steps=int(math.ceil(time_limit_s / task.dt)), **video)
 
 
 def power_above(actions: np.ndarray, dt: float, frequency: float = HIGH_FREQUENCY_HZ) -> float:
@@ -75,10 +79,13 @@ def power_above(actions: np.ndarray, dt: float, frequency: float = HIGH_FREQUENC
     return float(spectrum[frequencies > frequency].sum() / total) if total > 0 else 0.0
 
 
-def follow_path(controller: Controller, env: gym.Env, path: ReferencePath, seed: int, params: PlannerParams | None = None) -> dict[str, Any]:
+def follow_path(
+    controller: Controller, env: gym.Env, path: ReferencePath, seed: int, params: PlannerParams | None = None, frames: list | None = None
+) -> dict[str, Any]:
     """One episode of ``controller`` on ``path`` with the shared planner: metrics and the base trajectory (path frame).
 
     :param env: the velocity task made by ``velocity_env`` for this path's time limit
+    :param frames: if given (and ``env`` renders), every VIDEO_EVERY-th frame is appended to it
     """
     task = env.unwrapped
     th.manual_seed(seed)
@@ -93,6 +100,8 @@ def follow_path(controller: Controller, env: gym.Env, path: ReferencePath, seed:
         poses.append([float(xy[0]), float(xy[1]), yaw])
         cross_track.append(planner.cross_track)
         heading.append(abs(planner.heading_error))
+        if frames is not None and len(poses) % VIDEO_EVERY == 1:
+            frames.append(env.render())
         if planner.done:
             break
         action = np.asarray(controller(task.set_command(*command)))
@@ -127,8 +136,14 @@ def summarize_episodes(episodes: list[dict[str, Any]]) -> dict[str, Any]:
     return figures
 
 
-def path_study(controllers: dict[str, Controller], env_id: str, paths: dict[str, ReferencePath], episodes: int, seed: int) -> dict[str, Any]:
-    """Every controller on every path, ``episodes`` each from the same start states."""
+def path_study(
+    controllers: dict[str, Controller], env_id: str, paths: dict[str, ReferencePath], episodes: int, seed: int, record: Path | None = None
+) -> dict[str, Any]:
+    """Every controller on every path, ``episodes`` each from the same start states.
+
+    :param record: a folder: the first episode of every controller on every path is also written there as a video
+        (``<path>_<controller>.mp4``, never overwriting)
+    """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     params = PlannerParams()
@@ -145,14 +160,28 @@ def path_study(controllers: dict[str, Controller], env_id: str, paths: dict[str,
     th.set_num_threads(1)
     try:
         for path_name, path in paths.items():
-            env = velocity_env(env_id, path.time_limit_s)  # one env per path: every episode resets it with its seed
+            env = velocity_env(env_id, path.time_limit_s, render=record is not None)  # one env per path, reset per episode
             for label, controller in controllers.items():
-                runs = [follow_path(controller, env, path, seed + i, params) for i in range(episodes)]
-                results["results"].setdefault(path_name, {})[label] = {"summary": summarize_episodes(runs), "episodes": runs}
+                frames = [] if record is not None else None
+                runs = [follow_path(controller, env, path, seed + i, params, frames if i == 0 else None) for i in range(episodes)]
+                entry = {"summary": summarize_episodes(runs), "episodes": runs}
+                if frames:
+                    video = unique_path(Path(record) / f"{path_name}_{label}.mp4".replace(" ", "_"))
+                    entry["video"] = str(write_video(frames, video, fps=1.0 / (env.unwrapped.dt * VIDEO_EVERY)))
+                results["results"].setdefault(path_name, {})[label] = entry
             env.close()
     finally:
         th.set_num_threads(threads)
     return results
+
+
+def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
+    """An mp4 of rgb frames (imageio's ffmpeg: the binary its wheel ships)."""
+    import imageio
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    imageio.mimsave(path, frames, fps=fps, macro_block_size=8)
+    return path
 
 
 def format_path_table(results: dict[str, Any]) -> str:
