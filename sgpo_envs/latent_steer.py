@@ -10,8 +10,8 @@ from gymnasium.utils import RecordConstructorArgs
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize, unwrap_vec_normalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from sgpo_sb3.common.normalization import ObservationNormalizer
-from sgpo_sb3.steer.frozen import DEFAULT_LATENT_BOUND, DEFAULT_LATENT_PENALTY, BaseSource, LatentSteering
+from sgpo_sb3.common.normalization import Normalizer
+from sgpo_sb3.steer.frozen import DEFAULT_LATENT_BOUND, DEFAULT_LATENT_PENALTY, BaseSource, LatentSteering, stack_one
 
 
 def steering_info(info: dict[str, Any], env_reward: float, action: np.ndarray, penalty: float) -> dict[str, Any]:
@@ -25,7 +25,8 @@ class LatentSteerWrapper(gym.Wrapper, RecordConstructorArgs):
     ``step(z)`` clips z to ``[-latent_bound, latent_bound]``, executes ``a = D(s, z)`` with the
     frozen policy on the current observation, and returns ``r - latent_penalty * ||z||^2``;
     ``info`` holds ``env_reward``, ``action`` and ``latent_penalty``. Observations are passed on
-    unchanged (raw); the frozen policy sees them normalised with ``base_normalization``.
+    unchanged (raw); the frozen policy sees them normalised with ``base_normalization``. Box observations, or a
+    Dict of Box entries (the base then a MultiInputPolicy; statistics per key, as VecNormalize's ``norm_obs_keys``).
 
     Monitor placed inside this wrapper (as ``make_vec_env(..., wrapper_class=...)`` does) records
     env returns without the penalty; placed outside, it records the penalised reward.
@@ -44,11 +45,18 @@ class LatentSteerWrapper(gym.Wrapper, RecordConstructorArgs):
         base: BaseSource,
         latent_penalty: float = DEFAULT_LATENT_PENALTY,
         latent_bound: float = DEFAULT_LATENT_BOUND,
-        base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
+        base_normalization: VecNormalize | Normalizer | str | Path | None = None,
         device: th.device | str = "auto",
     ):
+        # recorded by reference: a deep copy of a model is costly, and of a VecNormalize recurses through its __getattr__
         RecordConstructorArgs.__init__(
-            self, base=base, latent_penalty=latent_penalty, latent_bound=latent_bound, base_normalization=base_normalization, device=device
+            self,
+            base=base,
+            latent_penalty=latent_penalty,
+            latent_bound=latent_bound,
+            base_normalization=base_normalization,
+            device=device,
+            _disable_deepcopy=True,
         )
         gym.Wrapper.__init__(self, env)
         self.steering = LatentSteering(base, latent_penalty, latent_bound, base_normalization, device)
@@ -58,15 +66,15 @@ class LatentSteerWrapper(gym.Wrapper, RecordConstructorArgs):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
-        self._last_obs = np.asarray(obs)
+        self._last_obs = obs
         return obs, info
 
     def step(self, action: np.ndarray) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._last_obs is None:
             raise RuntimeError("call reset() before step()")
-        actions, penalty = self.steering.step_inputs(self._last_obs[None], action, self.steering.latent_space.shape)
+        actions, penalty = self.steering.step_inputs(stack_one(self._last_obs), action, self.steering.latent_space.shape)
         obs, reward, terminated, truncated, info = self.env.step(actions[0])
-        self._last_obs = np.asarray(obs)
+        self._last_obs = obs
         info = steering_info(info, float(reward), actions[0], float(penalty[0]))
         return obs, float(reward) - float(penalty[0]), terminated, truncated, info
 
@@ -85,7 +93,7 @@ class LatentSteerVecEnv(VecEnvWrapper):
         base: BaseSource,
         latent_penalty: float = DEFAULT_LATENT_PENALTY,
         latent_bound: float = DEFAULT_LATENT_BOUND,
-        base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
+        base_normalization: VecNormalize | Normalizer | str | Path | None = None,
         device: th.device | str = "auto",
     ):
         if unwrap_vec_normalize(venv) is not None:

@@ -192,11 +192,12 @@ def test_predict_refuses_finite_float64_beyond_float32(trained_pendulum):
         trained_pendulum.predict(obs, deterministic=True)
 
 
-class DictPendulum(gym.ObservationWrapper):
+class DictPendulum(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
     """Pendulum with a Dict observation: {"angle": (cos, sin), "velocity": (theta_dot,)}."""
 
-    def __init__(self):
-        super().__init__(gym.make("Pendulum-v1"))
+    def __init__(self, env: gym.Env | None = None):
+        gym.utils.RecordConstructorArgs.__init__(self)
+        super().__init__(env if env is not None else gym.make("Pendulum-v1"))
         self.observation_space = gym.spaces.Dict(
             {"angle": gym.spaces.Box(-1.0, 1.0, (2,), np.float32), "velocity": gym.spaces.Box(-8.0, 8.0, (1,), np.float32)}
         )

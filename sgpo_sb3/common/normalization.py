@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from gymnasium import spaces
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -33,10 +34,11 @@ class ObservationNormalizer:
         return normalized.astype(np.float32)
 
     @classmethod
-    def from_vecnormalize(cls, source: "ObservationNormalizer | VecNormalize | str | Path | None") -> "ObservationNormalizer | None":
-        """Statistics of a VecNormalize (object or ``vecnormalize.pkl`` path); None when there are none or it
-        does not normalise observations. An ObservationNormalizer is returned as it is."""
-        if source is None or isinstance(source, ObservationNormalizer):
+    def from_vecnormalize(cls, source: "Normalizer | VecNormalize | str | Path | None") -> "Normalizer | None":
+        """Statistics of a VecNormalize (object or saved statistics' path); None when there are none or it does not
+        normalise observations; per key (a DictObservationNormalizer) for Dict observations. A normaliser is returned
+        as it is."""
+        if source is None or isinstance(source, (ObservationNormalizer, DictObservationNormalizer)):
             return source
         if isinstance(source, (str, Path)):
             source = load_vecnormalize_statistics(Path(source))
@@ -44,22 +46,76 @@ class ObservationNormalizer:
             raise TypeError(f"expected a VecNormalize or the path of its saved statistics, got {type(source).__name__}")
         if not source.norm_obs:
             return None
-        if isinstance(source.obs_rms, dict):
-            raise ValueError("dict observation spaces are not supported by the latent steering wrappers")
-        rms = source.obs_rms
-        return cls(np.array(rms.mean, dtype=np.float64), np.array(rms.var, dtype=np.float64), float(source.clip_obs), float(source.epsilon))
+
+        def of(rms: RunningMeanStd) -> "ObservationNormalizer":
+            return cls(np.array(rms.mean, dtype=np.float64), np.array(rms.var, dtype=np.float64), float(source.clip_obs), float(source.epsilon))
+
+        if isinstance(source.obs_rms, dict):  # Dict observations: VecNormalize keeps statistics per key of norm_obs_keys
+            return DictObservationNormalizer({key: of(rms) for key, rms in source.obs_rms.items()})
+        return of(source.obs_rms)
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {"mean": self.mean, "var": self.var, "clip_obs": np.array(self.clip_obs), "epsilon": np.array(self.epsilon)}
 
     @classmethod
-    def from_arrays(cls, arrays) -> "ObservationNormalizer":
+    def from_arrays(cls, arrays) -> "ObservationNormalizer | DictObservationNormalizer":
+        """From ``to_arrays``' output (of either normaliser)."""
+        if "keys" in arrays:
+            return DictObservationNormalizer.from_arrays(arrays)
         return cls(np.array(arrays["mean"]), np.array(arrays["var"]), float(arrays["clip_obs"]), float(arrays["epsilon"]))
 
 
-def normalize_observation(normalizer: ObservationNormalizer | None, obs: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class DictObservationNormalizer:
+    """Per-key normalisation of Dict observations, as VecNormalize with ``norm_obs_keys`` computes it: the keys
+    listed are normalised (float32), the others pass unchanged.
+
+    :param normalizers: key -> that key's normaliser
+    """
+
+    normalizers: dict[str, ObservationNormalizer]
+
+    def __call__(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {key: self.normalizers[key](value) if key in self.normalizers else value for key, value in obs.items()}
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        arrays = {"keys": np.array(list(self.normalizers), dtype=np.str_)}
+        for index, normalizer in enumerate(self.normalizers.values()):
+            arrays.update({f"{name}_{index}": value for name, value in normalizer.to_arrays().items()})
+        return arrays
+
+    @classmethod
+    def from_arrays(cls, arrays) -> "DictObservationNormalizer":
+        names = ("mean", "var", "clip_obs", "epsilon")
+        return cls({str(key): ObservationNormalizer.from_arrays({name: arrays[f"{name}_{i}"] for name in names}) for i, key in enumerate(arrays["keys"])})
+
+
+Normalizer = ObservationNormalizer | DictObservationNormalizer
+
+
+def normalize_observation(normalizer: Normalizer | None, obs: "np.ndarray | dict[str, np.ndarray]") -> "np.ndarray | dict[str, np.ndarray]":
     """``normalizer(obs)``, or ``obs`` unchanged when there is no normaliser."""
     return obs if normalizer is None else normalizer(obs)
+
+
+def check_normalizer_fits(normalizer: Normalizer | None, observation_space, what: str) -> None:
+    """Raise a ValueError naming ``what`` if the statistics do not fit the observation space (shape, or keys)."""
+    if normalizer is None:
+        return
+    if isinstance(normalizer, DictObservationNormalizer) != isinstance(observation_space, spaces.Dict):
+        raise ValueError(
+            f"{what} holds {'per-key' if isinstance(normalizer, DictObservationNormalizer) else 'flat'} statistics; observations are {observation_space}"
+        )
+    pairs = (
+        [(f"{what}[{key!r}]", n, observation_space.spaces.get(key)) for key, n in normalizer.normalizers.items()]
+        if isinstance(normalizer, DictObservationNormalizer)
+        else [(what, normalizer, observation_space)]
+    )
+    for name, single, space in pairs:
+        if space is None:
+            raise ValueError(f"{name}: the observations have no such key (keys: {sorted(observation_space.spaces)})")
+        if single.mean.shape != space.shape:
+            raise ValueError(f"{name} has statistics of shape {single.mean.shape}, observations have {space.shape}")
 
 
 STATISTICS_KEYS = (
@@ -86,7 +142,7 @@ class NormalizerStatistics:
     and reads the npz wherever it finds one.
     """
 
-    obs_rms: RunningMeanStd
+    obs_rms: RunningMeanStd | dict[str, RunningMeanStd]  # a dict for Dict observations: per key of norm_obs_keys
     ret_rms: RunningMeanStd
     clip_obs: float
     clip_reward: float
@@ -97,16 +153,20 @@ class NormalizerStatistics:
 
     @classmethod
     def of(cls, source: "VecNormalize") -> "NormalizerStatistics":
-        if isinstance(source.obs_rms, dict):
-            raise ValueError("saving statistics of dict observations as npz is not supported")
         return cls(source.obs_rms, source.ret_rms, float(source.clip_obs), float(source.clip_reward), float(source.gamma),
                    float(source.epsilon), bool(source.norm_obs), bool(source.norm_reward))  # fmt: skip
 
     def save(self, path: str | Path) -> Path:
         """Write to a temporary name and rename (a kill never leaves half a file at ``path``)."""
         path = Path(path)
+        if isinstance(self.obs_rms, dict):  # key i's statistics as obs_mean_i, ...; the keys in order as obs_keys
+            observation = {"obs_keys": np.array(list(self.obs_rms), dtype=np.str_)}
+            for i, rms in enumerate(self.obs_rms.values()):
+                observation.update({f"obs_mean_{i}": rms.mean, f"obs_var_{i}": rms.var, f"obs_count_{i}": np.array(rms.count)})
+        else:
+            observation = {"obs_mean": self.obs_rms.mean, "obs_var": self.obs_rms.var, "obs_count": np.array(self.obs_rms.count)}
         arrays = {
-            "obs_mean": self.obs_rms.mean, "obs_var": self.obs_rms.var, "obs_count": np.array(self.obs_rms.count),
+            **observation,
             "ret_mean": self.ret_rms.mean, "ret_var": self.ret_rms.var, "ret_count": np.array(self.ret_rms.count),
             "clip_obs": np.array(self.clip_obs), "clip_reward": np.array(self.clip_reward), "gamma": np.array(self.gamma),
             "epsilon": np.array(self.epsilon), "norm_obs": np.array(self.norm_obs), "norm_reward": np.array(self.norm_reward),
@@ -122,21 +182,27 @@ class NormalizerStatistics:
         path = Path(path)
         try:
             with np.load(path, allow_pickle=False) as data:
-                arrays = {key: np.array(data[key]) for key in STATISTICS_KEYS}
+                keys = [str(key) for key in data["obs_keys"]] if "obs_keys" in data else None
+                wanted = [key for key in STATISTICS_KEYS if keys is None or not key.startswith("obs_")]
+                wanted += [f"obs_{name}_{i}" for i in range(len(keys or [])) for name in ("mean", "var", "count")]
+                arrays = {key: np.array(data[key]) for key in wanted}
+
+                def rms(prefix: str, suffix: str = "") -> RunningMeanStd:
+                    mean, var, count = (arrays[f"{prefix}_{name}{suffix}"] for name in ("mean", "var", "count"))
+                    running = RunningMeanStd(shape=mean.shape)
+                    running.mean, running.var, running.count = mean, var, float(count)
+                    return running
+
+                obs_rms = rms("obs") if keys is None else {key: rms("obs", f"_{i}") for i, key in enumerate(keys)}
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
             raise ValueError(f"{path} is not an npz of VecNormalize statistics ({error})") from None
-
-        def rms(prefix: str) -> RunningMeanStd:
-            running = RunningMeanStd(shape=arrays[f"{prefix}_mean"].shape)
-            running.mean, running.var, running.count = arrays[f"{prefix}_mean"], arrays[f"{prefix}_var"], float(arrays[f"{prefix}_count"])
-            return running
-
-        return cls(rms("obs"), rms("ret"), float(arrays["clip_obs"]), float(arrays["clip_reward"]), float(arrays["gamma"]),
+        return cls(obs_rms, rms("ret"), float(arrays["clip_obs"]), float(arrays["clip_reward"]), float(arrays["gamma"]),
                    float(arrays["epsilon"]), bool(arrays["norm_obs"]), bool(arrays["norm_reward"]))  # fmt: skip
 
     def restore(self, venv) -> VecNormalize:
         """A VecNormalize around ``venv`` that continues these statistics (what VecNormalize.load does, unpickled)."""
-        wrapper = VecNormalize(venv, norm_obs=self.norm_obs, norm_reward=self.norm_reward, clip_obs=self.clip_obs,
+        keys = list(self.obs_rms) if isinstance(self.obs_rms, dict) else None
+        wrapper = VecNormalize(venv, norm_obs=self.norm_obs, norm_reward=self.norm_reward, norm_obs_keys=keys, clip_obs=self.clip_obs,
                                clip_reward=self.clip_reward, gamma=self.gamma, epsilon=self.epsilon)  # fmt: skip
         wrapper.obs_rms, wrapper.ret_rms = copy.deepcopy(self.obs_rms), copy.deepcopy(self.ret_rms)
         return wrapper

@@ -14,14 +14,19 @@ from gymnasium import spaces
 from safetensors import SafetensorError
 from safetensors.torch import load as load_tensors
 from safetensors.torch import save as save_tensors
-from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import FlattenExtractor
+from stable_baselines3.common.policies import ActorCriticPolicy, MultiInputActorCriticPolicy
+from stable_baselines3.common.torch_layers import CombinedExtractor, FlattenExtractor
 from torch import nn
 
-from sgpo_sb3.common.flow.policies import GenPOPolicy
+from sgpo_sb3.common.flow.policies import GenPOPolicy, MultiInputGenPOPolicy
 
-POLICY_CLASSES = {"GenPOPolicy": GenPOPolicy, "ActorCriticPolicy": ActorCriticPolicy}
-FEATURE_EXTRACTORS = {"FlattenExtractor": FlattenExtractor}
+POLICY_CLASSES = {
+    "GenPOPolicy": GenPOPolicy,
+    "MultiInputGenPOPolicy": MultiInputGenPOPolicy,
+    "ActorCriticPolicy": ActorCriticPolicy,
+    "MultiInputActorCriticPolicy": MultiInputActorCriticPolicy,
+}
+FEATURE_EXTRACTORS = {"FlattenExtractor": FlattenExtractor, "CombinedExtractor": CombinedExtractor}
 CLASS_ARGUMENTS = {  # constructor argument -> (what it is, how a name is resolved)
     "activation_fn": ("a torch.nn activation", lambda name: getattr(nn, name, None)),
     "optimizer_class": ("a torch.optim optimizer", lambda name: getattr(th.optim, name, None)),
@@ -34,13 +39,20 @@ class BundleFormatError(ValueError):
     """A bundle member that does not hold what the format says; the message names it."""
 
 
-def box_to_json(space: spaces.Space, what: str) -> dict[str, Any]:
+def space_to_json(space: spaces.Space, what: str) -> dict[str, Any]:
+    """A Box as {shape, dtype, low, high}; a Dict of Boxes as {"dict": {key: Box record}} (keys in order)."""
+    if isinstance(space, spaces.Dict):
+        return {"dict": {key: space_to_json(entry, f"{what}[{key!r}]") for key, entry in space.spaces.items()}}
     if not isinstance(space, spaces.Box):
-        raise ValueError(f"the bundle stores Box spaces only; the {what} space is {space}")
+        raise ValueError(f"the bundle stores Box spaces and Dicts of them only; the {what} space is {space}")
     return {"shape": list(space.shape), "dtype": str(space.dtype), "low": space.low.tolist(), "high": space.high.tolist()}
 
 
-def box_from_json(record: Any, what: str) -> spaces.Box:
+def space_from_json(record: Any, what: str) -> spaces.Box | spaces.Dict:
+    if isinstance(record, dict) and "dict" in record:
+        if not isinstance(record["dict"], dict):
+            raise BundleFormatError(f"the {what} space record's dict is not a JSON object")
+        return spaces.Dict({key: space_from_json(entry, f"{what}[{key!r}]") for key, entry in record["dict"].items()})
     try:
         return spaces.Box(np.array(record["low"], dtype=record["dtype"]), np.array(record["high"], dtype=record["dtype"]), dtype=record["dtype"])
     except (KeyError, TypeError, ValueError) as error:
@@ -51,7 +63,7 @@ def policy_record(policy: ActorCriticPolicy) -> tuple[dict[str, Any], bytes]:
     """(JSON record, safetensors bytes) of a GenPOPolicy or SB3 ActorCriticPolicy."""
     name = next((key for key, cls in POLICY_CLASSES.items() if type(policy) is cls), None)
     if name is None:
-        raise ValueError(f"the bundle stores GenPOPolicy and SB3's MlpPolicy (ActorCriticPolicy), not {type(policy).__name__}")
+        raise ValueError(f"the bundle stores GenPO's and SB3's Mlp and MultiInput policies ({sorted(POLICY_CLASSES)}), not {type(policy).__name__}")
     kwargs = {}
     for key, value in policy._get_constructor_parameters().items():
         if key in DROPPED or key in ("observation_space", "action_space"):
@@ -67,8 +79,8 @@ def policy_record(policy: ActorCriticPolicy) -> tuple[dict[str, Any], bytes]:
         raise ValueError(f"a constructor argument of {name} has no JSON form: {error}") from None
     record = {
         "class": name,
-        "observation_space": box_to_json(policy.observation_space, "observation"),
-        "action_space": box_to_json(policy.action_space, "action"),
+        "observation_space": space_to_json(policy.observation_space, "observation"),
+        "action_space": space_to_json(policy.action_space, "action"),
         "kwargs": kwargs,
     }
     state = {key: tensor.detach().cpu().contiguous() for key, tensor in policy.state_dict().items()}
@@ -91,8 +103,8 @@ def policy_from_record(record: Any, tensors: bytes, device: th.device, member: s
             if resolved is None:
                 raise BundleFormatError(f"{member}: {key} {kwargs[key]!r} is not {what} this sgpo knows")
             kwargs[key] = resolved
-    observation_space = box_from_json(record["observation_space"], f"{member} observation")
-    action_space = box_from_json(record["action_space"], f"{member} action")
+    observation_space = space_from_json(record["observation_space"], f"{member} observation")
+    action_space = space_from_json(record["action_space"], f"{member} action")
     try:
         policy = policy_class(observation_space, action_space, lambda _: 0.0, **kwargs)
         state = load_tensors(tensors)

@@ -11,7 +11,7 @@ from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sgpo_sb3.common.flow.policies import GenPOPolicy
-from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
+from sgpo_sb3.common.normalization import Normalizer, ObservationNormalizer, check_normalizer_fits, normalize_observation
 
 BaseSource = BaseAlgorithm | GenPOPolicy | str | Path
 DEFAULT_LATENT_PENALTY = 0.001  # lambda_z, the paper's benchmarks (G1: 0.03)
@@ -52,7 +52,14 @@ def load_frozen_genpo(base: BaseSource, device: th.device | str = "auto") -> Gen
 
 
 def check_same_space(expected: spaces.Space, actual: spaces.Space, what: str) -> None:
-    """Raise a ValueError if two Box spaces differ in shape or bounds."""
+    """Raise a ValueError if two spaces differ: Box in shape or bounds, Dict (of Boxes) in keys or any key's Box."""
+    if isinstance(expected, spaces.Dict) or isinstance(actual, spaces.Dict):
+        check_dict_of_boxes(actual, what)
+        if not isinstance(expected, spaces.Dict) or set(expected.spaces) != set(actual.spaces):
+            raise ValueError(f"the frozen GenPO model was trained for another {what} space: model has {expected}, env has {actual}")
+        for key, space in expected.spaces.items():
+            check_same_space(space, actual.spaces[key], f"{what}[{key!r}]")
+        return
     same = (
         isinstance(expected, spaces.Box)
         and isinstance(actual, spaces.Box)
@@ -62,6 +69,44 @@ def check_same_space(expected: spaces.Space, actual: spaces.Space, what: str) ->
     )
     if not same:
         raise ValueError(f"the frozen GenPO model was trained for another {what} space: model has {expected}, env has {actual}")
+
+
+def check_dict_of_boxes(space: spaces.Space, what: str) -> None:
+    """A Dict observation space for stage 2 must be one level of Box entries."""
+    if not isinstance(space, spaces.Dict):
+        return
+    for key, entry in space.spaces.items():
+        if isinstance(entry, spaces.Dict):
+            raise ValueError(f"nested Dict {what} spaces are not supported (key {key!r} holds a Dict); flatten it to one level of Box entries")
+        if not isinstance(entry, spaces.Box):
+            raise ValueError(f"{what} key {key!r} is {entry}; the latent steering needs Box entries")
+
+
+Observation = np.ndarray | dict[str, np.ndarray]
+
+
+def stack_one(obs: Observation) -> Observation:
+    """One observation as a batch of one: (*shape) -> (1, *shape), per key for Dict observations."""
+    if isinstance(obs, dict):
+        return {key: np.asarray(value)[None] for key, value in obs.items()}
+    return np.asarray(obs)[None]
+
+
+def reshape_batch(obs: Observation, n: int, space: spaces.Space) -> Observation:
+    """(n * ..., ) observations as (n, *shape) for the space (per key for Dict)."""
+    if isinstance(space, spaces.Dict):
+        return {key: np.asarray(obs[key]).reshape(n, *entry.shape) for key, entry in space.spaces.items()}
+    return np.asarray(obs).reshape(n, *space.shape)
+
+
+def observation_tensor(obs: Observation, device: th.device) -> th.Tensor | dict[str, th.Tensor]:
+    """Normalised observations as the policy's input: float arrays as float32 tensors, others as they are (images)."""
+
+    def tensor(value: np.ndarray) -> th.Tensor:
+        value = np.asarray(value)
+        return th.as_tensor(value.astype(np.float32) if np.issubdtype(value.dtype, np.floating) else value, device=device)
+
+    return {key: tensor(value) for key, value in obs.items()} if isinstance(obs, dict) else tensor(obs)
 
 
 class LatentSteering:
@@ -83,7 +128,7 @@ class LatentSteering:
         base: BaseSource,
         latent_penalty: float = DEFAULT_LATENT_PENALTY,
         latent_bound: float = DEFAULT_LATENT_BOUND,
-        base_normalization: VecNormalize | ObservationNormalizer | str | Path | None = None,
+        base_normalization: VecNormalize | Normalizer | str | Path | None = None,
         device: th.device | str = "auto",
     ):
         if not np.isfinite(latent_penalty) or latent_penalty < 0:
@@ -100,8 +145,7 @@ class LatentSteering:
     def check_env_spaces(self, observation_space: spaces.Space, action_space: spaces.Space) -> None:
         check_same_space(self.policy.observation_space, observation_space, "observation")
         check_same_space(self.policy.action_space, action_space, "action")
-        if self.normalizer is not None and self.normalizer.mean.shape != observation_space.shape:
-            raise ValueError(f"base_normalization has statistics of shape {self.normalizer.mean.shape}, observations have {observation_space.shape}")
+        check_normalizer_fits(self.normalizer, observation_space, "base_normalization")
 
     def clip_latent(self, z: np.ndarray, expected_shape: tuple[int, ...]) -> np.ndarray:
         """Validate latents of ``expected_shape`` ((2d,) or (n, 2d)) and clip them to the bound: -> (n, 2d)."""
@@ -112,10 +156,9 @@ class LatentSteering:
             raise ValueError("latent action contains NaN or inf")
         return np.clip(z, -self.latent_bound, self.latent_bound).reshape(-1, self.latent_dim)
 
-    def generator_input(self, obs: np.ndarray) -> th.Tensor:
-        """Raw observations (n, *obs_shape) -> the frozen policy's (normalised) input tensor."""
-        obs = normalize_observation(self.normalizer, obs)
-        return th.as_tensor(np.asarray(obs, dtype=np.float32), device=self.policy.device)
+    def generator_input(self, obs: Observation) -> th.Tensor | dict[str, th.Tensor]:
+        """Raw observations (n, *obs_shape), or a dict of them -> the frozen policy's (normalised) input."""
+        return observation_tensor(normalize_observation(self.normalizer, obs), self.policy.device)
 
     @th.no_grad()
     def decode(self, obs: np.ndarray, z: np.ndarray) -> np.ndarray:
@@ -127,4 +170,4 @@ class LatentSteering:
         """Env actions D(s, clip(z)) (n, d) and penalties lambda_z ||clip(z)||^2 (n,) for n raw states."""
         clipped = self.clip_latent(z, expected_shape)
         penalty = self.latent_penalty * np.sum(np.square(clipped, dtype=np.float64), axis=-1)
-        return self.decode(obs.reshape(len(clipped), *self.policy.observation_space.shape), clipped), penalty
+        return self.decode(reshape_batch(obs, len(clipped), self.policy.observation_space), clipped), penalty

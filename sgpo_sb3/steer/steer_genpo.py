@@ -8,6 +8,7 @@ from typing import Literal
 
 import numpy as np
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
@@ -15,15 +16,15 @@ from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecNormalize
 
 from sgpo_sb3.common.flow.policies import GenPOPolicy
-from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
+from sgpo_sb3.common.normalization import Normalizer, ObservationNormalizer, check_normalizer_fits, normalize_observation
 from sgpo_sb3.steer.bundle import BundleFormatError
-from sgpo_sb3.steer.frozen import BaseSource, LatentSteering, check_same_space, zip_path
+from sgpo_sb3.steer.frozen import BaseSource, LatentSteering, Observation, check_same_space, observation_tensor, zip_path
 
 LatentMode = Literal["steer", "zero", "random"]
 LATENT_MODES = ("steer", "zero", "random")
 BUNDLE_FORMAT = "sgpo-steergenpo-bundle"
 BUNDLE_VERSION = 2  # 2: JSON + safetensors + npz; 1: pickled policies (read with allow_pickle=True)
-NormalizationSource = VecNormalize | ObservationNormalizer | str | Path | None
+NormalizationSource = VecNormalize | Normalizer | str | Path | None
 
 
 def _load_latent_policy(latent: BaseAlgorithm | ActorCriticPolicy | str | Path, device: th.device) -> ActorCriticPolicy:
@@ -84,10 +85,7 @@ class SteerGenPO:
         check_same_space(self.generator.policy.observation_space, self.latent_policy.observation_space, "observation")
         self.generator.check_env_spaces(self.generator.policy.observation_space, self.generator.policy.action_space)  # base statistics' shape
         self.latent_normalizer = ObservationNormalizer.from_vecnormalize(latent_normalization)
-        if self.latent_normalizer is not None and self.latent_normalizer.mean.shape != self.observation_space.shape:
-            raise ValueError(
-                f"latent_normalization has statistics of shape {self.latent_normalizer.mean.shape}, observations have {self.observation_space.shape}"
-            )
+        check_normalizer_fits(self.latent_normalizer, self.observation_space, "latent_normalization")
         self.latent_mode = latent_mode  # validated by the setter
         self._latent_std = th.exp(self.latent_policy.log_std).detach()
 
@@ -113,34 +111,48 @@ class SteerGenPO:
     def action_space(self):
         return self.base_policy.action_space
 
-    def _observation_batch(self, observation: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _observation_batch(self, observation: Observation) -> tuple[Observation, bool]:
+        """Raw observation(s) as a batch (n, *shape), per key for Dict observations, and whether a batch was given."""
+        if isinstance(self.observation_space, spaces.Dict):
+            if not isinstance(observation, dict) or set(observation) != set(self.observation_space.spaces):
+                given = sorted(observation) if isinstance(observation, dict) else type(observation).__name__
+                raise ValueError(f"observation must be a dict with keys {sorted(self.observation_space.spaces)}, got {given}")
+            entries = {key: self._entry_batch(observation[key], space.shape, f"observation[{key!r}]") for key, space in self.observation_space.spaces.items()}
+            sizes = {len(value) for value, _ in entries.values()}
+            batched = {flag for _, flag in entries.values()}
+            if len(sizes) > 1 or len(batched) > 1:
+                raise ValueError(f"observation keys disagree on the batch: {{{', '.join(f'{k!r}: {v.shape}' for k, (v, _) in entries.items())}}}")
+            return {key: value for key, (value, _) in entries.items()}, batched.pop()
+        return self._entry_batch(observation, self.observation_space.shape, "observation")
+
+    @staticmethod
+    def _entry_batch(observation: np.ndarray, shape: tuple[int, ...], what: str) -> tuple[np.ndarray, bool]:
         # float64 until normalised, as VecNormalize computes it in training: casting first changes the rounding,
         # and on chaotic tasks (HalfCheetah) a 1e-8 action difference is another trajectory
         obs = np.asarray(observation, dtype=np.float64)
-        shape = self.observation_space.shape
         if obs.shape == shape:
             return obs[None], False
         if obs.ndim == len(shape) + 1 and obs.shape[1:] == shape:
             return obs, True
-        raise ValueError(f"observation must have shape {shape} or (n, *{shape}), got {obs.shape}")
+        raise ValueError(f"{what} must have shape {shape} or (n, *{shape}), got {obs.shape}")
 
     @th.no_grad()
-    def latent(self, observation: np.ndarray, deterministic: bool = True) -> np.ndarray:
-        """The latent z the controller uses for raw observations: (n, *obs_shape) -> (n, 2d)."""
+    def latent(self, observation: Observation, deterministic: bool = True) -> np.ndarray:
+        """The latent z the controller uses for raw observations: (n, *obs_shape) (or a dict of them) -> (n, 2d)."""
         obs, _ = self._observation_batch(observation)
         return self._latent(obs, deterministic).cpu().numpy()
 
-    def _latent(self, obs: np.ndarray, deterministic: bool) -> th.Tensor:
-        n, dim = len(obs), self.generator.latent_dim
+    def _latent(self, obs: Observation, deterministic: bool) -> th.Tensor:
+        n, dim = len(next(iter(obs.values())) if isinstance(obs, dict) else obs), self.generator.latent_dim
         if self.latent_mode == "zero":
             return th.zeros((n, dim), device=self.device)
         if self.latent_mode == "random":
             return self.base_policy.sample_latent(n)
         latent_obs = normalize_observation(self.latent_normalizer, obs)
-        if not np.all(np.isfinite(latent_obs)):
+        if not all(np.all(np.isfinite(value)) for value in (latent_obs.values() if isinstance(latent_obs, dict) else [latent_obs])):
             raise ValueError("observation contains NaN or inf")
         policy = self.latent_policy
-        features = policy.extract_features(th.as_tensor(latent_obs, device=self.device), policy.pi_features_extractor)
+        features = policy.extract_features(observation_tensor(latent_obs, self.device), policy.pi_features_extractor)
         mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
         z = mean if deterministic else mean + self._latent_std * th.randn_like(mean)
         return th.clamp(z, -self.generator.latent_bound, self.generator.latent_bound)
