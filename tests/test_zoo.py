@@ -320,3 +320,16 @@ def test_statistics_the_project_reads_are_npz_never_the_pickle(checkpointed_run,
     assert main(["steer", "--env", "HalfCheetah-v5", "--base", str(run), *flags]) == 0
     assert main(["eval", "--env", "HalfCheetah-v5", "--run", str(logs / "steergenpo" / "HalfCheetah-v5_1"), "--episodes", "1"]) == 0
     assert not sentinel.exists()
+
+
+def test_a_gymnasium_robotics_dict_task_runs_both_stages_through_the_zoo(tmp_path, capsys):
+    """FetchReachDense (Dict observations, per-key VecNormalize) with the configs as shipped: train, steer, eval."""
+    env_id, tiny = "FetchReachDense-v4", ["-params", "n_envs:2", "n_steps:64", "batch_size:64"]
+    common = ["-n", "256", "-f", str(tmp_path), "--no-progress", "--eval-freq", "-1", *tiny]
+    assert main(["train", "--algo", "genpo", "--env", env_id, *common]) == 0
+    base = tmp_path / "genpo" / "FetchReachDense-v4_1"
+    assert main(["steer", "--env", env_id, "--base", str(base), *common]) == 0
+    steer_run = tmp_path / "steergenpo" / "FetchReachDense-v4_1"
+    assert main(["eval", "--env", env_id, "--run", str(steer_run), "--episodes", "1"]) == 0
+    results = yaml.safe_load((steer_run / "latent_rules.json").read_text())
+    assert set(results) == {"random", "zero", "steer"} and all(np.isfinite(results[rule]["mean"]) for rule in results)

@@ -250,3 +250,52 @@ sgpo_envs/Velocity-Rough-Go1-v0:  # paper table "Isaaclab-Unitree-Go2-v0" (Go1 s
   compress_coef: 0.01
   compress_norm: 'l2'
   policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.9)"
+
+# ----- gymnasium-robotics (not in the paper): as ppo.yml's entries (Dict observations: MultiInputPolicy), with the
+# flow's defaults (5 steps, mixing 0.95, Mish)
+FetchReachDense-v4: &robotics_genpo
+  n_envs: 8
+  n_timesteps: !!float 2e5
+  policy: 'MultiInputPolicy'
+  normalize: true
+  n_steps: 128  # 50-step episodes
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.95
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  desired_kl: 0.01
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.0
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.95, latent_std=0.5)"
+
+FetchPushDense-v4:
+  <<: *robotics_genpo
+  n_timesteps: !!float 1e6
+
+PointMaze_UMazeDense-v3:
+  <<: *robotics_genpo
+  n_timesteps: !!float 5e5
+  n_steps: 256
+  gamma: 0.99
+
+AdroitHandDoor-v1:
+  <<: *robotics_genpo
+  policy: 'MlpPolicy'
+  n_timesteps: !!float 1e6
+  n_steps: 256
+  gamma: 0.99
+
+FrankaKitchen-v1:  # nested-Dict goals flattened to one Box, as in ppo.yml
+  <<: *robotics_genpo
+  policy: 'MlpPolicy'
+  env_wrapper:
+    - gymnasium.wrappers.FlattenObservation
+  n_timesteps: !!float 1e6
+  n_steps: 256
+  gamma: 0.99

@@ -225,3 +225,52 @@ sgpo_envs/Velocity-Rough-Go1-v0:  # paper table "Isaaclab-Unitree-Go2-v0" (Go1 s
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
+
+# ----- gymnasium-robotics (not in the paper). Goal-conditioned tasks give Dict observations: MultiInputPolicy
+# (SB3's CombinedExtractor), VecNormalize per key. Dense-reward variants: PPO-family methods learn little from the
+# sparse ones within CPU budgets. GenPO and SteerGenPO use the same settings (genpo.yml, steergenpo.yml).
+FetchReachDense-v4: &robotics_ppo
+  n_envs: 8
+  n_timesteps: !!float 2e5
+  policy: 'MultiInputPolicy'
+  normalize: true
+  n_steps: 128  # 50-step episodes
+  batch_size: 512
+  n_epochs: 5
+  gamma: 0.95  # short horizon of a reaching task
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.ELU, log_std_init=-0.5)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+FetchPushDense-v4:
+  <<: *robotics_ppo
+  n_timesteps: !!float 1e6
+
+PointMaze_UMazeDense-v3:  # 300-step episodes
+  <<: *robotics_ppo
+  n_timesteps: !!float 5e5
+  n_steps: 256
+  gamma: 0.99
+
+AdroitHandDoor-v1:  # Box observations (39), 28 joints, 200-step episodes
+  <<: *robotics_ppo
+  policy: 'MlpPolicy'
+  n_timesteps: !!float 1e6
+  n_steps: 256
+  gamma: 0.99
+
+FrankaKitchen-v1:  # the paper's manipulation side; its goals are nested Dicts (per sub-task), flattened to one Box
+  <<: *robotics_ppo
+  policy: 'MlpPolicy'
+  env_wrapper:
+    - gymnasium.wrappers.FlattenObservation
+  n_timesteps: !!float 1e6
+  n_steps: 256
+  gamma: 0.99
