@@ -217,9 +217,13 @@ sgpo_envs/Velocity-Flat-H1-v0: &h1_steergenpo  # table column "Unitree-H1"
   ent_coef: 0.008
   vf_coef: 1.0
   max_grad_norm: 1.0
-  # CPU adaptation: latent init std 0.1 (paper: 0.001, log_std_init -6.908, which leaves the latent unexplored in a
-  # few million steps); with it stage 2 walked H1 straight at the commanded speed in 3M steps, 60 min (README)
-  policy_kwargs: "dict(net_arch=dict(pi=[1024, 512, 256], vf=[1024, 512, 256]), activation_fn=nn.ELU, log_std_init=-2.303)"
+  # CPU adaptations (the recipe of the MuJoCo studies, docs/results): the latent's initial std is the prior's own
+  # scale, 0.5 here (the H1 GenPO entry's latent_std; paper: 0.001, log_std_init -6.908, which leaves the latent
+  # unexplored in a few million steps), and stage 2 starts from the frozen GenPO (LatentWarmStart: its critic and
+  # statistics, mu = 0)
+  policy_kwargs: "dict(net_arch=dict(pi=[1024, 512, 256], vf=[1024, 512, 256]), activation_fn=nn.ELU, log_std_init=-0.693)"
+  callback:
+    - sgpo_sb3.LatentWarmStart
 
 sgpo_envs/Lift-Cube-Franka-v0:  # table column "Franka Arm"
   n_envs: 8
@@ -295,3 +299,54 @@ sgpo_envs/Velocity-Rough-Go1-v0:  # table column "Unitree-Go2" (Go1 stands in fo
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.005
+
+# ----- gymnasium-robotics (not in the paper): stage 2 over the genpo.yml entries; the MuJoCo studies' recipe
+# (initial latent std = the prior's, 0.5 here; LatentWarmStart). The latent actor sees the same Dict observations.
+FetchReachDense-v4: &robotics_steergenpo
+  n_envs: 8
+  n_timesteps: !!float 1e5
+  policy: 'MultiInputPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 128
+  batch_size: 512
+  n_epochs: 3
+  gamma: 0.95
+  gae_lambda: 0.95
+  learning_rate: !!float 2e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), activation_fn=nn.ELU, log_std_init=-0.693)"
+  callback:
+    - sgpo_sb3.LatentWarmStart
+
+FetchPushDense-v4:
+  <<: *robotics_steergenpo
+  n_timesteps: !!float 3e5
+
+PointMaze_UMazeDense-v3:
+  <<: *robotics_steergenpo
+  n_timesteps: !!float 2e5
+  n_steps: 256
+  gamma: 0.99
+
+AdroitHandDoor-v1:
+  <<: *robotics_steergenpo
+  policy: 'MlpPolicy'
+  n_timesteps: !!float 3e5
+  n_steps: 256
+  gamma: 0.99
+
+FrankaKitchen-v1:
+  <<: *robotics_steergenpo
+  policy: 'MlpPolicy'
+  env_wrapper:
+    - gymnasium.wrappers.FlattenObservation
+  n_timesteps: !!float 3e5
+  n_steps: 256
+  gamma: 0.99
