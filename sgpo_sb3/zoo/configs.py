@@ -46,11 +46,15 @@ def env_config(algo: str, env_id: str) -> dict[str, Any]:
 
 
 def register_algorithms() -> None:
-    """Add genpo and steergenpo to rl-zoo3's ALGOS (before its argument parsers are built)."""
+    """Add genpo and steergenpo to rl-zoo3's ALGOS (before its argument parsers are built), and their
+    hyper-parameter samplers to its ``-optimize`` tables."""
     from rl_zoo3.utils import ALGOS
+
+    from sgpo_sb3.zoo.tuning import register_samplers
 
     for name, (algorithm, _) in ALGORITHMS.items():
         ALGOS.setdefault(name, algorithm)
+    register_samplers()
 
 
 def check_params(algo: str, params: list[str]) -> None:

@@ -42,6 +42,19 @@ def check_resumable(run_dir: Path, algo: str, env_name: str) -> None:
         raise ValueError(f"cannot resume {run_dir} for env {env_name}: the run was made for another env (folder {run_dir.name})")
 
 
+STORAGE_SCHEMES = ("sqlite:///", "postgresql://", "postgresql+psycopg2://", "mysql://", "mysql+pymysql://")
+
+
+def check_storage(storage: str | None) -> None:
+    """An Optuna storage rl-zoo3 can open: a journal file (``*.log``) or an RDB URL; else a clear error."""
+    if storage is None or storage.endswith(".log") or storage.startswith(STORAGE_SCHEMES):
+        return
+    raise ValueError(
+        f"--storage {storage!r}: give an Optuna journal file (a path ending in .log), sqlite:///FILE.db, or an RDB URL "
+        f"({', '.join(STORAGE_SCHEMES[2:])}...)"
+    )
+
+
 def last_monitor_time(path: Path) -> float:
     """The ``t`` (seconds since the monitor's start) of a monitor file's last episode, 0 if it has none."""
     if not path.is_file():
@@ -120,10 +133,53 @@ class SgpoExperimentManager(ExperimentManager):
         return hyperparams, saved
 
     def _preprocess_hyperparams(self, hyperparams: dict[str, Any]):
+        self._config_vec_env_wrapper = hyperparams.get("vec_env_wrapper")  # kept: -optimize rebuilds it per trial
         processed = super()._preprocess_hyperparams(hyperparams)
         if self._resume_from is not None:
             self.monitor_kwargs = {**self.monitor_kwargs, "override_existing": False}
         return processed
+
+    # ----- hyper-parameter optimisation (-optimize) -----
+
+    def hyperparameters_optimization(self) -> None:
+        """rl-zoo3's optimisation with sgpo's samplers (the config's policy_kwargs under the sampled ones; the latent
+        wrapper rebuilt per trial with its sampled lambda_z), then the best trial printed as a zoo config entry."""
+        from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
+
+        from sgpo_sb3.zoo.tuning import SAMPLERS, sampler_for
+
+        check_storage(self.storage)
+        if self.algo not in SAMPLERS:
+            return super().hyperparameters_optimization()
+        if self.algo == "steergenpo" and self.n_jobs > 1:
+            raise ValueError("steergenpo -optimize samples the latent wrapper per trial: use --n-jobs 1 and several worker processes on one --storage")
+        started = time.time()
+        HYPERPARAMS_SAMPLER[self.algo] = sampler_for(self.algo, self._hyperparams.get("policy_kwargs"), self._rebuild_latent_wrapper)
+        super().hyperparameters_optimization()
+        self._print_best_entry(started)
+
+    def _rebuild_latent_wrapper(self, settings: dict[str, Any]) -> None:
+        if not settings:
+            return
+        from rl_zoo3.utils import get_wrapper_class
+
+        from sgpo_sb3.zoo.steering import latent_wrapper_with
+
+        wrappers = latent_wrapper_with(self._config_vec_env_wrapper, settings)
+        self.vec_env_wrapper = get_wrapper_class({"vec_env_wrapper": wrappers}, "vec_env_wrapper")
+
+    def _print_best_entry(self, started: float) -> None:
+        import yaml
+
+        from sgpo_sb3.zoo.configs import env_config
+        from sgpo_sb3.zoo.tuning import best_trial_entry
+
+        reports = sorted(Path(self.log_folder, self.algo).glob(f"report_{self.env_name}_*.csv"), key=lambda path: path.stat().st_mtime)
+        if not reports or reports[-1].stat().st_mtime < started - 1:
+            return
+        entry = best_trial_entry(reports[-1], self.algo, self.env_name.gym_id, env_config(self.algo, self.env_name.gym_id))
+        print(f"Best trial of this study as a zoo_configs/{self.algo}.yml entry:")
+        print(yaml.safe_dump(entry, sort_keys=False, default_flow_style=False, width=200))
 
     def create_callbacks(self) -> None:
         save_freq = self.save_freq
