@@ -8,6 +8,7 @@ sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (veloci
 sgpo study STUDY.yml [--workers N] [--report]   (tasks x methods x seeds x settings, resumable)
 sgpo export RUN_DIR|MODEL.zip|BUNDLE.zip [--env ENV] --format onnx|torchscript -o FILE
 sgpo paths --env ENV --run RUN_DIR [--run ...] [--paths NAME ...] [--path-file F] [--episodes K] [-o DIR] [--record]
+sgpo plot --algo ALGO --env ENV [--env ...] -f LOG_DIR [-x steps|episodes|time] [-y reward|length|success] [-o PNG]
 sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
 """
 
@@ -254,6 +255,35 @@ def paths_command(args: argparse.Namespace) -> dict:
     return results
 
 
+def plot_command(args: argparse.Namespace) -> Path:
+    """``sgpo plot``: rl-zoo3's plot_train (training curves from the runs' monitor files) drawn into a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+    from rl_zoo3.plots.plot_train import plot_train
+
+    from sgpo_sb3.zoo.evaluation import unique_path
+
+    folder = Path(args.exp_folder) / args.algo
+    envs = [env.replace("/", "-") for env in args.envs]  # rl-zoo3's run folders: <log>/<algo>/<env with / as ->_<id>
+    missing = [env for env in envs if not list(folder.glob(f"{env}_*"))]
+    if missing:
+        raise FileNotFoundError(f"no {args.algo} runs of {missing} under {folder} (<log>/<algo>/<ENV>_<id>)")
+    output = unique_path(Path(args.output))
+    output.parent.mkdir(parents=True, exist_ok=True)
+    flags = ["-a", args.algo, "-e", *envs, "-f", str(args.exp_folder), "-x", args.x_axis, "-y", args.y_axis, "-w", str(args.episode_window)]
+    shown = plt.show
+    plt.show = lambda *_, **__: plt.gcf().savefig(output, dpi=100, bbox_inches="tight")
+    try:
+        with _argv(["plot_train", *flags]):
+            plot_train()
+    finally:
+        plt.show = shown
+        plt.close("all")
+    return output
+
+
 def _passthrough(module: str, rest: list[str]) -> None:
     register_algorithms()
     import sgpo_envs  # noqa: F401  (registers the project's tasks)
@@ -330,6 +360,15 @@ def build_parser() -> argparse.ArgumentParser:
     study.add_argument("--runs-folder", type=Path, default=None, help="checkpoints and logs (default: runs/<study>)")
     study.add_argument("--results-folder", type=Path, default=None, help="cell results and summaries (default: docs/results/<study>)")
 
+    plot = commands.add_parser("plot", help="training curves of runs (rl-zoo3's plot_train) written to a PNG")
+    plot.add_argument("--algo", required=True, choices=sorted({"ppo", *ALGORITHMS}))
+    plot.add_argument("--env", dest="envs", required=True, nargs="+")
+    plot.add_argument("-f", "--exp-folder", required=True, type=Path, help="the log folder (holding <algo>/<ENV>_<id>)")
+    plot.add_argument("-x", "--x-axis", choices=["steps", "episodes", "time"], default="steps")
+    plot.add_argument("-y", "--y-axis", choices=["reward", "length", "success"], default="reward")
+    plot.add_argument("-w", "--episode-window", type=positive_int, default=100, help="rolling window (episodes)")
+    plot.add_argument("-o", "--output", type=Path, default=Path("training_curves.png"), help="the PNG (never overwritten)")
+
     for name in ("enjoy", "record-video"):
         commands.add_parser(name, help=f"rl-zoo3 {name} for ppo, genpo and steergenpo runs", add_help=False)
     return parser
@@ -339,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     args, rest = parser.parse_known_args(argv)
-    if rest and args.command in ("pipeline", "eval", "track", "study", "paths", "export"):
+    if rest and args.command in ("pipeline", "eval", "track", "study", "paths", "export", "plot"):
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         if args.command == "train":
@@ -358,6 +397,8 @@ def main(argv: list[str] | None = None) -> int:
             paths_command(args)
         elif args.command == "export":
             print(f"wrote {export_command(args)}")
+        elif args.command == "plot":
+            print(f"wrote {plot_command(args)}")
         else:
             _passthrough("rl_zoo3.enjoy" if args.command == "enjoy" else "rl_zoo3.record_video", rest)
     except (ValueError, FileNotFoundError, FileExistsError) as error:

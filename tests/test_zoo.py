@@ -333,3 +333,13 @@ def test_a_gymnasium_robotics_dict_task_runs_both_stages_through_the_zoo(tmp_pat
     assert main(["eval", "--env", env_id, "--run", str(steer_run), "--episodes", "1"]) == 0
     results = yaml.safe_load((steer_run / "latent_rules.json").read_text())
     assert set(results) == {"random", "zero", "steer"} and all(np.isfinite(results[rule]["mean"]) for rule in results)
+
+
+def test_plot_draws_rl_zoo3_training_curves_into_a_png(tmp_path, capsys):
+    flags = ["-n", "1024", "-f", str(tmp_path), "--no-progress", "--eval-freq", "-1", "-params", "n_envs:1", "n_steps:256", "batch_size:64"]
+    assert main(["train", "--algo", "genpo", "--env", "Pendulum-v1", *flags]) == 0
+    plot = ["plot", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(tmp_path), "-w", "2", "-o", str(tmp_path / "curves.png")]
+    assert main(plot) == 0 and main(plot) == 0
+    assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG" and (tmp_path / "curves_2.png").is_file()  # never overwritten
+    assert main([*plot[:4], "Hopper-v5", *plot[5:]]) == 2
+    assert "no genpo runs of ['Hopper-v5']" in capsys.readouterr().err
