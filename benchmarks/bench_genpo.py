@@ -15,9 +15,10 @@ import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 
-from timing import median_latency_ms, training_throughput
+from timing import deployment_latencies, format_deployment, median_latency_ms, training_throughput
 
-from sgpo_sb3 import GenPO
+from sgpo_envs import LatentSteerVecEnv
+from sgpo_sb3 import GenPO, SteerGenPO
 from sgpo_sb3.common.flow.flow import standard_normal_log_prob
 
 
@@ -77,6 +78,9 @@ def main() -> None:
     ppo_ms = median_latency_ms(lambda o: ppo.predict(o, deterministic=True), obs)
     genpo_ms = median_latency_ms(lambda o: genpo.predict(o, deterministic=True), obs)
     print(f"predict latency (1 obs) PPO {ppo_ms:.3f} ms   GenPO {genpo_ms:.3f} ms   ratio {genpo_ms / ppo_ms:.1f}x")
+    # the deployed SteerGenPO: a latent actor of the same size over this GenPO (untrained: latency does not depend on weights)
+    latent = PPO("MlpPolicy", LatentSteerVecEnv(make_vec_env(args.env, n_envs=1, seed=args.seed), genpo), policy_kwargs=dict(net_arch=args.net), device="cpu")
+    print(format_deployment(deployment_latencies(SteerGenPO(genpo, latent, device="cpu"), ppo, obs, args.threads)))
 
     flow = genpo.policy.flow
     generator = th.Generator().manual_seed(args.seed)

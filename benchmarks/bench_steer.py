@@ -8,9 +8,6 @@ GenPO is untrained (throughput and latency do not depend on its weights).
 """
 
 import argparse
-import tempfile
-from pathlib import Path
-
 import gymnasium as gym
 import numpy as np
 import torch as th
@@ -18,7 +15,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from timing import median_latency_ms, training_throughput
+from timing import deployment_latencies, format_deployment, training_throughput
 
 from sgpo_envs import LatentSteerVecEnv, LatentSteerWrapper
 from sgpo_sb3 import GenPO, SteerGenPO
@@ -59,21 +56,7 @@ def main() -> None:
     controller = SteerGenPO(base, latent, device="cpu")
     gaussian = PPO("MlpPolicy", args.env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), device="cpu")
     obs = gym.make(args.env).reset(seed=args.seed)[0].astype(np.float32)
-    steer_ms = median_latency_ms(lambda o: controller.predict(o, deterministic=True), obs)
-    gaussian_ms = median_latency_ms(lambda o: gaussian.predict(o, deterministic=True), obs)
-    print(f"predict latency (1 obs)   SB3 Gaussian MLP {gaussian_ms:.3f} ms   SteerGenPO {steer_ms:.3f} ms   ratio {steer_ms / gaussian_ms:.1f}x")
-
-    import onnxruntime
-
-    with tempfile.TemporaryDirectory() as folder:
-        options = onnxruntime.SessionOptions()
-        options.intra_op_num_threads = args.threads
-        session = onnxruntime.InferenceSession(str(controller.export(Path(folder) / "steergenpo.onnx")), options)
-        batch = obs[None]
-        gap = float(np.max(np.abs(session.run(None, {"observation": batch})[0][0] - controller.predict(obs)[0])))
-        onnx_ms = median_latency_ms(lambda o: session.run(None, {"observation": o}), batch)
-    print(f"exported SteerGenPO under onnxruntime (1 obs) {onnx_ms:.3f} ms   ratio to SB3 Gaussian predict {onnx_ms / gaussian_ms:.2f}x   "
-          f"(max |onnx - predict| {gap:.1e})")  # fmt: skip
+    print(format_deployment(deployment_latencies(controller, gaussian, obs, args.threads)))
 
 
 if __name__ == "__main__":

@@ -386,3 +386,31 @@ def test_zero_rule_is_genpo_zero_exactly_on_float64_observations(bases, tmp_path
     controller = SteerGenPO(model, latent, base_normalization=statistics, latent_mode="zero", device="cpu")
     obs = rng.normal(size=(256, 11))  # float64
     np.testing.assert_array_equal(controller.predict(obs)[0], model.predict(statistics(obs), deterministic=True)[0])
+
+
+def test_traced_deterministic_predict_equals_the_eager_path_bit_for_bit(controller_parts):
+    """predict's deterministic rules run one traced graph over the policies' own parameters: the same actions as
+    the step-by-step path (z = mu(s) or 0, then D(s, z)), and it follows a change of those parameters."""
+    model, base_statistics, latent, latent_env = controller_parts
+    controller = SteerGenPO(model, latent, base_normalization=base_statistics, latent_normalization=latent_env)
+    obs = np.random.default_rng(6).normal(size=(64, 11))  # float64, as MuJoCo gives them
+
+    def eager(rule_obs):
+        batch, _ = controller._observation_batch(rule_obs)
+        z = controller._latent(batch, deterministic=True)
+        return controller.base_policy.decode(controller.generator.generator_input(batch), z).numpy()
+
+    for mode in ("steer", "zero"):
+        controller.latent_mode = mode
+        np.testing.assert_array_equal(controller.predict(obs)[0], eager(obs))
+        np.testing.assert_array_equal(controller.predict(obs[0])[0], eager(obs[0])[0])
+    controller.latent_mode = "steer"
+    with th.no_grad():
+        controller.latent_policy.action_net.bias.add_(0.5)  # in place: the traced graph shares the parameter
+    try:
+        np.testing.assert_array_equal(controller.predict(obs)[0], eager(obs))
+    finally:
+        with th.no_grad():
+            controller.latent_policy.action_net.bias.sub_(0.5)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        controller.predict(np.full(11, np.nan))

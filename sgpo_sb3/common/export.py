@@ -42,7 +42,7 @@ class ExportedNormalizer(nn.Module):
 
     def forward(self, obs: th.Tensor) -> th.Tensor:
         if not self.enabled:
-            return obs
+            return obs.float()
         return th.clamp((obs.double() - self.mean) / self.std, -self.clip, self.clip).float()
 
 
@@ -55,6 +55,8 @@ class DeployedController(nn.Module):
     :param latent_actor: the stage-2 actor's mean network (features -> mu), or None for GenPO-zero
     :param latent_normalizer: the stage-2 run's observation statistics, if any
     :param latent_bound: B
+    :param share_parameters: use ``flow`` and ``latent_actor`` as they are (their parameters, dtype and device)
+        instead of float32 copies: the in-process fast path of ``SteerGenPO.predict``
     """
 
     def __init__(
@@ -66,11 +68,16 @@ class DeployedController(nn.Module):
         latent_actor: nn.Module | None = None,
         latent_normalizer: ObservationNormalizer | None = None,
         latent_bound: float = 3.0,
+        share_parameters: bool = False,
     ):
         super().__init__()
-        self.flow = copy.deepcopy(flow).float().eval().requires_grad_(False)
+
+        def frozen(module: nn.Module) -> nn.Module:
+            return module if share_parameters else copy.deepcopy(module).float().eval().requires_grad_(False)
+
+        self.flow = frozen(flow)
         self.base_normalizer = ExportedNormalizer(base_normalizer, observation_size)
-        self.latent_actor = None if latent_actor is None else copy.deepcopy(latent_actor).float().eval().requires_grad_(False)
+        self.latent_actor = None if latent_actor is None else frozen(latent_actor)
         self.latent_normalizer = ExportedNormalizer(latent_normalizer, observation_size)
         self.latent_bound = float(latent_bound)
         self.register_buffer("low", th.as_tensor(action_space.low, dtype=th.float32))

@@ -171,31 +171,57 @@ class SteerGenPO:
         :return: action ``(d,)`` or ``(n, d)``, and None (no recurrent state)
         """
         obs, batched = self._observation_batch(observation)
-        z = self._latent(obs, deterministic)
-        action = self.base_policy.decode(self.generator.generator_input(obs), z).cpu().numpy()
+        rule = "zero" if self.latent_mode == "zero" else "steer" if deterministic and self.latent_mode == "steer" else None
+        if rule is not None and not isinstance(obs, dict) and self.base_policy.flow.velocity_input.weight.dtype == th.float32:
+            # deterministic: the traced graph (the same operations)
+            self._check_finite(obs)
+            action = self._traced_controller(rule)(th.as_tensor(obs, device=self.device)).cpu().numpy()
+        else:
+            z = self._latent(obs, deterministic)
+            action = self.base_policy.decode(self.generator.generator_input(obs), z).cpu().numpy()
         return (action if batched else action[0]), None
+
+    def _check_finite(self, obs: np.ndarray) -> None:
+        # what the eager path checks: the raw float64 observation, and (unnormalised) its float32 cast
+        if not np.all(np.isfinite(obs)) or (self.generator.normalizer is None and not np.all(np.isfinite(obs.astype(np.float32)))):
+            raise ValueError("observation contains NaN or inf (or values beyond float32's range)")
+
+    def _traced_controller(self, rule: str) -> th.jit.ScriptModule:
+        """The deterministic controller of ``rule`` as one traced graph over the policies' own parameters: one
+        call instead of ~150 Python-level tensor operations per predict, the same operations (results equal,
+        tested). Built on first use (~0.1 s)."""
+        cache = self.__dict__.setdefault("_traced", {})
+        if rule not in cache:
+            controller = self.deployed_controller(rule, share_parameters=True)
+            example = th.zeros(2, *self.observation_space.shape, dtype=th.float64, device=self.device)
+            with th.no_grad():
+                cache[rule] = th.jit.trace(controller, (example,), check_trace=False)
+        return cache[rule]
+
+    def deployed_controller(self, rule: str = "steer", share_parameters: bool = False):
+        """The deterministic controller a = D(s, z(s)) as a module taking raw observations (n, obs_dim): z = mu(s) for
+        ``"steer"``, z = 0 for ``"zero"``; both normalisers, the latent clip, the flow, h and the action clip inside."""
+        from torch import nn
+
+        from sgpo_sb3.common.export import DeployedController, check_exportable
+
+        size = check_exportable(self.observation_space)
+        policy = self.latent_policy
+        actor = nn.Sequential(policy.pi_features_extractor, policy.mlp_extractor.policy_net, policy.action_net) if rule == "steer" else None  # mu(s)
+        latent_normalizer = self.latent_normalizer if rule == "steer" else None
+        generator = self.generator
+        return DeployedController(
+            self.base_policy.flow, size, self.action_space, generator.normalizer, actor, latent_normalizer, generator.latent_bound, share_parameters
+        )
 
     # ----- deployment -----
 
     def export(self, path: str | Path, format: str = "onnx") -> Path:
         """Write the deterministic steered controller a = D(s, mu(s)) as one ONNX or TorchScript file that takes the
         raw observation (both normalisers, the latent clip, the flow, h and the action clip inside)."""
-        from torch import nn
+        from sgpo_sb3.common.export import export_metadata, write_controller
 
-        from sgpo_sb3.common.export import DeployedController, check_exportable, export_metadata, write_controller
-
-        size = check_exportable(self.observation_space)
-        policy = self.latent_policy
-        actor = nn.Sequential(policy.pi_features_extractor, policy.mlp_extractor.policy_net, policy.action_net)  # mu(s)
-        controller = DeployedController(
-            self.base_policy.flow,
-            size,
-            self.action_space,
-            self.generator.normalizer,
-            actor,
-            self.latent_normalizer,
-            self.generator.latent_bound,
-        )
+        controller = self.deployed_controller("steer")
         return write_controller(controller, export_metadata(controller, self.observation_space, self.action_space, "steer"), path, format)
 
     # ----- one self-contained bundle -----

@@ -50,8 +50,7 @@ def check_storage(storage: str | None) -> None:
     if storage is None or storage.endswith(".log") or storage.startswith(STORAGE_SCHEMES):
         return
     raise ValueError(
-        f"--storage {storage!r}: give an Optuna journal file (a path ending in .log), sqlite:///FILE.db, or an RDB URL "
-        f"({', '.join(STORAGE_SCHEMES[2:])}...)"
+        f"--storage {storage!r}: give an Optuna journal file (a path ending in .log), sqlite:///FILE.db, or an RDB URL ({', '.join(STORAGE_SCHEMES[2:])}...)"
     )
 
 
