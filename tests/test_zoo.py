@@ -343,3 +343,24 @@ def test_plot_draws_rl_zoo3_training_curves_into_a_png(tmp_path, capsys):
     assert (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG" and (tmp_path / "curves_2.png").is_file()  # never overwritten
     assert main([*plot[:4], "Hopper-v5", *plot[5:]]) == 2
     assert "no genpo runs of ['Hopper-v5']" in capsys.readouterr().err
+
+
+def test_a_steer_run_moved_with_its_base_loads_from_relative_paths(tmp_path):
+    """A shipped steer run records its base relative to its own folder (pretrained/): it loads wherever it lies."""
+    import os
+    import shutil
+
+    from sgpo_sb3.zoo.steering import controller_from_steer_run
+
+    budgets = ["--n-timesteps", "512", "--steer-timesteps", "512", "--episodes", "1", "--no-progress"]
+    assert main(["pipeline", "--env", "Pendulum-v1", *budgets, "--log-folder", str(tmp_path / "logs")]) == 0
+    shutil.copytree(tmp_path / "logs", tmp_path / "shipped")
+    shutil.rmtree(tmp_path / "logs")  # the absolute paths recorded by `sgpo steer` are gone
+    steer_run = tmp_path / "shipped" / "steergenpo" / "Pendulum-v1_1"
+    config = steer_run / "Pendulum-v1" / "config.yml"
+    text = config.read_text()
+    base_run = tmp_path / "logs" / "genpo" / "Pendulum-v1_1"
+    relative = os.path.relpath(tmp_path / "shipped" / "genpo" / "Pendulum-v1_1", steer_run)
+    config.write_text(text.replace(str(base_run), relative))
+    controller, wrapper = controller_from_steer_run(steer_run, "Pendulum-v1")
+    assert Path(wrapper["base"]).is_file() and controller.predict(np.zeros(3))[0].shape == (1,)

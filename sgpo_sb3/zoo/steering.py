@@ -72,6 +72,9 @@ def controller_from_steer_run(steer_run: Path, env_id: str) -> tuple[SteerGenPO,
     base), and the latent wrapper's recorded arguments (``base``, ``base_normalization``, ...)."""
     steer_run = Path(steer_run)
     wrapper = saved_latent_wrapper(steer_run, env_id)
+    for key in ("base", "base_normalization"):  # `sgpo steer` records absolute paths; a relative one is the run folder's
+        if wrapper.get(key) is not None and not Path(wrapper[key]).is_absolute():
+            wrapper[key] = str(steer_run / wrapper[key])
     latent_model = run_model(steer_run, env_id)
     controller = SteerGenPO(
         base=wrapper["base"],
