@@ -13,7 +13,6 @@ pretrained/ root). Nothing in DEST is overwritten.
 import argparse
 import os
 import shutil
-import sys
 from pathlib import Path
 
 KEPT = ("*.monitor.csv", "command_tracking*.json", "latent_rules*.json", "latent_rules*.csv")
@@ -64,19 +63,18 @@ def _relative_base(config: Path, pretrained_root: Path, target: Path) -> None:
     config.write_text(text)
 
 
-def main() -> int:
+def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
     parser.add_argument("destination", type=Path, help="pretrained/<algo>/")
     parser.add_argument("--env", required=True)
     args = parser.parse_args()
     try:
-        print(f"shipped {ship(args.run, args.destination, args.env)}")
+        target = ship(args.run, args.destination, args.env)
     except (FileExistsError, FileNotFoundError, ValueError) as error:
-        print(f"ship_run: error: {error}", file=sys.stderr)
-        return 2
-    return 0
+        raise SystemExit(f"ship_run: error: {error}") from None
+    print(f"shipped {target}")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
