@@ -414,3 +414,20 @@ def test_traced_deterministic_predict_equals_the_eager_path_bit_for_bit(controll
             controller.latent_policy.action_net.bias.sub_(0.5)
     with pytest.raises(ValueError, match="NaN or inf"):
         controller.predict(np.full(11, np.nan))
+
+
+def test_a_warm_started_run_reloads_with_its_copied_critic(bases, tmp_path):
+    """The critic copied from GenPO may have other layer sizes than the latent PPO's config: the saved model
+    records them, so PPO.load rebuilds the same critic (and says so when the activations differ)."""
+    from sgpo_sb3 import LatentWarmStart
+
+    _, path = bases["Hopper-v5"]  # its value network: [32, 32], Mish
+    latent_env = LatentSteerVecEnv(make_vec_env("Hopper-v5", n_envs=2, seed=1), path)
+    model = PPO("MlpPolicy", latent_env, n_steps=64, batch_size=64, n_epochs=1, seed=0, policy_kwargs=dict(net_arch=dict(pi=[48], vf=[96, 96])))
+    with pytest.warns(UserWarning, match="uses Mish, the latent actor Tanh"):
+        model.learn(64, callback=LatentWarmStart(normalization=False))
+    model.save(tmp_path / "latent.zip")
+    loaded = PPO.load(tmp_path / "latent.zip", device="cpu")
+    for key, tensor in model.policy.state_dict().items():
+        th.testing.assert_close(loaded.policy.state_dict()[key], tensor)
+    assert loaded.policy.net_arch == dict(pi=[48], vf=[32, 32])

@@ -50,16 +50,41 @@ class LatentWarmStart(BaseCallback):
             raise ValueError("LatentWarmStart needs a LatentSteerVecEnv in the training env (it starts stage 2 from the frozen GenPO)")
         policy = self.model.policy
         if self.critic:
-            base_value = copy.deepcopy(latent_env.steering.policy.value_net).requires_grad_(True).to(policy.device)
+            base = latent_env.steering.policy
+            base_value = copy.deepcopy(base.value_net).requires_grad_(True).to(policy.device)
             policy.mlp_extractor.value_net = th.nn.Sequential(*list(base_value)[:-1])
             policy.value_net = base_value[-1]
             policy.optimizer = policy.optimizer_class(policy.parameters(), lr=self.model.lr_schedule(1.0), **policy.optimizer_kwargs)
+            self._record_critic(base)
         if self.zero_mean:
             with th.no_grad():
                 policy.action_net.weight.zero_()
                 policy.action_net.bias.zero_()
         if self.normalization:
             self._continue_base_statistics(latent_env)
+
+    def _record_critic(self, base) -> None:
+        """Make the saved model rebuild this critic: its layer sizes go into the policy_kwargs that SB3 saves (PPO.load
+        builds the policy from them, then loads the weights). SB3's MlpExtractor has one activation for actor and
+        critic: if the GenPO's differs, a reloaded model's critic runs with the actor's (only a resumed training uses
+        the critic; predict does not), which is said here."""
+        arch = base.net_arch if isinstance(base.net_arch, dict) else {"pi": base.net_arch, "vf": base.net_arch}
+        kwargs = dict(self.model.policy_kwargs or {})
+        latent_arch = kwargs.get("net_arch") or self.model.policy.net_arch
+        latent_arch = dict(latent_arch) if isinstance(latent_arch, dict) else {"pi": list(latent_arch), "vf": list(latent_arch)}
+        latent_arch["vf"] = list(arch.get("vf", []))
+        kwargs["net_arch"] = latent_arch
+        self.model.policy_kwargs = kwargs
+        self.model.policy.net_arch = latent_arch
+        latent_activation = self.model.policy.activation_fn
+        if base.activation_fn is not latent_activation:
+            warnings.warn(
+                f"LatentWarmStart: the critic copied from the frozen GenPO uses {base.activation_fn.__name__}, the latent actor "
+                f"{latent_activation.__name__}; a saved and reloaded model rebuilds the critic with {latent_activation.__name__} "
+                "(resumed training continues from that critic; predict is unaffected). Give the latent PPO the GenPO's "
+                "activation_fn to keep them equal.",
+                stacklevel=2,
+            )
 
     def _continue_base_statistics(self, latent_env) -> None:
         source = latent_env.base_normalization
