@@ -31,6 +31,7 @@ HIGH_FREQUENCY_HZ = 5.0
 MARKER_EVERY_S = 2.0
 VIDEO_SIZE = (320, 240)  # width, height of a recorded episode
 VIDEO_EVERY = 2  # one frame per two control steps: 25 fps at the tasks' 50 Hz
+TRAJECTORY_EVERY = 5  # the stored base trajectory: every fifth pose (10 Hz) and the last
 METRICS = ("cross_track_mean", "cross_track_max", "progress_pct", "heading_error_mean", "jitter", "power_above_5hz", "time_s")
 
 
@@ -123,8 +124,15 @@ def follow_path(
         "jitter": float(np.mean(jumps)),
         "power_above_5hz": power_above(actions, task.dt),
         "time_s": len(actions) * task.dt,
-        "trajectory": [[round(v, 4) for v in pose] for pose in poses],
+        "trajectory": stored_trajectory(poses),
+        "trajectory_dt_s": task.dt * TRAJECTORY_EVERY,
     }
+
+
+def stored_trajectory(poses: list[list[float]]) -> list[list[float]]:
+    """Every TRAJECTORY_EVERY-th pose and the last, rounded to 0.1 mm / 1e-4 rad (what the JSON keeps)."""
+    kept = poses[::TRAJECTORY_EVERY] + ([poses[-1]] if (len(poses) - 1) % TRAJECTORY_EVERY else [])
+    return [[round(v, 4) for v in pose] for pose in kept]
 
 
 def summarize_episodes(episodes: list[dict[str, Any]]) -> dict[str, Any]:
@@ -227,7 +235,6 @@ def plot_paths(results: dict[str, Any], path: Path) -> Path:
     path_names = list(results["results"])
     controllers = list(dict.fromkeys(label for per in results["results"].values() for label in per))
     figure, axes = plt.subplots(len(controllers), len(path_names), figsize=(3.2 * len(path_names), 3.2 * len(controllers)), squeeze=False)
-    dt = None
     for column, path_name in enumerate(path_names):
         reference = np.array(results["paths"][path_name]["points"])
         for row, label in enumerate(controllers):
@@ -236,8 +243,7 @@ def plot_paths(results: dict[str, Any], path: Path) -> Path:
             entry = results["results"][path_name].get(label)
             for episode in entry["episodes"] if entry else []:
                 trajectory = np.array(episode["trajectory"])
-                dt = episode["time_s"] / max(len(trajectory) - 1, 1) if dt is None and len(trajectory) > 1 else dt
-                every = max(int(round(MARKER_EVERY_S / dt)), 1) if dt else len(trajectory)
+                every = max(int(round(MARKER_EVERY_S / episode["trajectory_dt_s"])), 1)
                 line = axis.plot(trajectory[:, 0], trajectory[:, 1], linewidth=1.0, alpha=0.8)[0]
                 axis.plot(trajectory[::every, 0], trajectory[::every, 1], "o", markersize=2.5, color=line.get_color())
                 if episode["fell"]:
