@@ -69,7 +69,8 @@ def test_vecenv_matches_the_per_env_wrapper_on_dict_observations(dict_base, tmp_
     # the frozen policy saw the per-key normalised observation: D(s, z) equals decoding by hand
     obs = {key: value[:1] for key, value in obs_b.items()}
     z = np.zeros((1, model.policy.latent_dim), dtype=np.float32)
-    by_hand = model.policy.decode({k: th.as_tensor(v, dtype=th.float32) for k, v in statistics.normalize_obs(obs).items()}, th.as_tensor(z))
+    with th.no_grad():
+        by_hand = model.policy.decode({k: th.as_tensor(v, dtype=th.float32) for k, v in statistics.normalize_obs(obs).items()}, th.as_tensor(z))
     np.testing.assert_allclose(batched.steering.decode(obs, z), by_hand.numpy(), atol=1e-6)
 
 
@@ -94,7 +95,8 @@ def test_steergenpo_on_dict_observations_and_its_bundle(dict_controller, dict_ba
     # a = D(norm_base(s), mu(norm_latent(s)))
     mean_z, _ = controller.latent_policy.predict(latent_env.normalize_obs(obs), deterministic=True)
     base_input = {k: th.as_tensor(v, dtype=th.float32) for k, v in statistics.normalize_obs(obs).items()}
-    np.testing.assert_allclose(actions, model.policy.decode(base_input, th.as_tensor(mean_z)).numpy(), atol=1e-5)
+    with th.no_grad():
+        np.testing.assert_allclose(actions, model.policy.decode(base_input, th.as_tensor(mean_z)).numpy(), atol=1e-5)
     controller.save(tmp_path / "dict_controller.zip")
     restored = SteerGenPO.load(tmp_path / "dict_controller.zip")
     np.testing.assert_array_equal(restored.predict(obs)[0], actions)

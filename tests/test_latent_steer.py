@@ -431,3 +431,12 @@ def test_a_warm_started_run_reloads_with_its_copied_critic(bases, tmp_path):
     for key, tensor in model.policy.state_dict().items():
         th.testing.assert_close(loaded.policy.state_dict()[key], tensor)
     assert loaded.policy.net_arch == dict(pi=[48], vf=[32, 32])
+
+
+def test_wrapping_a_model_leaves_it_trainable(bases):
+    """The latent wrappers and SteerGenPO freeze their own copy of an in-memory base, not the caller's model."""
+    model, _ = bases["Pendulum-v1"]
+    wrapper = LatentSteerWrapper(gym.make("Pendulum-v1"), model)
+    assert all(p.requires_grad for p in model.policy.parameters())
+    assert not any(p.requires_grad for p in wrapper.steering.policy.parameters())
+    model.learn(64)  # still trains

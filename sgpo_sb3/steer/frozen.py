@@ -1,5 +1,6 @@
 """The frozen GenPO generator D(s, z) and the latent-action MDP built on it (stage 2)."""
 
+import copy
 from pathlib import Path
 
 import numpy as np
@@ -27,10 +28,11 @@ def zip_path(path: str | Path) -> Path:
 def load_frozen_genpo(base: BaseSource, device: th.device | str = "auto") -> GenPOPolicy:
     """A GenPOPolicy in eval mode with gradients off, from a model, a policy or a saved model zip.
 
-    A zip saved by GenPO or by PPO(GenPOPolicy) is read once; only its policy is rebuilt.
+    A zip saved by GenPO or by PPO(GenPOPolicy) is read once; only its policy is rebuilt. A model or policy given
+    in memory is copied: freezing it must not switch off the gradients of a model its owner still trains.
     """
     if isinstance(base, BaseAlgorithm):
-        policy = base.policy
+        policy = copy.deepcopy(base.policy)
     elif isinstance(base, (str, Path)):
         path = zip_path(base)
         if not path.is_file():
@@ -42,7 +44,7 @@ def load_frozen_genpo(base: BaseSource, device: th.device | str = "auto") -> Gen
         policy = policy_class(data["observation_space"], data["action_space"], lambda _: 0.0, **data.get("policy_kwargs", {}))
         policy.load_state_dict(params["policy"])
     else:
-        policy = base
+        policy = copy.deepcopy(base) if isinstance(base, GenPOPolicy) else base
     if not isinstance(policy, GenPOPolicy):
         raise TypeError(f"base must be a GenPO model, a GenPOPolicy or the path of a saved GenPO model, got {type(policy).__name__}")
     policy = policy.to(get_device(device))
