@@ -25,14 +25,8 @@ from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.rewards import RewardTerm
 from sgpo_envs.tasks.franka_lift import LIFT_REWARD_COEFFICIENTS, MINIMAL_HEIGHT, FrankaLiftEnv
 from sgpo_envs.tasks.terrain import HeightScanner, RoughTerrain, add_height_field
-from sgpo_envs.tasks.legged_velocity import (
-    G1_REWARDS,
-    ISAAC_LAB_H1_REWARDS,
-    ISAAC_LAB_QUADRUPED_REWARDS,
-    LeggedVelocityEnv,
-    _contiguous,
-    h1_flat_spec,
-)
+from sgpo_envs.tasks.legged_velocity import LeggedVelocityEnv, _contiguous
+from sgpo_envs.tasks.robots import G1_REWARDS, ISAAC_LAB_H1_REWARDS, ISAAC_LAB_QUADRUPED_REWARDS, h1_flat_spec
 
 G1 = "sgpo_envs/Velocity-Flat-G1-v0"
 H1 = "sgpo_envs/Velocity-Flat-H1-v0"

@@ -1,0 +1,239 @@
+"""The legged robots of the velocity tasks: one LeggedSpec per robot (every robot-specific constant in one place) and
+its reward as one RewardTerm per term (function, weight, params), as Isaac Lab's manager-based tasks write them."""
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from sgpo_envs.tasks import rewards
+from sgpo_envs.tasks.assets import PLAYGROUND_LOCOMOTION, asset_file, playground_humanoid_scene
+from sgpo_envs.tasks.rewards import RewardTerm
+from sgpo_envs.tasks.terrain import RoughTerrain
+
+# One record per term: (function, weight, params). The paper's table "Reward terms, formulae, and coefficients" (G1).
+G1_REWARDS = {
+    "track_lin_vel_xy": RewardTerm(rewards.track_lin_vel_xy, 1.0, {"sigma": 0.5}),
+    "track_ang_vel_z": RewardTerm(rewards.track_ang_vel_z, 0.5, {"sigma": 0.5}),
+    "alive": RewardTerm(rewards.alive, 0.15),
+    "base_linear_velocity": RewardTerm(rewards.base_linear_velocity, -2.0),
+    "base_angular_velocity": RewardTerm(rewards.base_angular_velocity, -0.05),
+    "joint_vel": RewardTerm(rewards.joint_vel, -0.001),
+    "joint_acc": RewardTerm(rewards.joint_acc, -2.5e-7),
+    "action_rate": RewardTerm(rewards.action_rate, -0.01),
+    "dof_pos_limits": RewardTerm(rewards.dof_pos_limits, -5.0),
+    "energy": RewardTerm(rewards.energy, -2e-5),
+    "joint_deviation_arms": RewardTerm(rewards.joint_deviation, -0.1, {"group": "arms"}),
+    "joint_deviation_waists": RewardTerm(rewards.joint_deviation, -1.0, {"group": "waists"}),
+    "joint_deviation_legs": RewardTerm(rewards.joint_deviation, -1.0, {"group": "legs"}),
+    "flat_orientation": RewardTerm(rewards.flat_orientation, -5.0),
+    "base_height": RewardTerm(rewards.base_height, -10.0, {"target": 0.78}),
+    "gait": RewardTerm(rewards.gait, 0.5, {"stance_fraction": 0.55}),
+    "feet_slide": RewardTerm(rewards.feet_slide, -0.2),
+    # this project's: the paper's exp(-sum_i (z_i - 0.1)^2 tanh(2 ||v_i||) / 0.05) less its value for still feet (1),
+    # which paid a robot that stands its full weight (docs/experiments.md, "G1")
+    "feet_clearance": RewardTerm(rewards.feet_clearance_shifted, 1.0, {"target": 0.1, "scale": 0.05}),
+    "undesired_contacts": RewardTerm(rewards.undesired_contacts, -1.0, {"threshold": 1.0}),
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class LeggedSpec:
+    """Everything robot-specific of a legged velocity task, in one place per robot.
+
+    The defaults are MuJoCo Playground's timing (sim 0.004 s, control 0.02 s) and its joystick tasks' gait
+    frequency and command period.
+    """
+
+    name: str
+    scene: Path
+    keyframe: str  # default pose (joint targets at a = 0)
+    physics_dt: float = 0.004
+    frame_skip: int = 5
+    action_scale: float
+    action_bound: float = 2.0
+    base_body: str
+    feet_sites: tuple[str, ...]
+    foot_contact_sensors: tuple[tuple[str, ...], ...]  # per foot: touch sensors, any one found = contact
+    foot_velocity_sensors: tuple[str, ...]
+    gyro_sensor: str = "gyro"
+    local_velocity_sensor: str = "local_linvel"
+    joint_groups: dict[str, tuple[str, ...]] = field(default_factory=dict)  # group -> substrings of joint names
+    undesired_contact_geoms: tuple[str, ...] | None = None  # None: every colliding robot geom except the feet
+    gait_frequency: float = 1.25  # Hz
+    gait_offsets: tuple[float, ...]
+    command_ranges: tuple[tuple[float, float], ...]  # (v_x, v_y, w_z)
+    command_resample_s: float = 10.0
+    termination_height: float
+    rewards: dict[str, RewardTerm]  # term name -> record
+    terrain: RoughTerrain | None = None  # generated onto the scene's floor; None keeps the scene's own floor
+    height_scan: bool = False  # Isaac Lab's rough-task height scan in the observation
+    # DefaultPosePolicy's feedback gains K towards the default pose, per joint-name substring (others 0)
+    default_pose_gains: dict[str, float] = field(default_factory=dict)
+
+
+def g1_flat_spec() -> LeggedSpec:
+    """Unitree G1 (29 joints), MuJoCo Menagerie model as MuJoCo Playground's feet-only flat scene.
+
+    Sources: the scene's "knees_bent" keyframe and position actuators (kp 75 hips/knees/waist and
+    shoulders, 20 ankle pitch, 2 ankle roll and wrists; joint damping from the model); MuJoCo
+    Playground's G1 joystick task for the timing, command ranges and gait frequency; Isaac Lab's action
+    scale 0.5; the paper for the reward terms (G1_REWARDS: target height 0.78, clearance 0.1; two changes there, stated).
+    """
+    return LeggedSpec(
+        name="G1",
+        scene=playground_humanoid_scene("g1", "scene_mjx_feetonly_flat_terrain.xml"),
+        keyframe="knees_bent",
+        action_scale=0.5,
+        base_body="pelvis",
+        feet_sites=("left_foot", "right_foot"),
+        foot_contact_sensors=(("left_foot_floor_found",), ("right_foot_floor_found",)),
+        foot_velocity_sensors=("left_foot_global_linvel", "right_foot_global_linvel"),
+        gyro_sensor="gyro_pelvis",
+        local_velocity_sensor="local_linvel_pelvis",
+        # legs: hip roll and yaw, as Unitree RL Lab's G1 velocity task (whose weights the paper's table gives) has it
+        joint_groups={"legs": ("hip_roll", "hip_yaw"), "waists": ("waist",), "arms": ("shoulder", "elbow", "wrist")},
+        undesired_contact_geoms=("left_thigh", "left_shin", "right_thigh", "right_shin", "left_hand_collision", "right_hand_collision"),
+        gait_offsets=(0.0, 0.5),
+        command_ranges=((-1.0, 1.0), (-0.5, 0.5), (-1.0, 1.0)),
+        termination_height=0.4,
+        rewards=dict(G1_REWARDS),
+        # this project's: the gains above do not hold the default pose on a = 0; these raise hips/knees to
+        # kp x 3, ankles x 11, waist x 2 (10 of 10 seeded episodes stand 20 s; hips/knees x 4 fall in 2 of 10)
+        default_pose_gains={"hip": 4.0, "knee": 4.0, "ankle": 20.0, "waist": 2.0},
+    )
+
+
+# Isaac Lab's H1 flat velocity task (H1Rewards with the H1RoughEnvCfg and H1FlatEnvCfg overrides):
+# undesired contacts, v_z and torque penalties off; air time weight 1.0 with threshold 0.6 s.
+ISAAC_LAB_H1_REWARDS = {
+    "termination": RewardTerm(rewards.termination, -200.0),
+    "track_lin_vel_xy_yaw_frame": RewardTerm(rewards.track_lin_vel_xy_yaw_frame, 1.0, {"sigma": 0.5}),
+    "track_ang_vel_z_world": RewardTerm(rewards.track_ang_vel_z_world, 1.0, {"sigma": 0.5}),
+    "base_angular_velocity": RewardTerm(rewards.base_angular_velocity, -0.05),
+    "joint_acc": RewardTerm(rewards.joint_acc, -1.25e-7),
+    "action_rate": RewardTerm(rewards.action_rate, -0.005),
+    "feet_air_time_biped": RewardTerm(rewards.feet_air_time_biped, 1.0, {"threshold": 0.6}),
+    "feet_slide": RewardTerm(rewards.feet_slide, -0.25),
+    "dof_pos_limits_ankles": RewardTerm(rewards.dof_pos_limits, -1.0, {"group": "ankles"}),
+    "joint_deviation_hips": RewardTerm(rewards.joint_deviation, -0.2, {"group": "hips"}),
+    "joint_deviation_arms": RewardTerm(rewards.joint_deviation, -0.2, {"group": "arms"}),
+    "joint_deviation_torso": RewardTerm(rewards.joint_deviation, -0.1, {"group": "torso"}),
+    "flat_orientation": RewardTerm(rewards.flat_orientation, -1.0),
+}
+
+
+def h1_flat_spec() -> LeggedSpec:
+    """Unitree H1 (19 joints), MuJoCo Menagerie model as MuJoCo Playground's feet-only flat scene.
+
+    Sources: the scene's "home" keyframe and position actuators (kp 800 legs, 400 torso and arms) and
+    timestep 0.004 s; Isaac Lab's H1 flat task for the reward terms (ISAAC_LAB_H1_REWARDS, the paper
+    benchmarks H1 on Isaac Lab), their joint groups and the command ranges (v_x in [0, 1], v_y = 0,
+    w_z in [-1, 1]); everything else (timing, action scale 0.5, gait phase) as for G1.
+    """
+    return replace(
+        g1_flat_spec(),
+        name="H1",
+        scene=playground_humanoid_scene("h1", "scene_mjx_feetonly.xml"),
+        keyframe="home",
+        foot_contact_sensors=(
+            ("left_foot1_floor_found", "left_foot2_floor_found", "left_foot3_floor_found"),
+            ("right_foot1_floor_found", "right_foot2_floor_found", "right_foot3_floor_found"),
+        ),
+        gyro_sensor="gyro",
+        local_velocity_sensor="local_linvel",
+        joint_groups={"hips": ("hip_yaw", "hip_roll"), "arms": ("shoulder", "elbow"), "torso": ("torso",), "ankles": ("ankle",)},
+        undesired_contact_geoms=("head", "torso", "hip", "left_shoulder", "right_shoulder"),
+        command_ranges=((0.0, 1.0), (0.0, 0.0), (-1.0, 1.0)),
+        termination_height=0.5,
+        rewards=dict(ISAAC_LAB_H1_REWARDS),
+        default_pose_gains={},  # kp 800 legs hold the pose on a = 0
+    )
+
+
+def h1_rough_spec() -> LeggedSpec:
+    """H1 on rough ground: Isaac Lab's H1 rough task (air time 0.25 with threshold 0.4 s, height scan) on a
+    40 m x 40 m height field of Isaac Lab's random_rough kind (0.02-0.10 m in 0.02 m steps on a 0.2 m grid)."""
+    return replace(
+        h1_flat_spec(),
+        name="H1-rough",
+        rewards={**ISAAC_LAB_H1_REWARDS, "feet_air_time_biped": RewardTerm(rewards.feet_air_time_biped, 0.25, {"threshold": 0.4})},
+        terrain=RoughTerrain(noise_range=(0.02, 0.10), noise_step=0.02),
+        height_scan=True,
+    )
+
+
+# Isaac Lab's locomotion velocity terms (LocomotionVelocityRoughEnvCfg with the flat-terrain overrides of
+# its ANYmal-D flat task: flat_orientation -5.0, feet_air_time 0.25; dof_pos_limits weight 0 left out).
+ISAAC_LAB_QUADRUPED_REWARDS = {
+    "track_lin_vel_xy": RewardTerm(rewards.track_lin_vel_xy, 1.0, {"sigma": 0.5}),
+    "track_ang_vel_z": RewardTerm(rewards.track_ang_vel_z, 0.5, {"sigma": 0.5}),
+    "base_linear_velocity": RewardTerm(rewards.base_linear_velocity, -2.0),
+    "base_angular_velocity": RewardTerm(rewards.base_angular_velocity, -0.05),
+    "joint_torques": RewardTerm(rewards.joint_torques, -1e-5),
+    "joint_acc": RewardTerm(rewards.joint_acc, -2.5e-7),
+    "action_rate": RewardTerm(rewards.action_rate, -0.01),
+    "feet_air_time": RewardTerm(rewards.feet_air_time, 0.25, {"threshold": 0.5}),
+    "undesired_contacts": RewardTerm(rewards.undesired_contacts, -1.0, {"threshold": 1.0}),
+    "flat_orientation": RewardTerm(rewards.flat_orientation, -5.0),
+}
+
+
+def spot_flat_spec() -> LeggedSpec:
+    """Boston Dynamics Spot (12 joints) standing in for the paper's ANYmal-D, on flat ground.
+
+    Sources: MuJoCo Menagerie's model in MuJoCo Playground's flat scene ("home" keyframe, position
+    actuators kp 400, timestep 0.004 s); Isaac Lab's Spot action scale 0.2; Isaac Lab's ANYmal-D
+    flat velocity rewards (ISAAC_LAB_QUADRUPED_REWARDS) and command ranges (+/-1 m/s, +/-1 rad/s);
+    undesired contacts on every robot geom but the feet; trot phase offsets for the phase observation.
+    """
+    return LeggedSpec(
+        name="Spot",
+        scene=asset_file("envpool_assets_mujoco_large", f"{PLAYGROUND_LOCOMOTION}/spot/xmls/scene_mjx_flat_terrain.xml"),
+        keyframe="home",
+        action_scale=0.2,
+        base_body="body",
+        feet_sites=("FL", "FR", "HL", "HR"),
+        foot_contact_sensors=(("FL_floor_found",), ("FR_floor_found",), ("HL_floor_found",), ("HR_floor_found",)),
+        foot_velocity_sensors=("FL_global_linvel", "FR_global_linvel", "HL_global_linvel", "HR_global_linvel"),
+        gait_offsets=(0.0, 0.5, 0.5, 0.0),
+        command_ranges=((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0)),
+        termination_height=0.2,
+        rewards=dict(ISAAC_LAB_QUADRUPED_REWARDS),
+    )
+
+
+# Isaac Lab's Go2 rough velocity task (UnitreeGo2RoughEnvCfg): the base terms with its overrides; it turns
+# undesired contacts and flat orientation off (Go1's feet-only model has no other colliding geoms anyway).
+ISAAC_LAB_GO2_ROUGH_REWARDS = {
+    name: replace(term, weight={"track_lin_vel_xy": 1.5, "track_ang_vel_z": 0.75, "joint_torques": -2e-4, "feet_air_time": 0.01}.get(name, term.weight))
+    for name, term in ISAAC_LAB_QUADRUPED_REWARDS.items()
+    if name not in ("undesired_contacts", "flat_orientation")
+}
+
+
+def go1_rough_spec() -> LeggedSpec:
+    """Unitree Go1 (12 joints) on rough ground, standing in for the paper's Go2.
+
+    Sources: MuJoCo Playground's Go1 feet-only rough scene as shipped (its 20 m x 20 m height field of up to
+    0.05 m, "home" keyframe, position actuators kp 35, timestep 0.004 s); Isaac Lab's Go2 rough task for the
+    action scale 0.25, the rewards (ISAAC_LAB_GO2_ROUGH_REWARDS), command ranges (+/-1 m/s, +/-1 rad/s)
+    and the height scan; trot phase offsets for the phase observation.
+    """
+    return replace(
+        spot_flat_spec(),
+        name="Go1-rough",
+        scene=asset_file("envpool_assets_mujoco_large", f"{PLAYGROUND_LOCOMOTION}/go1/xmls/scene_mjx_feetonly_rough_terrain.xml"),
+        action_scale=0.25,
+        base_body="trunk",
+        feet_sites=("FR", "FL", "RR", "RL"),
+        foot_contact_sensors=(("FR_floor_found",), ("FL_floor_found",), ("RR_floor_found",), ("RL_floor_found",)),
+        foot_velocity_sensors=("FR_global_linvel", "FL_global_linvel", "RR_global_linvel", "RL_global_linvel"),
+        termination_height=0.12,
+        rewards=dict(ISAAC_LAB_GO2_ROUGH_REWARDS),
+        height_scan=True,
+        # this project's: kp 35 lets a = 0 sink and fall on the rough ground within ~7 s; x 1.5 stands (10 of 10
+        # seeded 20 s episodes; x 2 falls in 2 of 5)
+        default_pose_gains={"hip": 2.0, "thigh": 2.0, "calf": 2.0},
+    )
+
+
+ROBOTS = {"G1": g1_flat_spec, "H1": h1_flat_spec, "H1-rough": h1_rough_spec, "Spot": spot_flat_spec, "Go1-rough": go1_rough_spec}
