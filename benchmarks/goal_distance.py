@@ -25,7 +25,6 @@ def final_distances(controller, env_id: str, episodes: int, seed: int) -> tuple[
     for episode in range(episodes):
         th.manual_seed(seed + episode)
         obs, _ = env.reset(seed=seed + episode)
-        env.action_space.seed(seed + episode)
         done, info = False, {}
         while not done:
             obs, _, terminated, truncated, info = env.step(controller(obs))
@@ -44,8 +43,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1000)
     args = parser.parse_args()
     th.set_num_threads(1)
-    space = gym.make(args.env).action_space
-    controllers = {"uniform random": lambda obs: space.sample()}
+    space, rng = gym.make(args.env).action_space, np.random.default_rng(args.seed)
+    controllers = {"uniform random": lambda obs: rng.uniform(space.low, space.high).astype(space.dtype)}
     for run in args.runs:
         for label, controller in run_controllers(run, args.env).items():
             controllers[f"{label} ({run.parent.parent.name if run.parent.name in ('ppo', 'genpo', 'steergenpo') else run})"] = controller
