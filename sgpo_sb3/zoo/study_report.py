@@ -1,8 +1,8 @@
 """A study's report from its cell result files alone (no run folders needed): summary.json, summary.md, figures.
 
 Every figure is over seeds: a cell's score is the mean return of its evaluation episodes; tables give
-mean +/- std over seeds and, from 3 seeds on, the interquartile mean with a 95% stratified-bootstrap
-interval (rliable). The latent-rule comparison pairs rules on the same frozen base and episodes.
+mean +/- std over seeds and, from 3 seeds on, the interquartile mean with a 95% bootstrap interval. The
+latent-rule comparison pairs rules on the same frozen base and episodes.
 """
 
 import json
@@ -71,17 +71,20 @@ def _final_scores(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[int, 
 
 
 def _iqm_interval(values: list[float]) -> tuple[float, float, float] | None:
-    """IQM and its 95% stratified-bootstrap interval over seeds (rliable), or None below 3 seeds."""
+    """IQM (the 25%-trimmed mean, as rliable defines it) and its 95% percentile-bootstrap interval over seeds, or None below 3 seeds.
+
+    One task per figure, so the stratified bootstrap is the plain one over seeds; drawn here from a generator seeded
+    per figure (rliable's intervals for the same cells varied between reports: they depended on the calls made
+    before them in the process).
+    """
     if len(values) < IQM_MIN_SEEDS:
         return None
-    from rliable import library as rly
-    from rliable import metrics
+    from scipy.stats import trim_mean
 
-    scores = {"x": np.asarray(values, dtype=np.float64)[:, None]}
-    point, interval = rly.get_interval_estimates(
-        scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=BOOTSTRAP_REPS, random_state=np.random.RandomState(0)
-    )
-    return float(point["x"][0]), float(interval["x"][0, 0]), float(interval["x"][1, 0])
+    x = np.sort(np.asarray(values, dtype=np.float64))
+    resamples = x[np.random.default_rng(0).integers(0, len(x), size=(BOOTSTRAP_REPS, len(x)))]
+    low, high = np.percentile(trim_mean(resamples, 0.25, axis=1), [2.5, 97.5])
+    return float(trim_mean(x, 0.25)), float(low), float(high)
 
 
 def _aggregate(values: list[float]) -> dict[str, Any]:
@@ -146,11 +149,17 @@ def summarize(study: Study, cells: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def _decimals(magnitude: float) -> int:
+    """One decimal for returns of 10 and more, three below (a goal task's returns are fractions of one)."""
+    return 1 if abs(magnitude) >= 10 else 3
+
+
 def _figure_text(figures: dict[str, Any]) -> str:
-    text = f"{figures['mean']:.1f} ± {figures['std']:.1f}"
+    d = _decimals(figures["mean"])
+    text = f"{figures['mean']:.{d}f} ± {figures['std']:.{d}f}"
     if "iqm" in figures:
         low, high = figures["iqm_ci95"]
-        text += f" (IQM {figures['iqm']:.1f} [{low:.1f}, {high:.1f}])"
+        text += f" (IQM {figures['iqm']:.{d}f} [{low:.{d}f}, {high:.{d}f}])"
     return text
 
 
@@ -163,7 +172,7 @@ def markdown(summary: dict[str, Any]) -> str:
         f"Cells finished: {summary['cells_done']} of {summary['cells_total']}. Seeds {spec['seeds']}; every rule evaluated on "
         f"{spec['episodes']} episodes with env seeds {spec['eval_seed']}..{spec['eval_seed'] + spec['episodes'] - 1} (deterministic rules; "
         "the random rule with torch seeded alike). A cell's score is its mean episode return; the tables give mean ± std over seeds and, "
-        f"from {IQM_MIN_SEEDS} seeds, the IQM with its 95% stratified-bootstrap interval (rliable, {BOOTSTRAP_REPS} resamples).",
+        f"from {IQM_MIN_SEEDS} seeds, the IQM with its 95% percentile-bootstrap interval over seeds ({BOOTSTRAP_REPS} resamples).",
         "",
         "Budgets: " + "; ".join(f"{m} {p['n_timesteps']:,} env steps" + (f" (also evaluated at {p['eval_at']})" if p["eval_at"] else "")
                                  for m, p in spec["methods"].items()) + ". SteerGenPO's stage 2 runs on its GenPO base: its total is both.",
@@ -191,10 +200,10 @@ def markdown(summary: dict[str, Any]) -> str:
                 if task not in per_task:
                     continue
                 entry = per_task[task]
-                gain = entry["steer_minus_zero"]
+                gain, d = entry["steer_minus_zero"], _decimals(entry["zero"]["mean"])
                 lines.append(
                     f"| {label} | {task} | {_figure_text(entry['random'])} | {_figure_text(entry['zero'])} | {_figure_text(entry['steer'])} "
-                    f"| {gain['mean']:+.1f} ± {gain['std']:.1f} | {gain['wins']}/{gain['seeds']} | {gain['zero_episode_std']:.1f} |"
+                    f"| {gain['mean']:+.{d}f} ± {gain['std']:.{d}f} | {gain['wins']}/{gain['seeds']} | {gain['zero_episode_std']:.{d}f} |"
                 )
     lines += ["", "## Training wall time per cell (s, mean over seeds; one torch thread per cell)", "", "| method | " + " | ".join(tasks) + " |",
               "|---|" + "---|" * len(tasks)]  # fmt: skip
