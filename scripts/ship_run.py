@@ -19,7 +19,9 @@ KEPT = ("*.monitor.csv", "command_tracking*.json", "latent_rules*.json", "latent
 
 
 def ship(run: Path, destination_root: Path, env_id: str) -> Path:
-    from sgpo_sb3.zoo.configs import ALGORITHMS, register_algorithms
+    from rl_zoo3.utils import ALGOS
+
+    from sgpo_sb3.zoo.configs import register_algorithms
     from sgpo_sb3.zoo.runs import env_name, run_model
 
     register_algorithms()
@@ -33,19 +35,13 @@ def ship(run: Path, destination_root: Path, env_id: str) -> Path:
     for pattern in KEPT:
         for file in run.glob(pattern):
             shutil.copy2(file, target / file.name)
-    model = ALGORITHMS[algo][0].load(model_path, device="cpu") if algo in ALGORITHMS else _ppo().load(model_path, device="cpu")
+    model = ALGOS[algo].load(model_path, device="cpu")
     policy = model.policy
     policy.optimizer = policy.optimizer_class(policy.parameters(), lr=policy.optimizer.param_groups[0]["lr"], **policy.optimizer_kwargs)
     model.save(target / f"{name}.zip")
     if algo == "steergenpo":
         _relative_base(target / name / "config.yml", destination_root.parent, target)
     return target
-
-
-def _ppo():
-    from stable_baselines3 import PPO
-
-    return PPO
 
 
 def _relative_base(config: Path, pretrained_root: Path, target: Path) -> None:
