@@ -88,6 +88,7 @@ class SteerGenPO:
         check_normalizer_fits(self.latent_normalizer, self.observation_space, "latent_normalization")
         self.latent_mode = latent_mode  # validated by the setter
         self._latent_std = th.exp(self.latent_policy.log_std).detach()
+        self._traced: dict[str, th.jit.ScriptModule] = {}  # rule -> traced deterministic controller, built on first use
 
     @property
     def latent_mode(self) -> LatentMode:
@@ -190,7 +191,7 @@ class SteerGenPO:
         """The deterministic controller of ``rule`` as one traced graph over the policies' own parameters: one
         call instead of ~150 Python-level tensor operations per predict, the same operations (results equal,
         tested). Built on first use (~0.1 s)."""
-        cache = self.__dict__.setdefault("_traced", {})
+        cache = self._traced
         if rule not in cache:
             controller = self.deployed_controller(rule, share_parameters=True)
             example = th.zeros(2, *self.observation_space.shape, dtype=th.float64, device=self.device)
