@@ -27,7 +27,7 @@ from sgpo_sb3.zoo.steering import controller_from_steer_run, latent_wrapper_with
 from sgpo_sb3.zoo.velocity import format_tracking, track_command, write_tracking
 
 # The README's main job: one cell of studies/paper_tables.yml (Hopper-v5, GenPO 100k + stage 2 100k env steps,
-# one torch thread), a case where steering beat the zero latent on every seed of the study; about 6 minutes.
+# one torch thread), a case where steering beat the zero latent on every seed of the study; about 4 minutes of one core.
 DEFAULT_ENV = "Hopper-v5"
 DEFAULT_STAGE1_TIMESTEPS = 100_000
 DEFAULT_STAGE2_TIMESTEPS = 100_000
