@@ -1,9 +1,17 @@
 #!/usr/bin/env bash
 # Create .venv (if missing) and install sgpo with its test extras into it. Needs only Python 3.10+.
+# --mjlab: also install mjlab (GPU-batched MuJoCo Warp tasks, sgpo_envs.MjlabVecEnv). It is not a pip extra of sgpo:
+# pip cannot resolve it together with sgpo's moviepy (SB3's video recorder), since moviepy 2.2.1 declares
+# pillow<12 and mjlab's web viewer (mjviser, which sgpo does not use) pillow>=12.2. It goes in first and sgpo's own
+# install settles pillow at 11 (pip reports mjviser's bound; mjlab's simulation and sgpo's tests run with it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+MJLAB_PACKAGES=("mjlab==1.6.0" "mujoco-warp==3.11.0" "torch==2.13.0")  # mjlab 1.6.0 keeps the project's MuJoCo 3.11
 if [ ! -x .venv/bin/python ]; then
     python3 -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --upgrade pip
+if [ "${1:-}" = "--mjlab" ]; then
+    .venv/bin/python -m pip install --quiet "${MJLAB_PACKAGES[@]}" 2> >(grep -v "is ignored" >&2)
+fi
 .venv/bin/python -m pip install --quiet -e ".[test]"

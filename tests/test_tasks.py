@@ -14,6 +14,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+import torch as th
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -444,3 +445,15 @@ def test_command_sampling_draws_what_uniform_draws():
     for _ in range(3):
         env._sample_command()
         np.testing.assert_array_equal(env.command, generator.uniform(env.command_low, env.command_high))
+
+
+def test_mjlab_ids_are_registered_and_name_the_install_when_mjlab_is_absent():
+    from sgpo_envs.mjlab_vec_env import MJLAB_TASKS, mjlab_available, resolve_device
+
+    assert all(task_id in gym.envs.registry for task_id in MJLAB_TASKS)
+    assert resolve_device("cpu") == th.device("cpu")
+    with pytest.raises(ValueError, match="'cpu' or 'cuda'"):
+        resolve_device("meta")
+    if not mjlab_available():
+        with pytest.raises(ImportError, match="scripts/setup.sh --mjlab"):
+            gym.make("Mjlab-Velocity-Flat-Unitree-G1")

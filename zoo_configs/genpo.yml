@@ -299,3 +299,56 @@ FrankaKitchen-v1:  # nested-Dict goals flattened to one Box, as in ppo.yml
   n_timesteps: !!float 1e6
   n_steps: 256
   gamma: 0.99
+
+# ----- mjlab tasks (mjlab installed beside sgpo: scripts/setup.sh --mjlab): thousands of MuJoCo Warp simulations in one
+# MjlabVecEnv on the run's device (--device cuda); the paper's G1 table at its scale (24-step rollouts of 4,096 envs,
+# 4 mini-batches, the KL-adaptive rate it was written for).
+Mjlab-Cartpole-Balance:  # mjlab's smallest task: the CPU tests and the benchmark's smoke scale
+  n_envs: 256
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 24
+  batch_size: 1536
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  desired_kl: 0.01
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.ELU, time_net_arch=[32, 32], time_embed_dim=16, flow_steps=5, mixing=0.9)"
+
+Mjlab-Velocity-Flat-Unitree-G1: &mjlab_g1_genpo  # paper table "Agent and training hyperparameters" (G1)
+  n_envs: 4096
+  n_timesteps: !!float 1e8  # 1,017 iterations of 4,096 x 24 steps (paper: 20,000)
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 24
+  batch_size: 24576  # 4 mini-batches
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  desired_kl: 0.01
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  compress_coef: 0.01
+  compress_norm: 'l2'
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, time_net_arch=[64, 64], time_embed_dim=32, flow_steps=5, mixing=0.95)"
+
+Mjlab-Velocity-Rough-Unitree-G1:
+  <<: *mjlab_g1_genpo
+
+Mjlab-Velocity-Flat-Unitree-Go1:  # paper table (Go2); Go1 stands in, as in sgpo_envs/Velocity-Rough-Go1-v0
+  <<: *mjlab_g1_genpo
+
+Mjlab-Velocity-Rough-Unitree-Go1:
+  <<: *mjlab_g1_genpo

@@ -274,3 +274,55 @@ FrankaKitchen-v1:  # the paper's manipulation side; its goals are nested Dicts (
   n_timesteps: !!float 1e6
   n_steps: 256
   gamma: 0.99
+
+# ----- mjlab tasks (mjlab installed beside sgpo: scripts/setup.sh --mjlab): thousands of MuJoCo Warp simulations in one
+# MjlabVecEnv on the run's device (--device cuda). The G1 entries are the paper's G1 table at its scale (24-step
+# rollouts of 4,096 envs, 4 mini-batches); mjlab's own RSL-RL settings for these tasks are the same numbers.
+Mjlab-Cartpole-Balance:  # mjlab's smallest task: the CPU tests and the benchmark's smoke scale
+  n_envs: 256
+  n_timesteps: !!float 2e6
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 24
+  batch_size: 1536
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+Mjlab-Velocity-Flat-Unitree-G1: &mjlab_g1_ppo  # paper table "Agent and training hyperparameters" (G1)
+  n_envs: 4096
+  n_timesteps: !!float 1e8  # 1,017 iterations of 4,096 x 24 steps (paper: 20,000)
+  policy: 'MlpPolicy'
+  normalize: true
+  n_steps: 24
+  batch_size: 24576  # 4 mini-batches
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 1e-3
+  clip_range: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, log_std_init=0.0)"
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+Mjlab-Velocity-Rough-Unitree-G1:
+  <<: *mjlab_g1_ppo
+
+Mjlab-Velocity-Flat-Unitree-Go1:  # paper table (Go2); Go1 stands in, as in sgpo_envs/Velocity-Rough-Go1-v0
+  <<: *mjlab_g1_ppo
+
+Mjlab-Velocity-Rough-Unitree-Go1:
+  <<: *mjlab_g1_ppo

@@ -350,3 +350,67 @@ FrankaKitchen-v1:
   n_timesteps: !!float 3e5
   n_steps: 256
   gamma: 0.99
+
+# ----- mjlab tasks (mjlab installed beside sgpo: scripts/setup.sh --mjlab): stage 2 over MjlabVecEnv; the frozen generator
+# decodes on the run's device (LatentSteerVecEnv's device "auto"). The paper's G1 stage-2 table at its scale.
+Mjlab-Cartpole-Balance:  # mjlab's smallest task: the CPU tests and the benchmark's smoke scale
+  n_envs: 256
+  n_timesteps: !!float 1e6
+  policy: 'MlpPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+  n_steps: 24
+  batch_size: 1536
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 2e-4
+  clip_range: 0.2
+  ent_coef: 0.003
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.ELU, log_std_init=-2.303)"
+
+Mjlab-Velocity-Flat-Unitree-G1: &mjlab_g1_steergenpo  # paper table "Agent and training hyperparameters", Stage 2 (G1)
+  n_envs: 4096
+  n_timesteps: !!float 1e8  # 1,017 iterations of 4,096 x 24 steps (paper: 10,000)
+  policy: 'MlpPolicy'
+  normalize: true
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.03  # G1's latent penalty scale
+        latent_bound: 3.0
+  n_steps: 24
+  batch_size: 24576  # 4 mini-batches
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: !!float 2e-4
+  clip_range: 0.2
+  ent_coef: 0.003
+  vf_coef: 1.0
+  max_grad_norm: 1.0
+  policy_kwargs: "dict(net_arch=dict(pi=[1024, 512, 256], vf=[1024, 512, 256]), activation_fn=nn.ELU, log_std_init=-2.303)"  # latent init std 0.1
+  callback:
+    - sgpo_sb3.KLAdaptiveLR:
+        desired_kl: 0.01
+
+Mjlab-Velocity-Rough-Unitree-G1:
+  <<: *mjlab_g1_steergenpo
+
+Mjlab-Velocity-Flat-Unitree-Go1:  # paper table (Go2): its latent penalty 0.001
+  <<: *mjlab_g1_steergenpo
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0
+
+Mjlab-Velocity-Rough-Unitree-Go1:
+  <<: *mjlab_g1_steergenpo
+  vec_env_wrapper:
+    - sgpo_envs.LatentSteerVecEnv:
+        latent_penalty: 0.001
+        latent_bound: 3.0

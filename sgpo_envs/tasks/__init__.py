@@ -19,3 +19,10 @@ register(
     entry_point="sgpo_envs.tasks.franka_lift:FrankaLiftEnv",
     max_episode_steps=250,  # 5 s at 50 Hz, Isaac Lab's episode length
 )
+
+# mjlab's tasks under their own ids (with mjlab installed beside sgpo); gym.make builds one simulation (MjlabEnv),
+# training builds MjlabVecEnv with the config's n_envs. mjlab's time-out ends episodes (no TimeLimit here).
+from sgpo_envs.mjlab_vec_env import MJLAB_TASKS  # noqa: E402  (imports neither mjlab nor warp)
+
+for task_id in MJLAB_TASKS:
+    register(id=task_id, entry_point="sgpo_envs.mjlab_vec_env:MjlabEnv", kwargs={"task_id": task_id}, disable_env_checker=True)

@@ -9,10 +9,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from stable_baselines3.common.monitor import ResultsWriter
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from sgpo_sb3.common.normalization import NormalizerStatistics, statistics_npz
 from sgpo_sb3.zoo.runs import checkpoint_manifest, checkpoint_vecnormalize, latest_complete_checkpoint, write_manifest
@@ -52,6 +54,12 @@ def check_storage(storage: str | None) -> None:
     raise ValueError(
         f"--storage {storage!r}: give an Optuna journal file (a path ending in .log), sqlite:///FILE.db, or an RDB URL ({', '.join(STORAGE_SCHEMES[2:])}...)"
     )
+
+
+def is_mjlab_task(env_id: str) -> bool:
+    """An id registered by sgpo_envs for one of mjlab's tasks (built as MjlabVecEnv for training)."""
+    spec = gym.envs.registry.get(env_id)
+    return spec is not None and spec.entry_point == "sgpo_envs.mjlab_vec_env:MjlabEnv"
 
 
 def last_monitor_time(path: Path) -> float:
@@ -214,6 +222,8 @@ class SgpoExperimentManager(ExperimentManager):
         return env
 
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        if is_mjlab_task(self.env_name.gym_id):
+            return self._create_mjlab_envs(n_envs, eval_env, no_log)
         if self._resume_from is None or eval_env:
             return super().create_envs(n_envs, eval_env, no_log)
         seed, steps = self.seed, self._resume_from[1]
@@ -227,6 +237,26 @@ class SgpoExperimentManager(ExperimentManager):
             for index in range(n_envs):
                 env.env_method("set_wrapper_attr", "t_start", now - last_monitor_time(Path(self.save_path) / f"{index}.monitor.csv"), indices=[index])
         return env
+
+    def _create_mjlab_envs(self, n_envs: int, eval_env: bool, no_log: bool) -> VecEnv:
+        """An mjlab task: one MjlabVecEnv of ``n_envs`` simulations on the run's device (``--device``, or the
+        config's ``env_kwargs: {device: ...}``), one monitor file for all of them (``0.monitor.csv``)."""
+        from sgpo_envs.mjlab_vec_env import MjlabVecEnv
+
+        if self.frame_stack is not None:
+            raise ValueError(f"{self.env_name.gym_id}: frame_stack is not supported on mjlab tasks (mjlab's observation groups keep their own history)")
+        env_kwargs = {"device": self.device, **(self.eval_env_kwargs if eval_env else self.env_kwargs)}
+        resuming = self._resume_from is not None and not eval_env
+        seed = self.seed + self._resume_from[1] if resuming else self.seed  # a resumed run does not replay its first episodes
+        env = VecMonitor(MjlabVecEnv(gym.spec(self.env_name.gym_id).kwargs["task_id"], num_envs=n_envs, seed=seed, **env_kwargs))
+        if not (eval_env or no_log):
+            path = Path(self.save_path) / "0.monitor.csv"
+            if resuming:  # append, with the clock continuing where the file ends
+                env.t_start = time.time() - last_monitor_time(path)
+            env.results_writer = ResultsWriter(str(path), header={"t_start": env.t_start, "env_id": self.env_name.gym_id}, override_existing=not resuming)
+        if self.vec_env_wrapper is not None:
+            env = self.vec_env_wrapper(env)
+        return self._maybe_normalize(env, eval_env)
 
     def save_trained_model(self, model: BaseAlgorithm) -> None:
         super().save_trained_model(model)
