@@ -4,6 +4,7 @@ Slow: Warp compiles its kernels on first use (about 40 s per task on a fresh mac
 step of 4 simulations takes 5-15 ms, so these run in the slow step of ``.ci/run``.
 """
 
+import json
 import subprocess
 import sys
 
@@ -186,3 +187,17 @@ def test_zoo_train_steer_and_eval_on_mjlab(tmp_path):
     steer_run = tmp_path / "steergenpo" / f"{CARTPOLE}_1"
     result = subprocess.run([*run, "eval", "--env", CARTPOLE, "--run", str(steer_run), "--episodes", "1"], check=True, capture_output=True, text=True)
     assert "steer" in result.stdout and (steer_run / "latent_rules.json").is_file()
+
+
+def test_zoo_train_and_track_on_mjlab_g1(tmp_path):
+    """`sgpo track` holds a command on an mjlab velocity task (MjlabEnv's command protocol)."""
+    common = ["--seed", "0", "-f", str(tmp_path), "--num-threads", "1", "--eval-freq", "-1", "--save-freq", "0", "--no-progress", "-n", "48"]
+    run = [sys.executable, "-m", "sgpo_sb3.cli"]
+    shrink = ["-params", "n_envs:2", "n_steps:24", "batch_size:24"]
+    subprocess.run([*run, "train", "--algo", "ppo", "--env", G1, *common, *shrink], check=True, capture_output=True)
+    ppo_run = tmp_path / "ppo" / f"{G1}_1"
+    track = [*run, "track", "--env", G1, "--run", str(ppo_run), "--command", "0.5", "0", "0", "--episodes", "1"]
+    result = subprocess.run(track, check=True, capture_output=True, text=True)
+    assert "base velocity: forward" in result.stdout
+    tracking = json.loads((ppo_run / "command_tracking.json").read_text())
+    assert tracking["command"] == [0.5, 0.0, 0.0] and tracking["episodes"] == 1 and np.isfinite(tracking["forward_velocity"])

@@ -2,7 +2,6 @@
 
 from typing import Any, ClassVar, Literal
 
-import numpy as np
 import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import RolloutBuffer
@@ -186,10 +185,12 @@ class GenPO(PPO):
             advantages = self.rollout_buffer.advantages
             self.rollout_buffer.advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
 
-        logs: dict[str, list[float]] = {k: [] for k in ("policy_gradient_loss", "value_loss", "entropy_loss", "compression_loss", "kl", "clip_fraction")}
+        # logged figures stay on the policy's device until the update ends: one host transfer per figure, not one
+        # per minibatch (on CUDA each .item() waits for the GPU); the learning rate's KL is the one read each step
+        figures = ("policy_gradient_loss", "value_loss", "entropy_loss", "compression_loss", "kl", "approx_kl", "clip_fraction")
+        logs: dict[str, list[th.Tensor]] = {key: [] for key in figures}
         continue_training = True
         for epoch in range(self.n_epochs):
-            approx_kl_divs = []
             for rollout_data in self.rollout_buffer.get(self.batch_size):
                 obs = rollout_data.observations
                 values, log_prob, _ = self.policy.evaluate_actions(obs, rollout_data.actions)
@@ -208,23 +209,23 @@ class GenPO(PPO):
                     fresh_sample = self.policy.generate(first_rows(obs, n_fresh), self.policy.sample_latent(n_fresh))
                     compress = compression_loss(fresh_sample, self.compress_norm)
                     loss = loss + self.compress_coef * compress
-                    logs["compression_loss"].append(compress.item())
+                    logs["compression_loss"].append(compress.detach())
 
                 with th.no_grad():
-                    kl = float(-log_ratio.mean())  # paper's estimator E[log p_old - log p_new]
-                    approx_kl_divs.append(float(((ratio - 1) - log_ratio).mean()))
-                    logs["clip_fraction"].append(float((th.abs(ratio - 1) > clip_range).float().mean()))
-                for key, value in (("policy_gradient_loss", policy_loss), ("value_loss", value_loss), ("entropy_loss", entropy_loss)):
-                    logs[key].append(value.item())
-                logs["kl"].append(kl)
+                    kl = -log_ratio.mean()  # paper's estimator E[log p_old - log p_new]
+                    approx_kl = ((ratio - 1) - log_ratio).mean()
+                    logs["clip_fraction"].append((th.abs(ratio - 1) > clip_range).float().mean())
+                losses = {"policy_gradient_loss": policy_loss, "value_loss": value_loss, "entropy_loss": entropy_loss}
+                for key, value in {**losses, "kl": kl, "approx_kl": approx_kl}.items():
+                    logs[key].append(value.detach())
 
-                if self.target_kl is not None and approx_kl_divs[-1] > 1.5 * self.target_kl:
+                if self.target_kl is not None and float(approx_kl) > 1.5 * self.target_kl:
                     continue_training = False
                     if self.verbose >= 1:
-                        print(f"Early stopping at step {epoch} due to reaching max kl: {approx_kl_divs[-1]:.2f}")
+                        print(f"Early stopping at step {epoch} due to reaching max kl: {float(approx_kl):.2f}")
                     break
                 if self.desired_kl is not None:
-                    learning_rate = kl_adaptive_learning_rate(learning_rate, kl, self.desired_kl)
+                    learning_rate = kl_adaptive_learning_rate(learning_rate, float(kl), self.desired_kl)
                     update_learning_rate(self.policy.optimizer, learning_rate)
 
                 self.policy.optimizer.zero_grad()
@@ -240,8 +241,7 @@ class GenPO(PPO):
 
         for key, values_list in logs.items():
             if values_list:
-                self.logger.record(f"train/{key}", np.mean(values_list))
-        self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
+                self.logger.record(f"train/{key}", th.stack(values_list).float().mean().item())
         self.logger.record("train/learning_rate", learning_rate)
         self.logger.record("train/loss", loss.item())
         self.logger.record(
