@@ -245,7 +245,9 @@ class MjlabVecEnv(VecEnv):
 
     def _group(self, observations: dict[str, th.Tensor]) -> np.ndarray:
         """The policy's observation group as float32 numpy (n, obs_dim): the one host copy per step."""
-        return observations[self.observation_group].detach().to("cpu", th.float32).numpy().copy()
+        group = observations[self.observation_group].detach()
+        array = group.to("cpu", th.float32).numpy()
+        return array.copy() if group.device.type == "cpu" else array  # on the CPU device the array views mjlab's buffer
 
     def robot_root_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Base positions (n, 3) in the world and headings (n,) [rad] of the task's ``robot`` entity."""
