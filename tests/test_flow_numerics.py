@@ -2,6 +2,7 @@
 
 import copy
 
+import numpy as np
 import pytest
 import torch as th
 
@@ -154,3 +155,27 @@ def test_a_few_genpo_updates_are_the_same_with_aten_mish():
         runs.append(th.nn.utils.parameters_to_vector(model.policy.parameters()).detach())
     assert any(isinstance(m, AtenMish) for m in model.policy.modules())
     assert (runs[0] - runs[1]).abs().max().item() < 1e-6
+
+
+@pytest.mark.parametrize("activation", [th.nn.Mish, th.nn.ELU, th.nn.Tanh])
+@pytest.mark.parametrize("flow_steps, mixing", [(1, 1.0), (3, 0.9), (5, 0.5)])
+def test_deployment_flow_is_the_flows_action_map_to_round_off(activation, flow_steps, mixing):
+    """DeploymentFlow merges F's linear pieces (first layer halves, dt, both mixing lines, biases, h) into matrix
+    products: on a strongly non-linear flow it returns h(F(s, z)) to float32 round-off."""
+    from sgpo_sb3.common.flow.deployment import DeploymentFlow
+
+    th.manual_seed(0)
+    flow = CoupledFlow(3, 5, [32, 16], activation_fn=activation, flow_steps=flow_steps, mixing=mixing, time_net_arch=[8])
+    generator = th.Generator().manual_seed(1)
+    with th.no_grad():
+        for parameter in flow.parameters():
+            parameter.add_(2.0 * th.randn(parameter.shape, generator=generator) / np.sqrt(parameter.shape[-1]))
+    condition, z = th.randn(256, 5, generator=generator), th.randn(256, 6, generator=generator)
+    with th.no_grad():
+        expected = flow.project(flow.generate(condition, z))
+        merged = DeploymentFlow(flow)(condition, z)
+        reference = flow.double().project(flow.generate(condition.double(), z.double()))
+    scale = float(reference.abs().max())
+    assert scale > 1.0  # far from the identity
+    # as close to the float64 map as the flow's own float32 form is (a few ulps of the largest action)
+    assert float((merged.double() - reference).abs().max()) <= 4 * float((expected.double() - reference).abs().max()) + 1e-6 * scale

@@ -374,9 +374,10 @@ def test_bundle_save_onto_a_directory_leaves_nothing(controller_parts, tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.zip"]
 
 
-def test_zero_rule_is_genpo_zero_exactly_on_float64_observations(bases, tmp_path):
+def test_zero_rule_is_genpo_zero_on_float64_observations(bases, tmp_path):
     """HalfCheetah-like tasks return float64 observations: the controller normalises them before the cast, as
-    VecNormalize did in training, so its zero rule and GenPO-zero give the same actions bit for bit."""
+    VecNormalize did in training, so its zero rule and GenPO-zero agree to the flow's float32 round-off (casting
+    first would differ by the observations' rounding, ~1e-4 after the normaliser's division)."""
     from sgpo_sb3.common.normalization import ObservationNormalizer
 
     model, _ = bases["Hopper-v5"]
@@ -385,12 +386,13 @@ def test_zero_rule_is_genpo_zero_exactly_on_float64_observations(bases, tmp_path
     latent = PPO("MlpPolicy", LatentSteerVecEnv(make_vec_env("Hopper-v5", n_envs=1), model), n_steps=64, batch_size=64)
     controller = SteerGenPO(model, latent, base_normalization=statistics, latent_mode="zero", device="cpu")
     obs = rng.normal(size=(256, 11))  # float64
-    np.testing.assert_array_equal(controller.predict(obs)[0], model.predict(statistics(obs), deterministic=True)[0])
+    np.testing.assert_allclose(controller.predict(obs)[0], model.predict(statistics(obs), deterministic=True)[0], rtol=0, atol=1e-6)
 
 
-def test_traced_deterministic_predict_equals_the_eager_path_bit_for_bit(controller_parts):
-    """predict's deterministic rules run one traced graph over the policies' own parameters: the same actions as
-    the step-by-step path (z = mu(s) or 0, then D(s, z)), and it follows a change of those parameters."""
+def test_traced_deterministic_predict_equals_the_eager_path_to_round_off(controller_parts):
+    """predict's deterministic rules run one traced graph (the latent actor's own parameters, the flow merged as
+    DeploymentFlow): the actions of the step-by-step path (z = mu(s) or 0, then D(s, z)) to float32 round-off,
+    and it follows a change of the latent actor's parameters."""
     model, base_statistics, latent, latent_env = controller_parts
     controller = SteerGenPO(model, latent, base_normalization=base_statistics, latent_normalization=latent_env)
     obs = np.random.default_rng(6).normal(size=(64, 11))  # float64, as MuJoCo gives them
@@ -402,13 +404,13 @@ def test_traced_deterministic_predict_equals_the_eager_path_bit_for_bit(controll
 
     for mode in ("steer", "zero"):
         controller.latent_mode = mode
-        np.testing.assert_array_equal(controller.predict(obs)[0], eager(obs))
-        np.testing.assert_array_equal(controller.predict(obs[0])[0], eager(obs[0])[0])
+        np.testing.assert_allclose(controller.predict(obs)[0], eager(obs), rtol=0, atol=1e-6)
+        np.testing.assert_allclose(controller.predict(obs[0])[0], eager(obs[0])[0], rtol=0, atol=1e-6)
     controller.latent_mode = "steer"
     with th.no_grad():
         controller.latent_policy.action_net.bias.add_(0.5)  # in place: the traced graph shares the parameter
     try:
-        np.testing.assert_array_equal(controller.predict(obs)[0], eager(obs))
+        np.testing.assert_allclose(controller.predict(obs)[0], eager(obs), rtol=0, atol=1e-6)
     finally:
         with th.no_grad():
             controller.latent_policy.action_net.bias.sub_(0.5)

@@ -6,9 +6,11 @@ What the file computes, from the RAW observation (batch dimension dynamic)::
     z   = clip(mu(norm_latent(s)), -B, B)   (SteerGenPO)   or   z = 0   (GenPO-zero)
     a   = clip(h(F(s_b, z)), low, high)                              the frozen flow, projection h, action bounds
 
-exactly what ``SteerGenPO.predict(obs, deterministic=True)`` and ``GenPO.predict(obs, deterministic=True)``
-(with the run's normaliser) return. Metadata (shapes, bounds, latent rule, sgpo version) travels in
-the file: ONNX ``metadata_props``, TorchScript the extra file ``sgpo_metadata.json``.
+what ``SteerGenPO.predict(obs, deterministic=True)`` (the same graph) and ``GenPO.predict(obs, deterministic=True)``
+(with the run's normaliser) return, to float32 round-off: the frozen flow runs as
+:class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow`, its linear pieces merged into fewer operations.
+Metadata (shapes, bounds, latent rule, sgpo version) travels in the file: ONNX ``metadata_props``,
+TorchScript the extra file ``sgpo_metadata.json``.
 """
 
 import copy
@@ -21,11 +23,16 @@ import torch as th
 from gymnasium import spaces
 from torch import nn
 
+from sgpo_sb3.common.flow.deployment import DeploymentFlow
 from sgpo_sb3.common.normalization import ObservationNormalizer
 
 ExportFormat = Literal["onnx", "torchscript"]
 EXPORT_FORMATS = ("onnx", "torchscript")
-ONNX_OPSET = 17
+ONNX_OPSET = 18  # the first with a Mish operator
+
+
+def _mish_symbolic(graph, x):
+    return graph.op("Mish", x)
 
 
 class ExportedNormalizer(nn.Module):
@@ -56,7 +63,9 @@ class DeployedController(nn.Module):
     :param latent_normalizer: the stage-2 run's observation statistics, if any
     :param latent_bound: B
     :param share_parameters: use ``flow`` and ``latent_actor`` as they are (their parameters, dtype and device)
-        instead of float32 copies: the in-process fast path of ``SteerGenPO.predict``
+        instead of float32 copies: the in-process fast path of ``SteerGenPO.predict``. Either way the flow runs
+        as :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow` (its frozen parameters merged into fewer
+        operations; equal to the policy's ``decode`` to float32 round-off)
     """
 
     def __init__(
@@ -75,7 +84,8 @@ class DeployedController(nn.Module):
         def frozen(module: nn.Module) -> nn.Module:
             return module if share_parameters else copy.deepcopy(module).float().eval().requires_grad_(False)
 
-        self.flow = frozen(flow)
+        self.flow_steps, self.latent_dim = flow.flow_steps, flow.latent_dim
+        self.decoder = DeploymentFlow(frozen(flow))
         self.base_normalizer = ExportedNormalizer(base_normalizer, observation_size)
         self.latent_actor = None if latent_actor is None else frozen(latent_actor)
         self.latent_normalizer = ExportedNormalizer(latent_normalizer, observation_size)
@@ -87,10 +97,10 @@ class DeployedController(nn.Module):
         """Raw observations (n, obs_dim) float32 -> executable actions (n, d) float32."""
         condition = self.base_normalizer(obs)
         if self.latent_actor is None:
-            z = th.zeros(obs.shape[0], self.flow.latent_dim, dtype=condition.dtype, device=obs.device)
+            z = th.zeros(obs.shape[0], self.latent_dim, dtype=condition.dtype, device=obs.device)
         else:
             z = th.clamp(self.latent_actor(self.latent_normalizer(obs)), -self.latent_bound, self.latent_bound)
-        action = self.flow.project(self.flow.generate(condition, z))
+        action = self.decoder(condition, z)
         return th.maximum(th.minimum(action, self.high), self.low)
 
 
@@ -112,7 +122,7 @@ def export_metadata(controller: DeployedController, observation_space: spaces.Bo
         "action_low": json.dumps(action_space.low.tolist()),
         "action_high": json.dumps(action_space.high.tolist()),
         "observation": "raw env observation (normalisers inside)",
-        "flow_steps": str(controller.flow.flow_steps),
+        "flow_steps": str(controller.flow_steps),
     }
 
 
@@ -130,6 +140,7 @@ def write_controller(controller: DeployedController, metadata: dict[str, str], p
         if format == "onnx":
             import onnx
 
+            th.onnx.register_custom_op_symbolic("aten::mish", _mish_symbolic, ONNX_OPSET)  # one node, not three
             th.onnx.export(
                 controller,
                 (example,),

@@ -174,9 +174,10 @@ class SteerGenPO:
         obs, batched = self._observation_batch(observation)
         rule = "zero" if self.latent_mode == "zero" else "steer" if deterministic and self.latent_mode == "steer" else None
         if rule is not None and not isinstance(obs, dict) and self.base_policy.flow.velocity_input.weight.dtype == th.float32:
-            # deterministic: the traced graph (the same operations)
+            # deterministic: the traced graph, the one the exported file holds
             self._check_finite(obs)
-            action = self._traced_controller(rule)(th.as_tensor(obs, device=self.device)).cpu().numpy()
+            with th.inference_mode():  # cheaper than no_grad per operation
+                action = self._traced_controller(rule)(th.as_tensor(obs, device=self.device)).cpu().numpy()
         else:
             z = self._latent(obs, deterministic)
             action = self.base_policy.decode(self.generator.generator_input(obs), z).cpu().numpy()
@@ -188,9 +189,10 @@ class SteerGenPO:
             raise ValueError("observation contains NaN or inf (or values beyond float32's range)")
 
     def _traced_controller(self, rule: str) -> th.jit.ScriptModule:
-        """The deterministic controller of ``rule`` as one traced graph over the policies' own parameters: one
-        call instead of ~150 Python-level tensor operations per predict, the same operations (results equal,
-        tested). Built on first use (~0.1 s)."""
+        """The deterministic controller of ``rule`` as one traced graph: the latent actor's own parameters and the
+        frozen flow as :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow` (its parameters merged into fewer
+        operations). One call instead of ~150 Python-level tensor operations per predict; equal to the step-by-step
+        path (z = mu(s) or 0, then the policy's decode) to float32 round-off (tested)."""
         cache = self._traced
         if rule not in cache:
             controller = self.deployed_controller(rule, share_parameters=True)

@@ -1,0 +1,85 @@
+"""The frozen flow's action map a = h(F(s, z)) rearranged for deployment: the same function in fewer operations.
+
+:class:`~sgpo_sb3.common.flow.flow.CoupledFlow` keeps the halves x and y apart and applies each line of the
+paper's update as written. With the parameters frozen, every linear piece of a step can be merged ahead of time
+into one matrix product on the concatenated z = (x, y) (n, 2d):
+
+- the velocity network's first layer reads one half: ``W_u y = z R_y`` with ``R_y = [0; W_u^T]`` (2d, h);
+- the update ``x <- x + dt v`` with ``v = W_L g + b``: ``z <- z + g W_x + b_x``, ``W_x = [dt W_L^T, 0]``;
+- both mixing lines are linear: ``(x, y) <- (p x + (1-p) y, (1-p) p x + (p + (1-p)^2) y) = z M``;
+- the additive biases are pushed through the mixing into that product's constant, and the last mixing is
+  merged with the projection ``h(a~) = (x + y) / 2 = a~ P``.
+
+So a step is four matrix products around the two velocity bodies, and the elementwise operations of the
+written form (2N scalings by dt, 6N for the mixing, the projection) disappear: what a runtime pays per node
+is what dominates a single-observation call. The result equals ``project(generate(s, z))`` to float32
+round-off (the merged constants are formed in float64), not bit for bit; exported files are checked against
+``predict`` to 1e-5 (``tests/test_export.py``).
+"""
+
+import torch as th
+from torch import nn
+
+from sgpo_sb3.common.flow.flow import CoupledFlow, Mish
+
+
+def _deployment_activation(module: nn.Module) -> nn.Module:
+    """sgpo's written-out Mish as ATen's single ``mish`` (one ONNX ``Mish`` node from opset 18); others as they are."""
+    return nn.Mish() if isinstance(module, Mish) else module
+
+
+class DeploymentFlow(nn.Module):
+    """a = h(F(s, z)) of a frozen :class:`CoupledFlow` as merged matrix products: (n, c), (n, 2d) -> (n, d).
+
+    :param flow: the frozen flow (its parameters are read once: later changes to them are not followed)
+    """
+
+    def __init__(self, flow: CoupledFlow):
+        super().__init__()
+        d, c, e, n_steps = flow.action_dim, flow.condition_dim, flow.time_embed_dim, flow.flow_steps
+        p, dt = flow.mixing, 1.0 / n_steps
+        self.flow_steps, self.latent_dim = n_steps, flow.latent_dim
+        dtype = flow.velocity_input.weight.dtype
+        with th.no_grad():
+            weight = flow.velocity_input.weight.double()
+            weight_u, weight_s, weight_t = weight.split([d, c, e], dim=1)
+            time_offsets = flow.time_embedding().double() @ weight_t.t() + flow.velocity_input.bias.double()  # (N, h)
+            zeros_in = th.zeros_like(weight_u.t())
+            last = flow.velocity_body[-1]
+            velocity_weight, velocity_bias = dt * last.weight.double().t(), dt * last.bias.double()  # (h_L, d), (d,)
+            zeros_out = th.zeros_like(velocity_weight)
+            bias_x = th.cat([velocity_bias, th.zeros_like(velocity_bias)])
+            bias_y = th.cat([th.zeros_like(velocity_bias), velocity_bias])
+            eye = th.eye(d, dtype=th.float64)
+            mixing = th.cat([th.cat([p * eye, (1 - p) * p * eye], 1), th.cat([(1 - p) * eye, (p + (1 - p) ** 2) * eye], 1)], 0)  # (2d, 2d)
+            projection = 0.5 * th.cat([eye, eye], 0)  # (2d, d)
+            step_constant = bias_y @ mixing + bias_x  # y's bias of this step, mixed, and x's bias of the next
+            buffers = {
+                "state_weight": weight_s.t(),  # (c, h)
+                "time_offsets": time_offsets,
+                "read_x": th.cat([weight_u.t(), zeros_in], 0),  # (2d, h)
+                "read_y": th.cat([zeros_in, weight_u.t()], 0),
+                "write_x": th.cat([velocity_weight, zeros_out], 1),  # (h_L, 2d)
+                "write_y": th.cat([zeros_out, velocity_weight], 1),
+                "first_bias": bias_x,
+                "mixing": mixing,
+                "step_constant": step_constant,
+                "final_matrix": mixing @ projection,  # (2d, d)
+                "final_constant": bias_y @ mixing @ projection,
+            }
+        for name, value in buffers.items():
+            self.register_buffer(name, value.to(dtype).contiguous())
+        # the velocity body without its last layer (merged into write_x / write_y): the flow's own layers
+        self.hidden = nn.Sequential(*[_deployment_activation(module) for module in list(flow.velocity_body)[:-1]])
+
+    def forward(self, condition: th.Tensor, z: th.Tensor) -> th.Tensor:
+        """States (n, c) and latents (n, 2d) -> executable actions h(F(s, z)) (n, d), not clipped."""
+        state_part = condition @ self.state_weight
+        z = z + self.first_bias
+        for i in range(self.flow_steps):
+            offset = state_part + self.time_offsets[i]
+            z = th.addmm(z, self.hidden(th.addmm(offset, z, self.read_y)), self.write_x)  # x <- x + dt v(y, s, t_i)
+            z = th.addmm(z, self.hidden(th.addmm(offset, z, self.read_x)), self.write_y)  # y <- y + dt v(x, s, t_i)
+            if i < self.flow_steps - 1:
+                z = th.addmm(self.step_constant, z, self.mixing)  # both mixing lines (and the biases)
+        return th.addmm(self.final_constant, z, self.final_matrix)  # the last mixing and h
