@@ -15,7 +15,7 @@ import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 
-from timing import deployment_latencies, format_deployment, median_latency_ms, training_throughput
+from timing import deployment_latencies, format_deployment, median_latencies_ms, training_throughput
 
 from sgpo_envs import LatentSteerVecEnv
 from sgpo_sb3 import GenPO, SteerGenPO
@@ -75,8 +75,8 @@ def main() -> None:
         )
 
     obs = env.reset()[0]
-    ppo_ms = median_latency_ms(lambda o: ppo.predict(o, deterministic=True), obs)
-    genpo_ms = median_latency_ms(lambda o: genpo.predict(o, deterministic=True), obs)
+    latencies = median_latencies_ms({"ppo": lambda: ppo.predict(obs, deterministic=True), "genpo": lambda: genpo.predict(obs, deterministic=True)})
+    ppo_ms, genpo_ms = latencies["ppo"], latencies["genpo"]
     print(f"predict latency (1 obs) PPO {ppo_ms:.3f} ms   GenPO {genpo_ms:.3f} ms   ratio {genpo_ms / ppo_ms:.1f}x")
     # the deployed SteerGenPO: a latent actor of the same size over this GenPO (untrained: latency does not depend on weights)
     latent = PPO("MlpPolicy", LatentSteerVecEnv(make_vec_env(args.env, n_envs=1, seed=args.seed), genpo), policy_kwargs=dict(net_arch=args.net), device="cpu")

@@ -28,13 +28,15 @@ def main() -> None:
     parser.add_argument("--timesteps", type=int, default=16384)
     parser.add_argument("--net", type=int, nargs="+", default=[400, 200, 100], help="the frozen GenPO's (and the Gaussian MLP's) hidden sizes")
     parser.add_argument("--latent-net", type=int, nargs="+", default=None, help="the latent actor's hidden sizes (default: --net)")
+    parser.add_argument("--activation", choices=["mish", "elu"], default="mish", help="the frozen GenPO's activation (paper: Mish; the H1 config: ELU)")
     parser.add_argument("--latency-only", action="store_true", help="skip the stage-2 training throughput")
     parser.add_argument("--threads", type=int, default=th.get_num_threads())
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
-    base = GenPO("MlpPolicy", args.env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), seed=args.seed, device="cpu")
+    activation = {"mish": th.nn.Mish, "elu": th.nn.ELU}[args.activation]
+    base = GenPO("MlpPolicy", args.env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net), activation_fn=activation), seed=args.seed, device="cpu")
     latent_net = args.latent_net or args.net
     latent_kwargs = dict(
         n_steps=256, batch_size=512, n_epochs=3, learning_rate=2e-4, seed=args.seed, device="cpu",
@@ -45,7 +47,10 @@ def main() -> None:
         args.env, n_envs=args.n_envs, seed=args.seed, wrapper_class=LatentSteerWrapper, wrapper_kwargs=dict(base=base), vec_env_cls=DummyVecEnv
     )
 
-    print(f"# {args.env}, {args.n_envs} envs, networks {args.net}, latent actor {latent_net}, torch threads {args.threads}; {args.timesteps} timed steps each")
+    print(
+        f"# {args.env}, {args.n_envs} envs, networks {args.net} ({args.activation}), latent actor {latent_net}, torch threads {args.threads}; "
+        f"{args.timesteps} timed steps each"
+    )
     if not args.latency_only:
         batched_sps = training_throughput(PPO("MlpPolicy", batched, **latent_kwargs), args.timesteps)
         per_env_sps = training_throughput(PPO("MlpPolicy", per_env, **latent_kwargs), args.timesteps)

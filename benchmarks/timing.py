@@ -15,16 +15,24 @@ def training_throughput(model: BaseAlgorithm, timesteps: int) -> float:
     return timesteps / (time.perf_counter() - start)
 
 
-def median_latency_ms(predict: Callable[[np.ndarray], object], obs: np.ndarray, calls: int = 2000) -> float:
-    """Median latency of predict(obs) in ms, after 100 warm-up calls."""
-    for _ in range(100):
-        predict(obs)
-    times = []
-    for _ in range(calls):
-        start = time.perf_counter()
-        predict(obs)
-        times.append(time.perf_counter() - start)
-    return 1e3 * float(np.median(times))
+def median_latencies_ms(calls: dict[str, Callable[[], object]], blocks: int = 5, block_calls: int = 400) -> dict[str, float]:
+    """Median single-call latency (ms) of each zero-argument call, measured in alternating blocks: ``blocks`` rounds
+    of ``block_calls`` timed calls per entry (after 100 warm-up calls each), the median of each block, then the
+    median over blocks. Each call runs hot, as in a control loop, and a slow spell of the machine falls on every
+    entry alike instead of on whichever ran then: the ratios between entries hold from run to run."""
+    for call in calls.values():
+        for _ in range(100):
+            call()
+    medians: dict[str, list[float]] = {name: [] for name in calls}
+    for _ in range(blocks):
+        for name, call in calls.items():
+            times = []
+            for _ in range(block_calls):
+                start = time.perf_counter()
+                call()
+                times.append(time.perf_counter() - start)
+            medians[name].append(float(np.median(times)))
+    return {name: 1e3 * float(np.median(values)) for name, values in medians.items()}
 
 
 def deployment_latencies(controller, gaussian: BaseAlgorithm, obs: np.ndarray, threads: int) -> dict[str, float]:
@@ -36,21 +44,28 @@ def deployment_latencies(controller, gaussian: BaseAlgorithm, obs: np.ndarray, t
     import onnxruntime
     import torch as th
 
-    figures = {
-        "gaussian_predict_ms": median_latency_ms(lambda o: gaussian.predict(o, deterministic=True), obs),
-        "steer_predict_ms": median_latency_ms(lambda o: controller.predict(o, deterministic=True), obs),
-    }
     batch = obs[None].astype(np.float32)
     with tempfile.TemporaryDirectory() as folder:
         options = onnxruntime.SessionOptions()
         options.intra_op_num_threads = threads
         session = onnxruntime.InferenceSession(str(controller.export(Path(folder) / "steergenpo.onnx")), options)
-        figures["onnx_max_difference"] = float(np.max(np.abs(session.run(None, {"observation": batch})[0][0] - controller.predict(obs)[0])))
-        figures["onnx_ms"] = median_latency_ms(lambda o: session.run(None, {"observation": o}), batch)
+        figures = {"onnx_max_difference": float(np.max(np.abs(session.run(None, {"observation": batch})[0][0] - controller.predict(obs)[0])))}
         scripted = th.jit.load(str(controller.export(Path(folder) / "steergenpo.pt", format="torchscript")))
         tensor = th.as_tensor(batch)
-        with th.inference_mode():
-            figures["torchscript_ms"] = median_latency_ms(scripted, tensor)
+
+        def torchscript() -> th.Tensor:
+            with th.inference_mode():
+                return scripted(tensor)
+
+        latencies = median_latencies_ms(
+            {
+                "gaussian_predict_ms": lambda: gaussian.predict(obs, deterministic=True),
+                "steer_predict_ms": lambda: controller.predict(obs, deterministic=True),
+                "onnx_ms": lambda: session.run(None, {"observation": batch}),
+                "torchscript_ms": torchscript,
+            }
+        )
+    figures.update(latencies)
     return figures
 
 

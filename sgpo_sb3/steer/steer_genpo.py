@@ -44,6 +44,9 @@ def _load_latent_policy(latent: BaseAlgorithm | ActorCriticPolicy | str | Path, 
     return policy
 
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
 class SteerGenPO:
     """Deterministic latent steering of a frozen GenPO generator, deployable with ``predict``.
 
@@ -89,6 +92,8 @@ class SteerGenPO:
         self.latent_mode = latent_mode  # validated by the setter
         self._latent_std = th.exp(self.latent_policy.log_std).detach()
         self._traced: dict[str, th.jit.ScriptModule] = {}  # rule -> traced deterministic controller, built on first use
+        # the deterministic rules run as one traced graph where the exporter's form applies (flat Box, float32 flow)
+        self._graph_path = not isinstance(self.observation_space, spaces.Dict) and self.base_policy.flow.velocity_input.weight.dtype == th.float32
 
     @property
     def latent_mode(self) -> LatentMode:
@@ -158,7 +163,6 @@ class SteerGenPO:
         z = mean if deterministic else mean + self._latent_std * th.randn_like(mean)
         return th.clamp(z, -self.generator.latent_bound, self.generator.latent_bound)
 
-    @th.no_grad()
     def predict(
         self,
         observation: np.ndarray,
@@ -173,19 +177,22 @@ class SteerGenPO:
         """
         obs, batched = self._observation_batch(observation)
         rule = "zero" if self.latent_mode == "zero" else "steer" if deterministic and self.latent_mode == "steer" else None
-        if rule is not None and not isinstance(obs, dict) and self.base_policy.flow.velocity_input.weight.dtype == th.float32:
+        if rule is not None and self._graph_path:
             # deterministic: the traced graph, the one the exported file holds
             self._check_finite(obs)
             with th.inference_mode():  # cheaper than no_grad per operation
                 action = self._traced_controller(rule)(th.as_tensor(obs, device=self.device)).cpu().numpy()
         else:
-            z = self._latent(obs, deterministic)
-            action = self.base_policy.decode(self.generator.generator_input(obs), z).cpu().numpy()
+            with th.no_grad():
+                z = self._latent(obs, deterministic)
+                action = self.base_policy.decode(self.generator.generator_input(obs), z).cpu().numpy()
         return (action if batched else action[0]), None
 
     def _check_finite(self, obs: np.ndarray) -> None:
-        # what the eager path checks: the raw float64 observation, and (unnormalised) its float32 cast
-        if not np.all(np.isfinite(obs)) or (self.generator.normalizer is None and not np.all(np.isfinite(obs.astype(np.float32)))):
+        # what the eager path checks: the raw float64 observation, and (unnormalised) its float32 cast; one reduction,
+        # since a NaN anywhere makes the maximum NaN and fails the comparison
+        largest = np.abs(obs).max() if obs.size else 0.0
+        if not (largest < np.inf if self.generator.normalizer is not None else largest <= FLOAT32_MAX):
             raise ValueError("observation contains NaN or inf (or values beyond float32's range)")
 
     def _traced_controller(self, rule: str) -> th.jit.ScriptModule:

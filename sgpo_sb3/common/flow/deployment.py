@@ -67,6 +67,8 @@ class DeploymentFlow(nn.Module):
                 "final_matrix": mixing @ projection,  # (2d, d)
                 "final_constant": bias_y @ mixing @ projection,
             }
+        for i, offset in enumerate(buffers.pop("time_offsets")):  # one buffer per step: no indexing in the graph
+            self.register_buffer(f"time_offset_{i}", offset.to(dtype).contiguous())
         for name, value in buffers.items():
             self.register_buffer(name, value.to(dtype).contiguous())
         # the velocity body without its last layer (merged into write_x / write_y): the flow's own layers
@@ -77,7 +79,7 @@ class DeploymentFlow(nn.Module):
         state_part = condition @ self.state_weight
         z = z + self.first_bias
         for i in range(self.flow_steps):
-            offset = state_part + self.time_offsets[i]
+            offset = state_part + getattr(self, f"time_offset_{i}")
             z = th.addmm(z, self.hidden(th.addmm(offset, z, self.read_y)), self.write_x)  # x <- x + dt v(y, s, t_i)
             z = th.addmm(z, self.hidden(th.addmm(offset, z, self.read_x)), self.write_y)  # y <- y + dt v(x, s, t_i)
             if i < self.flow_steps - 1:
