@@ -11,7 +11,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from sgpo_sb3 import AugmentedRolloutBuffer, GenPO, GenPOPolicy
 from sgpo_sb3.genpo.genpo import compression_loss
 
-from conftest import SMALL_POLICY, make_genpo
+from conftest import SMALL_POLICY, make_genpo, roughen
 
 
 def test_predict_shapes_and_modes():
@@ -259,3 +259,26 @@ def test_stock_ppo_trains_the_multi_input_policy():
     model.learn(128)
     action = model.predict(model.env.reset(), deterministic=True)[0]
     assert action.shape == (1, 1) and np.all(np.abs(action) <= 2.0)
+
+
+def test_deterministic_predict_is_the_zero_latent_map_and_follows_the_parameters(tmp_path):
+    """predict(deterministic=True) runs h(F(s, 0)) as a traced DeploymentFlow: the eager map to round-off, rebuilt
+    after an update and after loading other weights."""
+    model = make_genpo("Pendulum-v1", seed=3)
+    roughen(model.policy, scale=0.5)
+    obs = np.random.default_rng(0).normal(size=(64, 3)).astype(np.float32)
+
+    def eager() -> np.ndarray:
+        with th.no_grad():
+            features = model.policy._features(th.as_tensor(obs))[0]
+            return model.policy.decode(features, th.zeros(64, model.policy.latent_dim)).numpy()
+
+    np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], eager(), rtol=0, atol=1e-5)
+    before = model.predict(obs, deterministic=True)[0]
+    model.learn(128)
+    after = model.predict(obs, deterministic=True)[0]
+    assert np.abs(before).max() < 2.0 and not np.allclose(before, after)  # inside the bounds, and moved
+    np.testing.assert_allclose(after, eager(), rtol=0, atol=1e-5)
+    other = make_genpo("Pendulum-v1", seed=4)
+    model.policy.load_state_dict(other.policy.state_dict())
+    np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], other.predict(obs, deterministic=True)[0], rtol=0, atol=1e-6)

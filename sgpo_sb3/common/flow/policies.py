@@ -1,6 +1,7 @@
 """GenPOPolicy: an SB3 actor-critic policy whose actor is GenPO's invertible coupled flow."""
 
 from functools import partial
+import weakref
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,10 @@ def check_finite_observation(obs: PyTorchObs) -> None:
                 "GenPOPolicy received an observation with NaN or inf values; "
                 "check the environment (or its VecNormalize statistics) before it reaches the policy"
             )
+
+
+# policy -> (parameter key, traced deterministic map): outside the policy, so copying or pickling it copies no graph
+_DETERMINISTIC_MAPS: "weakref.WeakKeyDictionary[GenPOPolicy, tuple[tuple, th.jit.ScriptModule]]" = weakref.WeakKeyDictionary()
 
 
 class GenPOPolicy(ActorCriticPolicy):
@@ -224,10 +229,31 @@ class GenPOPolicy(ActorCriticPolicy):
         return self.value_net(vf_features), self.flow.log_prob(pi_features, actions), None
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        """Executable action h(F(s, z)) (n, d), before clipping; z = 0 when deterministic."""
+        """Executable action h(F(s, z)) (n, d), before clipping; z = 0 when deterministic.
+
+        Deterministic, without gradients: h(F(s, 0)) through the flow merged as a traced
+        :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow` (the exported controller's form: equal to round-off,
+        a fraction of the operations). It is rebuilt whenever a flow parameter was replaced or changed in place
+        (an optimiser step, ``load_state_dict``): their identities and version counters are its key.
+        """
         pi_features, _ = self._features(observation)
         z = self.sample_latent(pi_features.shape[0], deterministic)
+        if deterministic and not th.is_grad_enabled():
+            return self._deterministic_map()(pi_features, z)
         return self.flow.project(self.flow.generate(pi_features, z))
+
+    def _deterministic_map(self) -> th.jit.ScriptModule:
+        from sgpo_sb3.common.flow.deployment import DeploymentFlow
+
+        key = tuple((id(parameter), parameter._version) for parameter in self.flow.parameters())
+        cached = _DETERMINISTIC_MAPS.get(self)
+        if cached is None or cached[0] != key:
+            flow = DeploymentFlow(self.flow)
+            dtype = flow.read_x.dtype
+            example = (th.zeros(2, self.flow.condition_dim, dtype=dtype, device=self.device), th.zeros(2, self.latent_dim, dtype=dtype, device=self.device))
+            with th.no_grad():
+                cached = _DETERMINISTIC_MAPS[self] = (key, th.jit.trace(flow, example, check_trace=False))
+        return cached[1]
 
     def predict_values(self, obs: PyTorchObs) -> th.Tensor:
         """Value estimates: -> (n, 1)."""
