@@ -15,7 +15,7 @@ import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 
-from timing import deployment_latencies, format_deployment, median_latencies_ms, training_throughput
+from timing import deployment_latencies, format_deployment, median_latencies_ms, training_throughputs
 
 from sgpo_envs import LatentSteerVecEnv
 from sgpo_sb3 import GenPO, SteerGenPO
@@ -54,27 +54,32 @@ def main() -> None:
     th.set_num_threads(args.threads)
 
     shared = dict(n_steps=256, batch_size=512, n_epochs=5, learning_rate=1e-3, seed=args.seed, device="cpu")
-    env = make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed)
-    ppo = PPO("MlpPolicy", env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net), activation_fn=th.nn.ELU), **shared)
-    genpo = GenPO("MlpPolicy", env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), **shared)
+
+    def env():
+        return make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed)
+
+    ppo = PPO("MlpPolicy", env(), policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net), activation_fn=th.nn.ELU), **shared)
+    genpo = GenPO("MlpPolicy", env(), policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), **shared)
+    models = {"ppo": ppo, "genpo": genpo}
+    if args.compress_batch_size:
+        models["subsample"] = GenPO(
+            "MlpPolicy", env(), policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), compress_batch_size=args.compress_batch_size, **shared
+        )
 
     print(f"# {args.env}, {args.n_envs} envs (DummyVecEnv), torch threads {args.threads}, {platform.processor() or platform.machine()}")
     print(f"# networks {args.net}; rollout {shared['n_steps']} x {args.n_envs}, {shared['n_epochs']} epochs, minibatch {shared['batch_size']}; "
           f"{args.timesteps} timed steps each")  # fmt: skip
-    ppo_sps = training_throughput(ppo, args.timesteps)
-    genpo_sps = training_throughput(genpo, args.timesteps)
+    throughputs = training_throughputs(models, args.timesteps)
+    ppo_sps, genpo_sps = throughputs["ppo"], throughputs["genpo"]
     print(f"training env-steps/s   PPO (Gaussian) {ppo_sps:8.0f}   GenPO {genpo_sps:8.0f}   ratio GenPO/PPO {genpo_sps / ppo_sps:.2f}")
     if args.compress_batch_size:
-        genpo_subsample = GenPO(
-            "MlpPolicy", env, policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), compress_batch_size=args.compress_batch_size, **shared
-        )
-        subsample_sps = training_throughput(genpo_subsample, args.timesteps)
+        subsample_sps = throughputs["subsample"]
         print(
             f"training env-steps/s   GenPO, compression sample {args.compress_batch_size} of {shared['batch_size']}: {subsample_sps:8.0f}"
             f"   speed-up {subsample_sps / genpo_sps:.2f}x   ratio to PPO {subsample_sps / ppo_sps:.2f}"
         )
 
-    obs = env.reset()[0]
+    obs = ppo.get_env().reset()[0]
     latencies = median_latencies_ms({"ppo": lambda: ppo.predict(obs, deterministic=True), "genpo": lambda: genpo.predict(obs, deterministic=True)})
     ppo_ms, genpo_ms = latencies["ppo"], latencies["genpo"]
     print(f"predict latency (1 obs) PPO {ppo_ms:.3f} ms   GenPO {genpo_ms:.3f} ms   ratio {genpo_ms / ppo_ms:.1f}x")

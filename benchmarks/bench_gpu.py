@@ -29,7 +29,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecNormalize
 from torch import nn
 
-from timing import training_throughput
+from timing import training_throughputs
 
 from sgpo_envs.mjlab_vec_env import MjlabVecEnv, resolve_device
 from sgpo_sb3 import GenPO
@@ -123,7 +123,7 @@ def main() -> None:
         row = {"num_envs": num_envs, **simulator_rates(args.task, num_envs, device, args.sim_steps)}
         for algo in ("ppo", "genpo"):
             model = sb3_model(algo, args.task, num_envs, device)
-            row[f"sb3_{algo}"] = training_throughput(model, args.iterations * model.n_steps * num_envs)
+            row[f"sb3_{algo}"] = training_throughputs({algo: model}, args.iterations * model.n_steps * num_envs)[algo]  # one at a time: GPU memory
             model.get_env().close()
         if not args.skip_rsl_rl:
             row["rsl_rl_ppo"] = rsl_rl_throughput(args.task, num_envs, device, args.iterations)

@@ -15,7 +15,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from timing import deployment_latencies, format_deployment, training_throughput
+from timing import deployment_latencies, format_deployment, training_throughputs
 
 from sgpo_envs import LatentSteerVecEnv, LatentSteerWrapper
 from sgpo_sb3 import GenPO, SteerGenPO
@@ -52,8 +52,9 @@ def main() -> None:
         f"{args.timesteps} timed steps each"
     )
     if not args.latency_only:
-        batched_sps = training_throughput(PPO("MlpPolicy", batched, **latent_kwargs), args.timesteps)
-        per_env_sps = training_throughput(PPO("MlpPolicy", per_env, **latent_kwargs), args.timesteps)
+        models = {"batched": PPO("MlpPolicy", batched, **latent_kwargs), "per_env": PPO("MlpPolicy", per_env, **latent_kwargs)}
+        throughputs = training_throughputs(models, args.timesteps)
+        batched_sps, per_env_sps = throughputs["batched"], throughputs["per_env"]
         print(f"stage-2 training env-steps/s   per-env LatentSteerWrapper {per_env_sps:8.0f}   batched LatentSteerVecEnv {batched_sps:8.0f}   "
               f"ratio {batched_sps / per_env_sps:.2f}")  # fmt: skip
 

@@ -7,12 +7,24 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 
-def training_throughput(model: BaseAlgorithm, timesteps: int) -> float:
-    """Env steps per second of model.learn (rollouts and updates), after a one-iteration warm-up."""
-    model.learn(model.n_steps * model.n_envs)
-    start = time.perf_counter()
-    model.learn(timesteps, reset_num_timesteps=False)
-    return timesteps / (time.perf_counter() - start)
+def training_throughputs(models: dict[str, BaseAlgorithm], timesteps: int) -> dict[str, float]:
+    """Env steps per second of each model's ``learn`` (rollouts and updates) over ``timesteps`` steps, after a
+    one-iteration warm-up each. The models take turns one iteration at a time, so a slow spell of the machine falls
+    on all of them alike: their ratios hold from run to run."""
+    elapsed = dict.fromkeys(models, 0.0)
+    done = dict.fromkeys(models, 0)
+    for model in models.values():
+        model.learn(model.n_steps * model.n_envs)
+    while any(done[name] < timesteps for name in models):
+        for name, model in models.items():
+            if done[name] >= timesteps:
+                continue
+            iteration = model.n_steps * model.n_envs
+            start = time.perf_counter()
+            model.learn(iteration, reset_num_timesteps=False)
+            elapsed[name] += time.perf_counter() - start
+            done[name] += iteration
+    return {name: done[name] / elapsed[name] for name in models}
 
 
 def median_latencies_ms(calls: dict[str, Callable[[], object]], blocks: int = 5, block_calls: int = 400) -> dict[str, float]:
