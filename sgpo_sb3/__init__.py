@@ -1,6 +1,14 @@
 """sgpo_sb3: GenPO and SteerGenPO as Stable-Baselines3 plugins."""
 
-from sgpo_sb3.common.flow import AugmentedDictRolloutBuffer, AugmentedRolloutBuffer, CnnGenPOPolicy, CoupledFlow, GenPOPolicy, MultiInputGenPOPolicy
+from sgpo_sb3.common.flow import (
+    AugmentedDictRolloutBuffer,
+    AugmentedRolloutBuffer,
+    CnnGenPOPolicy,
+    CoupledFlow,
+    DeploymentFlow,
+    GenPOPolicy,
+    MultiInputGenPOPolicy,
+)
 from sgpo_sb3.common.export import DeployedController, export_genpo
 from sgpo_sb3.common.kl_adaptive import KLAdaptiveLR, kl_adaptive_learning_rate
 from sgpo_sb3.common.normalization import ObservationNormalizer
@@ -15,6 +23,7 @@ __all__ = [
     "CnnGenPOPolicy",
     "CoupledFlow",
     "DeployedController",
+    "DeploymentFlow",
     "GenPO",
     "GenPOPolicy",
     "KLAdaptiveLR",
