@@ -39,13 +39,13 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 INSTALL_HINT = "install it beside sgpo: pip install mjlab==1.6.0 mujoco-warp==3.11.0 torch==2.13.0 (in a checkout: bash scripts/setup.sh --mjlab)"
 
-# The tasks mjlab 1.6.0 registers (mjlab.tasks.registry.list_tasks()), registered with Gymnasium without importing
-# mjlab (its import takes seconds); MjlabEnv checks the id against mjlab's own registry.
+# Tasks mjlab 1.6.0 registers (mjlab.tasks.registry.list_tasks()), registered with Gymnasium without importing
+# mjlab (its import takes seconds); MjlabVecEnv takes any of mjlab's ids. Left out: the camera variants and the
+# motion-tracking tasks (they need a motion dataset fetched from a registry at run time).
 MJLAB_TASKS = (
     "Mjlab-Cartpole-Balance",
     "Mjlab-Cartpole-Swingup",
     "Mjlab-Lift-Cube-Yam",
-    "Mjlab-Tracking-Flat-Unitree-G1",
     "Mjlab-Velocity-Flat-Unitree-G1",
     "Mjlab-Velocity-Flat-Unitree-Go1",
     "Mjlab-Velocity-Rough-Unitree-G1",
