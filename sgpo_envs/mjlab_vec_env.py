@@ -94,12 +94,7 @@ def load_task_config(task_id: str, num_envs: int, seed: int | None, play: bool =
     if task_id not in registry.list_tasks():
         close = difflib.get_close_matches(task_id, registry.list_tasks(), n=3)
         raise ValueError(f"unknown mjlab task {task_id!r}" + (f"; did you mean {close}?" if close else "") + f" mjlab's tasks: {registry.list_tasks()}")
-    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-    cfg = registry.load_env_cfg(task_id, play=play)
-    cfg.scene.num_envs = int(num_envs)
-    cfg.seed = seed
-    cfg.auto_reset = False
+    cfg = for_sb3(registry.load_env_cfg(task_id, play=play), num_envs, seed)
     if held_command:
         if VELOCITY_COMMAND not in cfg.commands:
             raise ValueError(f"{task_id} has no {VELOCITY_COMMAND!r} velocity command to hold")
@@ -108,6 +103,18 @@ def load_task_config(task_id: str, num_envs: int, seed: int | None, play: bool =
         command.heading_command, command.ranges.heading = False, None
         command.rel_standing_envs = command.rel_world_envs = command.rel_forward_envs = command.init_velocity_prob = 0.0
         cfg.curriculum = {}
+    return cfg
+
+
+def check_num_envs(num_envs: int) -> int:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    return int(num_envs)
+
+
+def for_sb3(cfg: Any, num_envs: int, seed: int | None) -> Any:
+    """``cfg`` set to ``num_envs`` simulations, ``seed``, and the explicit resets SB3's terminal observations need."""
+    cfg.scene.num_envs, cfg.seed, cfg.auto_reset = check_num_envs(num_envs), seed, False
     return cfg
 
 
@@ -146,10 +153,10 @@ class MjlabVecEnv(VecEnv):
     ):
         ManagerBasedRlEnv, _ = _import_mjlab()
         self.device = resolve_device(device)
-        if env_cfg is None:
-            env_cfg = load_task_config(task_id, num_envs, seed, play, held_command)
-        else:
-            env_cfg.scene.num_envs, env_cfg.seed, env_cfg.auto_reset = int(num_envs), seed, False
+        if not (np.isfinite(clip_actions) and clip_actions > 0):
+            raise ValueError(f"clip_actions must be a positive finite number, got {clip_actions}")
+        self.clip_actions = float(clip_actions)
+        env_cfg = load_task_config(task_id, num_envs, seed, play, held_command) if env_cfg is None else for_sb3(env_cfg, num_envs, seed)
         with contextlib.redirect_stdout(io.StringIO()):  # mjlab prints its managers' tables on construction
             self.env = ManagerBasedRlEnv(env_cfg, device=str(self.device), render_mode=render_mode)
         self.task_id = task_id
@@ -161,12 +168,8 @@ class MjlabVecEnv(VecEnv):
             raise ValueError(f"observation group {observation_group!r} of {task_id} is not one concatenated vector; MjlabVecEnv serves Box groups")
         self.observation_group = observation_group
         action_dim = int(self.env.single_action_space.shape[0])
-        if not (np.isfinite(clip_actions) and clip_actions > 0):
-            raise ValueError(f"clip_actions must be a positive finite number, got {clip_actions}")
-        self.clip_actions = float(clip_actions)
-        bound = self.clip_actions
         observation_space = spaces.Box(-np.inf, np.inf, shape=(int(group_space.shape[0]),), dtype=np.float32)
-        action_space = spaces.Box(-bound, bound, shape=(action_dim,), dtype=np.float32)
+        action_space = spaces.Box(-self.clip_actions, self.clip_actions, shape=(action_dim,), dtype=np.float32)
         super().__init__(int(env_cfg.scene.num_envs), observation_space, action_space)
         self.step_dt = float(self.env.step_dt)
         self.max_episode_length = int(self.env.max_episode_length)

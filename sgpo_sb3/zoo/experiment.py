@@ -222,23 +222,23 @@ class SgpoExperimentManager(ExperimentManager):
         return env
 
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
-        if is_mjlab_task(self.env_name.gym_id):
-            return self._create_mjlab_envs(n_envs, eval_env, no_log)
-        if self._resume_from is None or eval_env:
-            return super().create_envs(n_envs, eval_env, no_log)
-        seed, steps = self.seed, self._resume_from[1]
-        self.seed = seed + steps  # the seed sequence continues: the run's first episodes are not replayed
+        resuming = self._resume_from is not None and not eval_env
+        seed = self.seed
+        if resuming:
+            self.seed = seed + self._resume_from[1]  # the seed sequence continues: the run's first episodes are not replayed
         try:
+            if is_mjlab_task(self.env_name.gym_id):
+                return self._create_mjlab_envs(n_envs, eval_env, no_log, resuming)
             env = super().create_envs(n_envs, eval_env, no_log)
         finally:
             self.seed = seed
-        if not no_log:  # the monitor clocks continue where the files end (learning curves by time stay ordered)
+        if resuming and not no_log:  # the monitor clocks continue where the files end (learning curves by time stay ordered)
             now = time.time()
             for index in range(n_envs):
                 env.env_method("set_wrapper_attr", "t_start", now - last_monitor_time(Path(self.save_path) / f"{index}.monitor.csv"), indices=[index])
         return env
 
-    def _create_mjlab_envs(self, n_envs: int, eval_env: bool, no_log: bool) -> VecEnv:
+    def _create_mjlab_envs(self, n_envs: int, eval_env: bool, no_log: bool, resuming: bool) -> VecEnv:
         """An mjlab task: one MjlabVecEnv of ``n_envs`` simulations on the run's device (``--device``, or the
         config's ``env_kwargs: {device: ...}``), one monitor file for all of them (``0.monitor.csv``)."""
         from sgpo_envs.mjlab_vec_env import MjlabVecEnv
@@ -246,9 +246,7 @@ class SgpoExperimentManager(ExperimentManager):
         if self.frame_stack is not None:
             raise ValueError(f"{self.env_name.gym_id}: frame_stack is not supported on mjlab tasks (mjlab's observation groups keep their own history)")
         env_kwargs = {"device": self.device, **(self.eval_env_kwargs if eval_env else self.env_kwargs)}
-        resuming = self._resume_from is not None and not eval_env
-        seed = self.seed + self._resume_from[1] if resuming else self.seed  # a resumed run does not replay its first episodes
-        env = VecMonitor(MjlabVecEnv(gym.spec(self.env_name.gym_id).kwargs["task_id"], num_envs=n_envs, seed=seed, **env_kwargs))
+        env = VecMonitor(MjlabVecEnv(gym.spec(self.env_name.gym_id).kwargs["task_id"], num_envs=n_envs, seed=self.seed, **env_kwargs))
         if not (eval_env or no_log):
             path = Path(self.save_path) / "0.monitor.csv"
             if resuming:  # append, with the clock continuing where the file ends

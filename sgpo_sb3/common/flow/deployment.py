@@ -38,7 +38,7 @@ class DeploymentFlow(nn.Module):
         super().__init__()
         d, c, e, n_steps = flow.action_dim, flow.condition_dim, flow.time_embed_dim, flow.flow_steps
         p, dt = flow.mixing, 1.0 / n_steps
-        self.flow_steps, self.latent_dim = n_steps, flow.latent_dim
+        self.flow_steps = n_steps
         dtype = flow.velocity_input.weight.dtype
         with th.no_grad():
             weight = flow.velocity_input.weight.double()

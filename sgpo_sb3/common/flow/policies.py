@@ -1,7 +1,7 @@
 """GenPOPolicy: an SB3 actor-critic policy whose actor is GenPO's invertible coupled flow."""
 
-from functools import partial
 import weakref
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -13,6 +13,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Combine
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
+from sgpo_sb3.common.flow.deployment import DeploymentFlow
 from sgpo_sb3.common.flow.flow import DEFAULT_FLOW_STEPS, DEFAULT_HIDDEN, DEFAULT_MIXING, DEFAULT_TIME_EMBED_DIM, CoupledFlow, fast_activation
 
 
@@ -243,8 +244,6 @@ class GenPOPolicy(ActorCriticPolicy):
         return self.flow.project(self.flow.generate(pi_features, z))
 
     def _deterministic_map(self) -> th.jit.ScriptModule:
-        from sgpo_sb3.common.flow.deployment import DeploymentFlow
-
         key = tuple((id(parameter), parameter._version) for parameter in self.flow.parameters())
         cached = _DETERMINISTIC_MAPS.get(self)
         if cached is None or cached[0] != key:
