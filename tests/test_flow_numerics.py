@@ -157,6 +157,21 @@ def test_a_few_genpo_updates_are_the_same_with_aten_mish():
     assert (runs[0] - runs[1]).abs().max().item() < 1e-6
 
 
+def test_a_few_genpo_updates_are_the_same_with_the_written_form_in_rollouts():
+    """Rollouts, predict and decode run the flow merged and traced (merged_inference, the default); with it off they
+    run CoupledFlow.generate. The same updates to round-off (fixed learning rate, as above), and the same rollouts."""
+    runs = []
+    for merged_inference in (True, False):
+        kwargs = dict(policy_kwargs={**SMALL_POLICY, "merged_inference": merged_inference}, learning_rate=3e-4, desired_kl=None)
+        model = make_genpo("Pendulum-v1", seed=7, **kwargs)
+        model.learn(3 * model.n_steps)
+        actions = model.rollout_buffer.actions.copy()
+        runs.append((th.nn.utils.parameters_to_vector(model.policy.parameters()).detach(), actions))
+    assert model.policy.merged_inference is False
+    assert (runs[0][0] - runs[1][0]).abs().max().item() < 1e-5
+    np.testing.assert_allclose(runs[0][1], runs[1][1], rtol=0, atol=1e-4)
+
+
 @pytest.mark.parametrize("activation", [th.nn.Mish, th.nn.ELU, th.nn.Tanh])
 @pytest.mark.parametrize("flow_steps, mixing", [(1, 1.0), (3, 0.9), (5, 0.5)])
 def test_deployment_flow_is_the_flows_action_map_to_round_off(activation, flow_steps, mixing):
@@ -172,10 +187,11 @@ def test_deployment_flow_is_the_flows_action_map_to_round_off(activation, flow_s
             parameter.add_(2.0 * th.randn(parameter.shape, generator=generator) / np.sqrt(parameter.shape[-1]))
     condition, z = th.randn(256, 5, generator=generator), th.randn(256, 6, generator=generator)
     with th.no_grad():
-        expected = flow.project(flow.generate(condition, z))
-        merged = DeploymentFlow(flow)(condition, z)
-        reference = flow.double().project(flow.generate(condition.double(), z.double()))
-    scale = float(reference.abs().max())
-    assert scale > 1.0  # far from the identity
-    # as close to the float64 map as the flow's own float32 form is (a few ulps of the largest action)
-    assert float((merged.double() - reference).abs().max()) <= 4 * float((expected.double() - reference).abs().max()) + 1e-6 * scale
+        expected = flow.generate(condition, z)
+        merged, merged_action = DeploymentFlow(flow, project=False)(condition, z), DeploymentFlow(flow)(condition, z)
+        reference = flow.double().generate(condition.double(), z.double())
+    for form, written, exact in ((merged, expected, reference), (merged_action, flow.project(expected), flow.project(reference))):
+        scale = float(exact.abs().max())
+        assert scale > 1.0 and form.shape == written.shape  # far from the identity
+        # as close to the float64 map as the flow's own float32 form is (a few ulps of the largest action)
+        assert float((form.double() - exact).abs().max()) <= 4 * float((written.double() - exact).abs().max()) + 1e-6 * scale

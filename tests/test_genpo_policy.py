@@ -271,7 +271,8 @@ def test_deterministic_predict_is_the_zero_latent_map_and_follows_the_parameters
     def eager() -> np.ndarray:
         with th.no_grad():
             features = model.policy._features(th.as_tensor(obs))[0]
-            return model.policy.decode(features, th.zeros(64, model.policy.latent_dim)).numpy()
+            action = model.policy.flow.project(model.policy.flow.generate(features, th.zeros(64, model.policy.latent_dim)))
+            return model.policy.clip_action(action).numpy()
 
     np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], eager(), rtol=0, atol=1e-5)
     before = model.predict(obs, deterministic=True)[0]

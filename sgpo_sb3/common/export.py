@@ -28,11 +28,18 @@ from sgpo_sb3.common.normalization import ObservationNormalizer
 
 ExportFormat = Literal["onnx", "torchscript"]
 EXPORT_FORMATS = ("onnx", "torchscript")
-ONNX_OPSET = 18  # the first with a Mish operator
+ONNX_OPSET = 18
 
 
 def _mish_symbolic(graph, x):
-    return graph.op("Mish", x)
+    """Mish as ``x n / (n + 2)`` with ``n = e (e + 2)``, ``e = exp(min(x, 20))``: the same function, since
+    ``tanh(log w) = (w^2 - 1) / (w^2 + 1)`` with ``w = 1 + e^x`` (the clamp: beyond 20 the ratio is 1 in float32,
+    and ``e^2`` would overflow past 44). onnxruntime has no Mish kernel: it expands ONNX's Mish to Softplus, Tanh and
+    Mul, and its Softplus is slow; these seven elementwise nodes run the Ant-sized controller ~1.3x faster."""
+    two = graph.op("Constant", value_t=th.tensor(2.0))
+    e = graph.op("Exp", graph.op("Min", x, graph.op("Constant", value_t=th.tensor(20.0))))
+    n = graph.op("Mul", e, graph.op("Add", e, two))
+    return graph.op("Mul", x, graph.op("Div", n, graph.op("Add", n, two)))
 
 
 class ExportedNormalizer(nn.Module):
@@ -140,7 +147,7 @@ def write_controller(controller: DeployedController, metadata: dict[str, str], p
         if format == "onnx":
             import onnx
 
-            th.onnx.register_custom_op_symbolic("aten::mish", _mish_symbolic, ONNX_OPSET)  # one node, not three
+            th.onnx.register_custom_op_symbolic("aten::mish", _mish_symbolic, ONNX_OPSET)
             th.onnx.export(
                 controller,
                 (example,),

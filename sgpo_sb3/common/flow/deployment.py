@@ -8,7 +8,7 @@ into one matrix product on the concatenated z = (x, y) (n, 2d):
 - the update ``x <- x + dt v`` with ``v = W_L g + b``: ``z <- z + g W_x + b_x``, ``W_x = [dt W_L^T, 0]``;
 - both mixing lines are linear: ``(x, y) <- (p x + (1-p) y, (1-p) p x + (p + (1-p)^2) y) = z M``;
 - the additive biases are pushed through the mixing into that product's constant, and the last mixing is
-  merged with the projection ``h(a~) = (x + y) / 2 = a~ P``.
+  merged with the projection ``h(a~) = (x + y) / 2 = a~ P`` (or, for the augmented action a~ itself, kept alone).
 
 So a step is four matrix products around the two velocity bodies, and the elementwise operations of the
 written form (2N scalings by dt, 6N for the mixing, the projection) disappear: what a runtime pays per node
@@ -24,17 +24,20 @@ from sgpo_sb3.common.flow.flow import CoupledFlow, Mish
 
 
 def _deployment_activation(module: nn.Module) -> nn.Module:
-    """sgpo's written-out Mish as ATen's single ``mish`` (one ONNX ``Mish`` node from opset 18); others as they are."""
+    """sgpo's written-out Mish as ATen's single ``mish`` (one operation in a traced graph; the ONNX export writes it
+    in a form onnxruntime runs faster, ``sgpo_sb3.common.export``); others as they are."""
     return nn.Mish() if isinstance(module, Mish) else module
 
 
 class DeploymentFlow(nn.Module):
-    """a = h(F(s, z)) of a frozen :class:`CoupledFlow` as merged matrix products: (n, c), (n, 2d) -> (n, d).
+    """a = h(F(s, z)) of a frozen :class:`CoupledFlow` as merged matrix products: (n, c), (n, 2d) -> (n, d);
+    with ``project=False`` the augmented action a~ = F(s, z): (n, c), (n, 2d) -> (n, 2d).
 
     :param flow: the frozen flow (its parameters are read once: later changes to them are not followed)
+    :param project: end with the projection h (the executable action) or return a~ (what a rollout stores)
     """
 
-    def __init__(self, flow: CoupledFlow):
+    def __init__(self, flow: CoupledFlow, project: bool = True):
         super().__init__()
         d, c, e, n_steps = flow.action_dim, flow.condition_dim, flow.time_embed_dim, flow.flow_steps
         p, dt = flow.mixing, 1.0 / n_steps
@@ -52,7 +55,7 @@ class DeploymentFlow(nn.Module):
             bias_y = th.cat([th.zeros_like(velocity_bias), velocity_bias])
             eye = th.eye(d, dtype=th.float64)
             mixing = th.cat([th.cat([p * eye, (1 - p) * p * eye], 1), th.cat([(1 - p) * eye, (p + (1 - p) ** 2) * eye], 1)], 0)  # (2d, 2d)
-            projection = 0.5 * th.cat([eye, eye], 0)  # (2d, d)
+            projection = 0.5 * th.cat([eye, eye], 0) if project else th.eye(2 * d, dtype=th.float64)  # (2d, d) or (2d, 2d)
             step_constant = bias_y @ mixing + bias_x  # y's bias of this step, mixed, and x's bias of the next
             buffers = {
                 "state_weight": weight_s.t(),  # (c, h)
@@ -75,7 +78,7 @@ class DeploymentFlow(nn.Module):
         self.hidden = nn.Sequential(*[_deployment_activation(module) for module in list(flow.velocity_body)[:-1]])
 
     def forward(self, condition: th.Tensor, z: th.Tensor) -> th.Tensor:
-        """States (n, c) and latents (n, 2d) -> executable actions h(F(s, z)) (n, d), not clipped."""
+        """States (n, c) and latents (n, 2d) -> executable actions h(F(s, z)) (n, d), not clipped, or a~ (n, 2d)."""
         state_part = condition @ self.state_weight
         z = z + self.first_bias
         for i in range(self.flow_steps):
@@ -84,4 +87,4 @@ class DeploymentFlow(nn.Module):
             z = th.addmm(z, self.hidden(th.addmm(offset, z, self.read_x)), self.write_y)  # y <- y + dt v(x, s, t_i)
             if i < self.flow_steps - 1:
                 z = th.addmm(self.step_constant, z, self.mixing)  # both mixing lines (and the biases)
-        return th.addmm(self.final_constant, z, self.final_matrix)  # the last mixing and h
+        return th.addmm(self.final_constant, z, self.final_matrix)  # the last mixing (and h)

@@ -28,8 +28,8 @@ def check_finite_observation(obs: PyTorchObs) -> None:
             )
 
 
-# policy -> (parameter key, traced deterministic map): outside the policy, so copying or pickling it copies no graph
-_DETERMINISTIC_MAPS: "weakref.WeakKeyDictionary[GenPOPolicy, tuple[tuple, th.jit.ScriptModule]]" = weakref.WeakKeyDictionary()
+# policy -> {project: (parameter key, traced DeploymentFlow)}: outside the policy, so copying or pickling it copies no graph
+_TRACED_FLOWS: "weakref.WeakKeyDictionary[GenPOPolicy, dict[bool, tuple[tuple, th.jit.ScriptModule]]]" = weakref.WeakKeyDictionary()
 
 
 class GenPOPolicy(ActorCriticPolicy):
@@ -57,6 +57,9 @@ class GenPOPolicy(ActorCriticPolicy):
     :param latent_std: standard deviation ``sigma`` of the latent (paper: 1). The flow preserves volume
         up to a constant, so ``sigma`` fixes the policy's entropy for the whole run; the executable
         action starts with a standard deviation of about ``0.7 sigma`` per dimension
+    :param merged_inference: evaluate the flow without gradients (rollouts, ``predict``, ``decode``) as a traced
+        :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow`: the same map to float32 round-off in a fraction
+        of the operations. False runs the written form (``CoupledFlow.generate``) everywhere, bit for bit
     :param features_extractor_class: features extractor (flat observations by default)
     :param features_extractor_kwargs: its keyword arguments
     :param share_features_extractor: share the extractor between actor and critic
@@ -79,6 +82,7 @@ class GenPOPolicy(ActorCriticPolicy):
         time_embed_dim: int = DEFAULT_TIME_EMBED_DIM,
         time_net_arch: list[int] | None = None,
         latent_std: float = 1.0,
+        merged_inference: bool = True,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
         share_features_extractor: bool = True,
@@ -97,6 +101,7 @@ class GenPOPolicy(ActorCriticPolicy):
         self.time_embed_dim = time_embed_dim
         self.time_net_arch = list(DEFAULT_HIDDEN) if time_net_arch is None else list(time_net_arch)
         self.latent_std = latent_std
+        self.merged_inference = merged_inference
         super().__init__(
             observation_space,
             action_space,
@@ -118,7 +123,7 @@ class GenPOPolicy(ActorCriticPolicy):
         data = super()._get_constructor_parameters()
         for gaussian_only in ("use_sde", "log_std_init", "squash_output", "full_std", "use_expln"):
             data.pop(gaussian_only)
-        data.update(self._flow_kwargs(), share_features_extractor=self.share_features_extractor)
+        data.update(self._flow_kwargs(), share_features_extractor=self.share_features_extractor, merged_inference=self.merged_inference)
         return data
 
     def _flow_kwargs(self) -> dict[str, Any]:
@@ -195,7 +200,8 @@ class GenPOPolicy(ActorCriticPolicy):
 
     def decode(self, obs: PyTorchObs, z: th.Tensor) -> th.Tensor:
         """Executable action D(s, z) = clip(h(F(s, z))) as the env receives it: (n, 2d) -> (n, d)."""
-        return self.clip_action(self.flow.project(self.generate(obs, z)))
+        self._check_latent(z, "z")
+        return self.clip_action(self._action_map(self._features(obs)[0], z))
 
     def log_prob(self, obs: PyTorchObs, augmented_action: th.Tensor) -> th.Tensor:
         """Exact log pi(a~ | s) = log N(F^-1(s, a~); 0, sigma^2 I) - 2 d N log p: -> (n,)."""
@@ -216,7 +222,10 @@ class GenPOPolicy(ActorCriticPolicy):
         """Sample a~ = F(s, z): returns augmented action (n, 2d), values (n, 1), log-prob (n,)."""
         pi_features, vf_features = self._features(obs)
         z = self.sample_latent(pi_features.shape[0], deterministic)
-        augmented_action = self.flow.generate(pi_features, z)
+        if self._merged():  # a rollout: no gradient flows through the stored action
+            augmented_action = self._traced_flow(project=False)(pi_features, z)
+        else:
+            augmented_action = self.flow.generate(pi_features, z)
         return augmented_action, self.value_net(vf_features), self.flow.log_prob_from_latent(z)
 
     def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, None]:
@@ -230,29 +239,33 @@ class GenPOPolicy(ActorCriticPolicy):
         return self.value_net(vf_features), self.flow.log_prob(pi_features, actions), None
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        """Executable action h(F(s, z)) (n, d), before clipping; z = 0 when deterministic.
-
-        Deterministic, without gradients: h(F(s, 0)) through the flow merged as a traced
-        :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow` (the exported controller's form: equal to round-off,
-        a fraction of the operations). It is rebuilt whenever a flow parameter was replaced or changed in place
-        (an optimiser step, ``load_state_dict``): their identities and version counters are its key.
-        """
+        """Executable action h(F(s, z)) (n, d), before clipping; z = 0 when deterministic."""
         pi_features, _ = self._features(observation)
-        z = self.sample_latent(pi_features.shape[0], deterministic)
-        if deterministic and not th.is_grad_enabled():
-            return self._deterministic_map()(pi_features, z)
+        return self._action_map(pi_features, self.sample_latent(pi_features.shape[0], deterministic))
+
+    def _merged(self) -> bool:
+        return self.merged_inference and not th.is_grad_enabled()
+
+    def _action_map(self, pi_features: th.Tensor, z: th.Tensor) -> th.Tensor:
+        """h(F(s, z)) on state features: (n, c), (n, 2d) -> (n, d); merged and traced without gradients."""
+        if self._merged():
+            return self._traced_flow(project=True)(pi_features, z)
         return self.flow.project(self.flow.generate(pi_features, z))
 
-    def _deterministic_map(self) -> th.jit.ScriptModule:
+    def _traced_flow(self, project: bool) -> th.jit.ScriptModule:
+        """The flow as a traced :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow` (a~ or, with ``project``,
+        h(a~)). Rebuilt whenever a flow parameter was replaced or changed in place (an optimiser step,
+        ``load_state_dict``): their identities and version counters are its key, so a rollout after an update
+        traces once (tens of milliseconds) and its calls then cost a fraction of the written form's."""
         key = tuple((id(parameter), parameter._version) for parameter in self.flow.parameters())
-        cached = _DETERMINISTIC_MAPS.get(self)
-        if cached is None or cached[0] != key:
-            flow = DeploymentFlow(self.flow)
+        traced = _TRACED_FLOWS.setdefault(self, {})
+        if project not in traced or traced[project][0] != key:
+            flow = DeploymentFlow(self.flow, project=project)
             dtype = flow.read_x.dtype
             example = (th.zeros(2, self.flow.condition_dim, dtype=dtype, device=self.device), th.zeros(2, self.latent_dim, dtype=dtype, device=self.device))
             with th.no_grad():
-                cached = _DETERMINISTIC_MAPS[self] = (key, th.jit.trace(flow, example, check_trace=False))
-        return cached[1]
+                traced[project] = (key, th.jit.trace(flow, example, check_trace=False))
+        return traced[project][1]
 
     def predict_values(self, obs: PyTorchObs) -> th.Tensor:
         """Value estimates: -> (n, 1)."""
