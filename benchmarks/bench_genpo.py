@@ -5,6 +5,7 @@ Everything printed is measured in this run, on this machine; ratios compare figu
     python benchmarks/bench_genpo.py                       # Ant-v5, 8 envs, [400, 200, 100]
     python benchmarks/bench_genpo.py --env HalfCheetah-v5 --timesteps 8192
     python benchmarks/bench_genpo.py --compress-batch-size 64   # also GenPO with a 64-state compression sample
+    python benchmarks/bench_genpo.py --compile-flow             # also GenPO with compile_flow=True (torch.compile)
 """
 
 import argparse
@@ -50,6 +51,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=th.get_num_threads())
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--compress-batch-size", type=int, default=None, help="also time GenPO with this compression sample size")
+    parser.add_argument("--compile-flow", action="store_true", help="also time GenPO with compile_flow=True (its compilation is the warm-up)")
     args = parser.parse_args()
     th.set_num_threads(args.threads)
 
@@ -66,10 +68,14 @@ def main() -> None:
             "MlpPolicy", env(), policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), compress_batch_size=args.compress_batch_size, **shared
         )
 
+    if args.compile_flow:
+        models["compiled"] = GenPO("MlpPolicy", env(), policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net), compile_flow=True), **shared)
+
     print(f"# {args.env}, {args.n_envs} envs (DummyVecEnv), torch threads {args.threads}, {platform.processor() or platform.machine()}")
     print(f"# networks {args.net}; rollout {shared['n_steps']} x {args.n_envs}, {shared['n_epochs']} epochs, minibatch {shared['batch_size']}; "
           f"{args.timesteps} timed steps each")  # fmt: skip
-    throughputs = training_throughputs(models, args.timesteps)
+    warmups: dict[str, float] = {}
+    throughputs = training_throughputs(models, args.timesteps, warmups)
     ppo_sps, genpo_sps = throughputs["ppo"], throughputs["genpo"]
     print(f"training env-steps/s   PPO (Gaussian) {ppo_sps:8.0f}   GenPO {genpo_sps:8.0f}   ratio GenPO/PPO {genpo_sps / ppo_sps:.2f}")
     if args.compress_batch_size:
@@ -77,6 +83,14 @@ def main() -> None:
         print(
             f"training env-steps/s   GenPO, compression sample {args.compress_batch_size} of {shared['batch_size']}: {subsample_sps:8.0f}"
             f"   speed-up {subsample_sps / genpo_sps:.2f}x   ratio to PPO {subsample_sps / ppo_sps:.2f}"
+        )
+
+    if args.compile_flow:
+        compiled_sps = throughputs["compiled"]
+        print(
+            f"training env-steps/s   GenPO, compile_flow=True: {compiled_sps:8.0f}   speed-up {compiled_sps / genpo_sps:.2f}x   "
+            f"ratio to PPO {compiled_sps / ppo_sps:.2f}   (first iteration, with the compilation: {warmups['compiled']:.0f} s; "
+            f"GenPO's {warmups['genpo']:.0f} s)"
         )
 
     obs = ppo.get_env().reset()[0]

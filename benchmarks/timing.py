@@ -7,14 +7,18 @@ import numpy as np
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 
-def training_throughputs(models: dict[str, BaseAlgorithm], timesteps: int) -> dict[str, float]:
+def training_throughputs(models: dict[str, BaseAlgorithm], timesteps: int, warmups: dict[str, float] | None = None) -> dict[str, float]:
     """Env steps per second of each model's ``learn`` (rollouts and updates) over ``timesteps`` steps, after a
-    one-iteration warm-up each. The models take turns one iteration at a time, so a slow spell of the machine falls
-    on all of them alike: their ratios hold from run to run."""
+    one-iteration warm-up each (its seconds go to ``warmups`` when given: what a compilation costs). The models take
+    turns one iteration at a time, so a slow spell of the machine falls on all of them alike: their ratios hold from
+    run to run."""
     elapsed = dict.fromkeys(models, 0.0)
     done = dict.fromkeys(models, 0)
-    for model in models.values():
+    for name, model in models.items():
+        start = time.perf_counter()
         model.learn(model.n_steps * model.n_envs)
+        if warmups is not None:
+            warmups[name] = time.perf_counter() - start
     while any(done[name] < timesteps for name in models):
         for name, model in models.items():
             if done[name] >= timesteps:

@@ -1,12 +1,14 @@
 """Numerics of the coupled flow: invertibility, exact likelihood, factorised velocity."""
 
 import copy
+import shutil
 
 import numpy as np
 import pytest
 import torch as th
 
 from sgpo_sb3 import CoupledFlow
+from sgpo_sb3.common.flow import flow as flow_module
 from sgpo_sb3.common.flow.flow import Mish
 
 from conftest import SMALL_POLICY, make_genpo, roughen
@@ -170,6 +172,31 @@ def test_a_few_genpo_updates_are_the_same_with_the_written_form_in_rollouts():
     assert model.policy.merged_inference is False
     assert (runs[0][0] - runs[1][0]).abs().max().item() < 1e-5
     np.testing.assert_allclose(runs[0][1], runs[1][1], rtol=0, atol=1e-4)
+
+
+def test_mish_exp_form_is_mish_to_round_off():
+    from sgpo_sb3.common.flow.flow import mish_exp_form
+
+    x = th.cat([th.linspace(-100.0, 100.0, 200001, dtype=th.float64), th.tensor([-1e30, 19.999, 20.0, 20.001, 44.5, 89.0, 1e30], dtype=th.float64)])
+    exact = th.nn.functional.mish(x)
+    for dtype, tol in ((th.float32, 1e-6), (th.float64, 1e-14)):
+        form = mish_exp_form(x.to(dtype)).double()
+        assert bool(th.isfinite(form).all()) and float(((form - exact).abs() / exact.abs().clamp(min=1.0)).max()) < tol
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not any(shutil.which(name) for name in flow_module.CXX_COMPILERS), reason="torch.compile on a CPU needs a C++ compiler")
+def test_a_few_genpo_updates_are_the_same_with_the_compiled_velocity_network():
+    """compile_flow runs the flow's maps through torch.compile in the update (Mish in its exp form): the same
+    updates to round-off (fixed learning rate, as above)."""
+    runs = []
+    for compile_flow in (False, True):
+        kwargs = dict(policy_kwargs={**SMALL_POLICY, "compile_flow": compile_flow}, learning_rate=3e-4, desired_kl=None)
+        model = make_genpo("Pendulum-v1", seed=7, **kwargs)
+        model.learn(3 * model.n_steps)
+        runs.append(th.nn.utils.parameters_to_vector(model.policy.parameters()).detach())
+    assert model.policy.flow.compile_flow and model.policy.flow in flow_module._COMPILED_MAPS
+    assert (runs[0] - runs[1]).abs().max().item() < 1e-5
 
 
 @pytest.mark.parametrize("activation", [th.nn.Mish, th.nn.ELU, th.nn.Tanh])

@@ -22,6 +22,9 @@ entropy once and for all: training can only move noise between ``x + y`` and ``x
 """
 
 import math
+import shutil
+import weakref
+from collections.abc import Callable
 
 import torch as th
 from stable_baselines3.common.torch_layers import create_mlp
@@ -50,11 +53,24 @@ def sinusoidal_time_features(times: th.Tensor, dim: int) -> th.Tensor:
     return features.float()
 
 
+def mish_exp_form(x: th.Tensor) -> th.Tensor:
+    """Mish as x n / (n + 2) with n = e (e + 2), e = exp(min(x, 20)): tanh(log w) = (w^2 - 1) / (w^2 + 1) for
+    w = 1 + e^x. The same function; beyond 20 the ratio is 1 in float32 (and e^2 would overflow past 44)."""
+    e = th.exp(th.clamp(x, max=20.0))
+    n = e * (e + 2.0)
+    return x * (n / (n + 2.0))
+
+
 class Mish(nn.Module):
     """Mish, x tanh(softplus(x)), written out: the same function as ``nn.Mish`` to float32 round-off, and on CPU
-    its forward and backward cost ~0.6x of ATen's fused mish kernel (``benchmarks/profile_genpo.py``)."""
+    its forward and backward cost ~0.6x of ATen's fused mish kernel (``benchmarks/profile_genpo.py``).
+
+    Under ``torch.compile`` it is :func:`mish_exp_form`, which inductor fuses into one kernel each way without the
+    slow vectorised log1p and tanh; in eager mode that form's six operations cost more than these three."""
 
     def forward(self, x: th.Tensor) -> th.Tensor:
+        if th.compiler.is_compiling():
+            return mish_exp_form(x)
         return x * th.tanh(F.softplus(x))
 
 
@@ -62,6 +78,11 @@ def fast_activation(activation_fn: type[nn.Module]) -> type[nn.Module]:
     """The activation class the networks are built with: ``nn.Mish`` -> :class:`Mish`, any other as given."""
     return Mish if activation_fn is nn.Mish else activation_fn
 
+
+# flow -> {"generate" | "invert": the map under torch.compile}: outside the module, so state_dict, copies and pickles
+# never see it
+_COMPILED_MAPS: "weakref.WeakKeyDictionary[CoupledFlow, dict[str, Callable]]" = weakref.WeakKeyDictionary()
+CXX_COMPILERS = ("g++", "c++", "clang++")
 
 DEFAULT_FLOW_STEPS = 5  # N
 DEFAULT_MIXING = 0.95  # p
@@ -81,6 +102,9 @@ class CoupledFlow(nn.Module):
     :param time_embed_dim: size of the time embedding ``e(t)``
     :param time_net_arch: hidden sizes of the MLP applied to the sinusoidal time features
     :param latent_std: standard deviation ``sigma`` of the latent ``z ~ N(0, sigma^2 I)`` (paper: 1)
+    :param compile_flow: run ``generate`` and ``invert`` through ``torch.compile`` (dynamic batch size) when
+        gradients are on, i.e. in the update: each map's elementwise work fuses into a few kernels. The same maps to
+        float32 round-off; the first update pays the compilation (~3 minutes on a CPU, which needs a C++ compiler)
     """
 
     def __init__(
@@ -95,6 +119,7 @@ class CoupledFlow(nn.Module):
         time_embed_dim: int = DEFAULT_TIME_EMBED_DIM,
         time_net_arch: list[int] | None = None,
         latent_std: float = 1.0,
+        compile_flow: bool = False,
     ) -> None:
         super().__init__()
         if len(net_arch) == 0:
@@ -111,6 +136,7 @@ class CoupledFlow(nn.Module):
         self.mixing = float(mixing)
         self.time_embed_dim = time_embed_dim
         self.latent_std = float(latent_std)
+        self.compile_flow = bool(compile_flow)
         time_net_arch = list(DEFAULT_HIDDEN) if time_net_arch is None else list(time_net_arch)
         activation_fn = fast_activation(activation_fn)
 
@@ -145,6 +171,18 @@ class CoupledFlow(nn.Module):
         time = self.time_embedding()[step].expand(u.shape[0], -1)
         return self.velocity_body(self.velocity_input(th.cat([u, condition, time], dim=-1)))
 
+    def _compiled(self, method: str) -> Callable | None:
+        """``generate`` or ``invert`` under torch.compile when ``compile_flow`` and gradients are on (the update);
+        None otherwise, and while torch.compile traces the written form itself."""
+        if not (self.compile_flow and th.is_grad_enabled()) or th.compiler.is_compiling():
+            return None
+        compiled = _COMPILED_MAPS.setdefault(self, {})
+        if method not in compiled:
+            if self.velocity_input.weight.device.type == "cpu" and not any(shutil.which(name) for name in CXX_COMPILERS):
+                raise RuntimeError(f"compile_flow=True needs a C++ compiler on the PATH for torch.compile on a CPU (one of {CXX_COMPILERS}); none was found")
+            compiled[method] = th.compile(getattr(self, method), dynamic=True)
+        return compiled[method]
+
     def _step_inputs(self, condition: th.Tensor) -> tuple[th.Tensor, list[th.Tensor]]:
         """Split the first velocity layer: W [u; s; e_i] + b = W_u u + (W_s s + W_e e_i + b).
 
@@ -163,6 +201,8 @@ class CoupledFlow(nn.Module):
         ``th.addmm(offset, u, W_u^T)`` is the first velocity layer W_u u + offset, ``th.add(x, v, alpha=dt)`` is
         x + dt v: one operation each instead of two.
         """
+        if compiled := self._compiled("generate"):
+            return compiled(condition, z)
         weight_u, offsets = self._step_inputs(condition)
         p, dt = self.mixing, 1.0 / self.flow_steps
         x, y = z.split(self.action_dim, dim=-1)
@@ -175,6 +215,8 @@ class CoupledFlow(nn.Module):
 
     def invert(self, condition: th.Tensor, augmented_action: th.Tensor) -> th.Tensor:
         """Closed-form inverse z = F^-1(s, a~): (n, c), (n, 2d) -> (n, 2d)."""
+        if compiled := self._compiled("invert"):
+            return compiled(condition, augmented_action)
         weight_u, offsets = self._step_inputs(condition)
         p, dt = self.mixing, 1.0 / self.flow_steps
         x, y = augmented_action.split(self.action_dim, dim=-1)

@@ -57,6 +57,9 @@ class GenPOPolicy(ActorCriticPolicy):
     :param latent_std: standard deviation ``sigma`` of the latent (paper: 1). The flow preserves volume
         up to a constant, so ``sigma`` fixes the policy's entropy for the whole run; the executable
         action starts with a standard deviation of about ``0.7 sigma`` per dimension
+    :param compile_flow: run the flow's ``generate`` and ``invert`` through ``torch.compile`` in the update
+        (CoupledFlow's option): the same updates to round-off, faster after a one-off compilation of a few minutes,
+        so it pays on long runs only; a CPU needs a C++ compiler
     :param merged_inference: evaluate the flow without gradients (rollouts, ``predict``, ``decode``) as a traced
         :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow`: the same map to float32 round-off in a fraction
         of the operations. False runs the written form (``CoupledFlow.generate``) everywhere, bit for bit
@@ -82,6 +85,7 @@ class GenPOPolicy(ActorCriticPolicy):
         time_embed_dim: int = DEFAULT_TIME_EMBED_DIM,
         time_net_arch: list[int] | None = None,
         latent_std: float = 1.0,
+        compile_flow: bool = False,
         merged_inference: bool = True,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -101,6 +105,7 @@ class GenPOPolicy(ActorCriticPolicy):
         self.time_embed_dim = time_embed_dim
         self.time_net_arch = list(DEFAULT_HIDDEN) if time_net_arch is None else list(time_net_arch)
         self.latent_std = latent_std
+        self.compile_flow = compile_flow
         self.merged_inference = merged_inference
         super().__init__(
             observation_space,
@@ -134,6 +139,7 @@ class GenPOPolicy(ActorCriticPolicy):
             time_embed_dim=self.time_embed_dim,
             time_net_arch=self.time_net_arch,
             latent_std=self.latent_std,
+            compile_flow=self.compile_flow,
         )
 
     def _build(self, lr_schedule: Schedule) -> None:
