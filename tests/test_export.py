@@ -77,20 +77,15 @@ def test_genpo_zero_export_equals_predict(steered, tmp_path, format, suffix, nor
     assert np.max(np.abs(run_exported(path, observations) - expected)) <= 1e-5
 
 
-def test_exported_mish_is_atens_mish_to_round_off(tmp_path):
-    """The export writes Mish as x n / (n + 2), n = e (e + 2), e = exp(min(x, 20)) (onnxruntime runs it faster
-    than ONNX's Mish): the same function to float32 round-off, from deep negatives to beyond exp's range."""
-    from sgpo_sb3.common.export import ONNX_OPSET, _mish_symbolic
-
-    th.onnx.register_custom_op_symbolic("aten::mish", _mish_symbolic, ONNX_OPSET)
-    th.onnx.export(
-        th.nn.Mish(), (th.zeros(3),), str(tmp_path / "mish.onnx"), input_names=["x"], dynamic_axes={"x": {0: "n"}}, opset_version=ONNX_OPSET, dynamo=False
-    )
-    x = np.concatenate([np.linspace(-100.0, 100.0, 200001), [-1e30, 19.999, 20.0, 20.001, 44.5, 89.0, 1e30]]).astype(np.float32)
-    exported = ort.InferenceSession(str(tmp_path / "mish.onnx")).run(None, {"x": x})[0]
-    exact = th.nn.functional.mish(th.as_tensor(x, dtype=th.float64)).numpy()
-    assert np.all(np.isfinite(exported))
-    assert np.max(np.abs(exported - exact) / np.maximum(np.abs(exact), 1.0)) < 1e-6
+def test_onnx_export_writes_mish_in_its_exp_form(steered, tmp_path):
+    """Mish goes to the ONNX file as x n / (n + 2) (MishExpForm; tests/test_flow_numerics.py checks the form
+    against ATen's Mish from -1e30 to 1e30): no Mish or Softplus node, and the controller in memory keeps its own."""
+    env_id, base, _, latent, _, _ = steered
+    controller = SteerGenPO(base, latent, device="cpu")
+    graph = onnx.load(str(controller.export(tmp_path / "steer.onnx"))).graph
+    operators = {node.op_type for node in graph.node}
+    assert "Exp" in operators and not operators & {"Mish", "Softplus"}
+    assert any(isinstance(module, th.nn.Mish) for module in controller.deployed_controller("steer").modules())
 
 
 def test_onnx_file_carries_its_metadata_and_is_never_overwritten(steered, tmp_path):

@@ -24,6 +24,7 @@ from gymnasium import spaces
 from torch import nn
 
 from sgpo_sb3.common.flow.deployment import DeploymentFlow
+from sgpo_sb3.common.flow.flow import Mish, MishExpForm
 from sgpo_sb3.common.normalization import ObservationNormalizer
 
 ExportFormat = Literal["onnx", "torchscript"]
@@ -31,15 +32,16 @@ EXPORT_FORMATS = ("onnx", "torchscript")
 ONNX_OPSET = 18
 
 
-def _mish_symbolic(graph, x):
-    """Mish as ``x n / (n + 2)`` with ``n = e (e + 2)``, ``e = exp(min(x, 20))``: the same function, since
-    ``tanh(log w) = (w^2 - 1) / (w^2 + 1)`` with ``w = 1 + e^x`` (the clamp: beyond 20 the ratio is 1 in float32,
-    and ``e^2`` would overflow past 44). onnxruntime has no Mish kernel: it expands ONNX's Mish to Softplus, Tanh and
-    Mul, and its Softplus is slow; these seven elementwise nodes run the Ant-sized controller ~1.3x faster."""
-    two = graph.op("Constant", value_t=th.tensor(2.0))
-    e = graph.op("Exp", graph.op("Min", x, graph.op("Constant", value_t=th.tensor(20.0))))
-    n = graph.op("Mul", e, graph.op("Add", e, two))
-    return graph.op("Mul", x, graph.op("Div", n, graph.op("Add", n, two)))
+def with_mish_exp_form(module: nn.Module) -> nn.Module:
+    """``module`` with every Mish (ATen's or sgpo's) replaced in place by :class:`MishExpForm`: the same function
+    as seven elementwise ONNX nodes, which onnxruntime runs faster than its expansion of ONNX's Mish (the Ant-sized
+    controller ~1.3x; ``docs/benchmarks.md``)."""
+    for name, child in module.named_children():
+        if isinstance(child, (nn.Mish, Mish)):
+            setattr(module, name, MishExpForm())
+        else:
+            with_mish_exp_form(child)
+    return module
 
 
 class ExportedNormalizer(nn.Module):
@@ -147,9 +149,8 @@ def write_controller(controller: DeployedController, metadata: dict[str, str], p
         if format == "onnx":
             import onnx
 
-            th.onnx.register_custom_op_symbolic("aten::mish", _mish_symbolic, ONNX_OPSET)
             th.onnx.export(
-                controller,
+                with_mish_exp_form(copy.deepcopy(controller)),
                 (example,),
                 str(temporary),
                 input_names=["observation"],

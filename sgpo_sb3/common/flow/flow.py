@@ -61,6 +61,14 @@ def mish_exp_form(x: th.Tensor) -> th.Tensor:
     return x * (n / (n + 2.0))
 
 
+class MishExpForm(nn.Module):
+    """:func:`mish_exp_form` as a module: what the ONNX export writes for Mish (onnxruntime has no Mish kernel; it
+    expands ONNX's Mish to Softplus, Tanh and Mul, and its Softplus is slow)."""
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return mish_exp_form(x)
+
+
 class Mish(nn.Module):
     """Mish, x tanh(softplus(x)), written out: the same function as ``nn.Mish`` to float32 round-off, and on CPU
     its forward and backward cost ~0.6x of ATen's fused mish kernel (``benchmarks/profile_genpo.py``).
