@@ -34,8 +34,8 @@ ONNX_OPSET = 18
 
 def with_mish_exp_form(module: nn.Module) -> nn.Module:
     """``module`` with every Mish (ATen's or sgpo's) replaced in place by :class:`MishExpForm`: the same function
-    as seven elementwise ONNX nodes, which onnxruntime runs faster than its expansion of ONNX's Mish (the Ant-sized
-    controller ~1.3x; ``docs/benchmarks.md``)."""
+    as seven elementwise ONNX nodes, which onnxruntime runs faster than its expansion of ONNX's Mish (no slow
+    Softplus)."""
     for name, child in module.named_children():
         if isinstance(child, (nn.Mish, Mish)):
             setattr(module, name, MishExpForm())
