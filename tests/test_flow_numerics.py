@@ -186,7 +186,7 @@ def test_mish_exp_form_is_mish_to_round_off():
 
 @pytest.mark.slow
 @pytest.mark.skipif(not any(shutil.which(name) for name in flow_module.CXX_COMPILERS), reason="torch.compile on a CPU needs a C++ compiler")
-def test_a_few_genpo_updates_are_the_same_with_the_compiled_velocity_network():
+def test_a_few_genpo_updates_are_the_same_with_the_compiled_flow():
     """compile_flow runs the flow's maps through torch.compile in the update (Mish in its exp form): the same
     updates to round-off (fixed learning rate, as above)."""
     runs = []
