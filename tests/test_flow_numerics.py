@@ -1,7 +1,9 @@
 """Numerics of the coupled flow: invertibility, exact likelihood, factorised velocity."""
 
 import copy
+import gc
 import shutil
+import weakref
 
 import numpy as np
 import pytest
@@ -197,6 +199,10 @@ def test_a_few_genpo_updates_are_the_same_with_the_compiled_flow():
         runs.append(th.nn.utils.parameters_to_vector(model.policy.parameters()).detach())
     assert model.policy.flow.compile_flow and model.policy.flow in flow_module._COMPILED_MAPS
     assert (runs[0] - runs[1]).abs().max().item() < 1e-5
+    flow = weakref.ref(model.policy.flow)
+    del model
+    gc.collect()
+    assert flow() is None  # the compiled maps do not keep the flow alive
 
 
 @pytest.mark.parametrize("activation", [th.nn.Mish, th.nn.ELU, th.nn.Tanh])

@@ -188,7 +188,9 @@ class CoupledFlow(nn.Module):
         if method not in compiled:
             if self.velocity_input.weight.device.type == "cpu" and not any(shutil.which(name) for name in CXX_COMPILERS):
                 raise RuntimeError(f"compile_flow=True needs a C++ compiler on the PATH for torch.compile on a CPU (one of {CXX_COMPILERS}); none was found")
-            compiled[method] = th.compile(getattr(self, method), dynamic=True)
+            # the class's function, not the bound method: a bound method would keep the flow alive through the
+            # weak dictionary's value; the caller passes the flow
+            compiled[method] = th.compile(getattr(CoupledFlow, method), dynamic=True)
         return compiled[method]
 
     def _step_inputs(self, condition: th.Tensor) -> tuple[th.Tensor, list[th.Tensor]]:
@@ -210,7 +212,7 @@ class CoupledFlow(nn.Module):
         x + dt v: one operation each instead of two.
         """
         if compiled := self._compiled("generate"):
-            return compiled(condition, z)
+            return compiled(self, condition, z)
         weight_u, offsets = self._step_inputs(condition)
         p, dt = self.mixing, 1.0 / self.flow_steps
         x, y = z.split(self.action_dim, dim=-1)
@@ -224,7 +226,7 @@ class CoupledFlow(nn.Module):
     def invert(self, condition: th.Tensor, augmented_action: th.Tensor) -> th.Tensor:
         """Closed-form inverse z = F^-1(s, a~): (n, c), (n, 2d) -> (n, 2d)."""
         if compiled := self._compiled("invert"):
-            return compiled(condition, augmented_action)
+            return compiled(self, condition, augmented_action)
         weight_u, offsets = self._step_inputs(condition)
         p, dt = self.mixing, 1.0 / self.flow_steps
         x, y = augmented_action.split(self.action_dim, dim=-1)
