@@ -74,7 +74,8 @@ class Mish(nn.Module):
     its forward and backward cost ~0.6x of ATen's fused mish kernel (``benchmarks/profile_genpo.py``).
 
     Under ``torch.compile`` it is :func:`mish_exp_form`, which inductor fuses into one kernel each way without the
-    slow vectorised log1p and tanh; in eager mode that form's six operations cost more than these three."""
+    slow vectorised log1p and tanh; in eager mode it stays the three-operation form (six operations would be six
+    passes over memory)."""
 
     def forward(self, x: th.Tensor) -> th.Tensor:
         if th.compiler.is_compiling():
