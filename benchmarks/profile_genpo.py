@@ -7,6 +7,7 @@ stage timed (same losses, same optimizer).
 
     python benchmarks/profile_genpo.py                     # Ant-v5, 8 envs, [400, 200, 100], one thread
     python benchmarks/profile_genpo.py --env sgpo_envs/Velocity-Flat-H1-v0 --net 512 256 128 --compress-batch-size 64
+    python benchmarks/profile_genpo.py --compile-flow       # GenPO with compile_flow=True (its warm-up iteration compiles)
 """
 
 import argparse
@@ -83,13 +84,15 @@ def main() -> None:
     parser.add_argument("--n-envs", type=int, default=8)
     parser.add_argument("--net", type=int, nargs="+", default=[400, 200, 100])
     parser.add_argument("--compress-batch-size", type=int, default=None)
+    parser.add_argument("--compile-flow", action="store_true", help="GenPO with compile_flow=True")
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     th.set_num_threads(args.threads)
     shared = dict(n_steps=256, batch_size=512, n_epochs=5, learning_rate=1e-3, seed=args.seed, device="cpu")
     envs = [make_vec_env(args.env, n_envs=args.n_envs, seed=args.seed) for _ in range(2)]  # one each: their steps are timed apart
-    genpo = GenPO("MlpPolicy", envs[0], policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net)), compress_batch_size=args.compress_batch_size, **shared)
+    policy_kwargs = dict(net_arch=dict(pi=args.net, vf=args.net), compile_flow=args.compile_flow)
+    genpo = GenPO("MlpPolicy", envs[0], policy_kwargs=policy_kwargs, compress_batch_size=args.compress_batch_size, **shared)
     ppo = PPO("MlpPolicy", envs[1], policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net), activation_fn=th.nn.ELU), **shared)
     for model in (genpo, ppo):
         model.learn(model.n_steps * model.n_envs)  # warm-up iteration
@@ -102,7 +105,7 @@ def main() -> None:
 
     steps = shared["n_steps"] * args.n_envs
     print(f"# {args.env}, {args.n_envs} envs, networks {args.net}, rollout {steps} steps, {shared['n_epochs']} epochs of minibatch {shared['batch_size']}, "
-          f"compression sample {args.compress_batch_size or shared['batch_size']}, torch threads {args.threads}")  # fmt: skip
+          f"compression sample {args.compress_batch_size or shared['batch_size']}, compile_flow={args.compile_flow}, torch threads {args.threads}")  # fmt: skip
     genpo_total = SECONDS["genpo rollout total"] + sum(v for k, v in SECONDS.items() if k.startswith("genpo") and "rollout" not in k and "simulator" not in k)
     ppo_total = SECONDS["ppo rollout total"] + SECONDS["ppo update (PPO.train)"]
     for stage, seconds in SECONDS.items():

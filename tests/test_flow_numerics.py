@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 import torch as th
 
-from sgpo_sb3 import CoupledFlow
+from sgpo_sb3 import CoupledFlow, GenPO
+from sgpo_sb3.common.flow import policies as policies_module
 from sgpo_sb3.common.flow import flow as flow_module
 from sgpo_sb3.common.flow.flow import Mish
+from sgpo_sb3.common.flow.policies import AUTO_COMPILE_TIMESTEPS
 
 from conftest import SMALL_POLICY, make_genpo, roughen
 
@@ -184,6 +186,53 @@ def test_mish_exp_form_is_mish_to_round_off():
     for dtype, tol in ((th.float32, 1e-6), (th.float64, 1e-14)):
         form = mish_exp_form(x.to(dtype)).double()
         assert bool(th.isfinite(form).all()) and float(((form - exact).abs() / exact.abs().clamp(min=1.0)).max()) < tol
+
+
+def test_compile_flow_auto_compiles_long_runs_on_a_cpu_with_a_compiler(monkeypatch, tmp_path):
+    """The default compile_flow="auto" decides per learn() call: the update is compiled for runs of at least
+    AUTO_COMPILE_TIMESTEPS steps when a C++ compiler is there; True and False hold for every run; "auto" is what a
+    saved model keeps."""
+    model = make_genpo("Pendulum-v1")
+    policy = model.policy
+    assert policy.compile_flow == "auto" and not policy.flow.compile_flow
+    monkeypatch.setattr(policies_module, "has_cxx_compiler", lambda: True)
+    assert policy.compile_for_run(AUTO_COMPILE_TIMESTEPS) and policy.flow.compile_flow and policy.flow.eager_on_compile_error
+    assert not policy.compile_for_run(AUTO_COMPILE_TIMESTEPS - 1) and not policy.flow.compile_flow
+    monkeypatch.setattr(policies_module, "has_cxx_compiler", lambda: False)
+    assert not policy.compile_for_run(10 * AUTO_COMPILE_TIMESTEPS)
+    for setting in (True, False):
+        fixed = make_genpo("Pendulum-v1", policy_kwargs={**SMALL_POLICY, "compile_flow": setting}).policy
+        assert fixed.compile_for_run(1) is setting and fixed.compile_for_run(10 * AUTO_COMPILE_TIMESTEPS) is setting
+        assert not fixed.flow.eager_on_compile_error
+    model.save(tmp_path / "genpo.zip")
+    assert GenPO.load(tmp_path / "genpo.zip").policy.compile_flow == "auto"
+    with pytest.raises(ValueError, match="compile_flow must be True, False or 'auto'"):
+        make_genpo("Pendulum-v1", policy_kwargs={**SMALL_POLICY, "compile_flow": "yes"})
+
+
+def test_a_failed_compilation_raises_or_under_auto_warns_and_runs_the_written_form(monkeypatch):
+    """compile_flow=True surfaces a torch.compile failure; under "auto" (eager_on_compile_error) the map warns once,
+    turns compile_flow off and returns the written form's result."""
+
+    def failing_compile(function, **kwargs):
+        def compiled(*args):
+            raise RuntimeError("the backend failed")
+
+        return compiled
+
+    flow = CoupledFlow(2, 3, [8])
+    condition, z = th.randn(4, 3), th.randn(4, 4)
+    expected = flow.generate(condition, z)
+    monkeypatch.setattr(th, "compile", failing_compile)
+    monkeypatch.setattr(flow_module, "has_cxx_compiler", lambda: True)
+    flow.compile_flow = True
+    with pytest.raises(RuntimeError, match="the backend failed"):
+        flow.generate(condition, z)
+    flow.eager_on_compile_error = True
+    with pytest.warns(UserWarning, match="torch.compile of the flow failed .*the backend failed"):
+        result = flow.generate(condition, z)
+    assert th.equal(result, expected) and not flow.compile_flow
+    assert th.equal(flow.invert(condition, result), flow.invert(condition, expected))  # no second attempt
 
 
 @pytest.mark.slow

@@ -254,4 +254,7 @@ class GenPO(PPO):
             self.logger.record("train/clip_range_vf", clip_range_vf)
 
     def learn(self, total_timesteps: int, callback=None, log_interval: int = 1, tb_log_name: str = "GenPO", **kwargs):
+        """PPO's ``learn``; the policy's ``compile_flow`` setting decides first whether this run compiles the flow."""
+        if self.policy.compile_for_run(total_timesteps) and self.verbose >= 1:
+            print(f"GenPO: this run updates through the compiled flow (compile_flow={self.policy.compile_flow!r}); the first update compiles it (minutes)")
         return super().learn(total_timesteps, callback=callback, log_interval=log_interval, tb_log_name=tb_log_name, **kwargs)

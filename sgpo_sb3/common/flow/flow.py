@@ -23,6 +23,7 @@ entropy once and for all: training can only move noise between ``x + y`` and ``x
 
 import math
 import shutil
+import warnings
 import weakref
 from collections.abc import Callable
 
@@ -93,6 +94,12 @@ def fast_activation(activation_fn: type[nn.Module]) -> type[nn.Module]:
 _COMPILED_MAPS: "weakref.WeakKeyDictionary[CoupledFlow, dict[str, Callable]]" = weakref.WeakKeyDictionary()
 CXX_COMPILERS = ("g++", "c++", "clang++")
 
+
+def has_cxx_compiler() -> bool:
+    """Whether a C++ compiler is on the PATH: what torch.compile (inductor) needs on a CPU."""
+    return any(shutil.which(name) for name in CXX_COMPILERS)
+
+
 DEFAULT_FLOW_STEPS = 5  # N
 DEFAULT_MIXING = 0.95  # p
 DEFAULT_TIME_EMBED_DIM = 32
@@ -113,7 +120,9 @@ class CoupledFlow(nn.Module):
     :param latent_std: standard deviation ``sigma`` of the latent ``z ~ N(0, sigma^2 I)`` (paper: 1)
     :param compile_flow: run ``generate`` and ``invert`` through ``torch.compile`` (dynamic batch size) when
         gradients are on, i.e. in the update: each map's elementwise work fuses into a few kernels. The same maps to
-        float32 round-off; the first update pays the compilation (~3 minutes on a CPU, which needs a C++ compiler)
+        float32 round-off; the first update pays the compilation (~3 minutes on a CPU, which needs a C++ compiler).
+        The attribute may change between runs (``GenPOPolicy.compile_for_run``); so may ``eager_on_compile_error``,
+        which turns a failed compilation into a warning and the written form instead of an error
     """
 
     def __init__(
@@ -146,6 +155,7 @@ class CoupledFlow(nn.Module):
         self.time_embed_dim = time_embed_dim
         self.latent_std = float(latent_std)
         self.compile_flow = bool(compile_flow)
+        self.eager_on_compile_error = False
         time_net_arch = list(DEFAULT_HIDDEN) if time_net_arch is None else list(time_net_arch)
         activation_fn = fast_activation(activation_fn)
 
@@ -180,19 +190,27 @@ class CoupledFlow(nn.Module):
         time = self.time_embedding()[step].expand(u.shape[0], -1)
         return self.velocity_body(self.velocity_input(th.cat([u, condition, time], dim=-1)))
 
-    def _compiled(self, method: str) -> Callable | None:
-        """``generate`` or ``invert`` under torch.compile when ``compile_flow`` and gradients are on (the update);
-        None otherwise, and while torch.compile traces the written form itself."""
+    def _through_compiled(self, method: str, condition: th.Tensor, tensor: th.Tensor) -> th.Tensor | None:
+        """``generate`` or ``invert`` under torch.compile when ``compile_flow`` and gradients are on (the update).
+        None, for the written form, otherwise: while torch.compile traces that form itself, and once a compilation
+        failed under ``eager_on_compile_error`` (warned, and ``compile_flow`` turned off)."""
         if not (self.compile_flow and th.is_grad_enabled()) or th.compiler.is_compiling():
             return None
         compiled = _COMPILED_MAPS.setdefault(self, {})
         if method not in compiled:
-            if self.velocity_input.weight.device.type == "cpu" and not any(shutil.which(name) for name in CXX_COMPILERS):
+            if self.velocity_input.weight.device.type == "cpu" and not has_cxx_compiler():
                 raise RuntimeError(f"compile_flow=True needs a C++ compiler on the PATH for torch.compile on a CPU (one of {CXX_COMPILERS}); none was found")
             # the class's function, not the bound method: a bound method would keep the flow alive through the
             # weak dictionary's value; the caller passes the flow
             compiled[method] = th.compile(getattr(CoupledFlow, method), dynamic=True)
-        return compiled[method]
+        try:
+            return compiled[method](self, condition, tensor)
+        except Exception as error:  # torch.compile fails in many types (its backend's, the C++ build's, OSError)
+            if not self.eager_on_compile_error:
+                raise
+            warnings.warn(f"torch.compile of the flow failed ({type(error).__name__}: {error}); the update runs the flow's written form", stacklevel=3)
+            self.compile_flow = False
+            return None
 
     def _step_inputs(self, condition: th.Tensor) -> tuple[th.Tensor, list[th.Tensor]]:
         """Split the first velocity layer: W [u; s; e_i] + b = W_u u + (W_s s + W_e e_i + b).
@@ -212,8 +230,8 @@ class CoupledFlow(nn.Module):
         ``th.addmm(offset, u, W_u^T)`` is the first velocity layer W_u u + offset, ``th.add(x, v, alpha=dt)`` is
         x + dt v: one operation each instead of two.
         """
-        if compiled := self._compiled("generate"):
-            return compiled(self, condition, z)
+        if (compiled := self._through_compiled("generate", condition, z)) is not None:
+            return compiled
         weight_u, offsets = self._step_inputs(condition)
         p, dt = self.mixing, 1.0 / self.flow_steps
         x, y = z.split(self.action_dim, dim=-1)
@@ -226,8 +244,8 @@ class CoupledFlow(nn.Module):
 
     def invert(self, condition: th.Tensor, augmented_action: th.Tensor) -> th.Tensor:
         """Closed-form inverse z = F^-1(s, a~): (n, c), (n, 2d) -> (n, 2d)."""
-        if compiled := self._compiled("invert"):
-            return compiled(self, condition, augmented_action)
+        if (compiled := self._through_compiled("invert", condition, augmented_action)) is not None:
+            return compiled
         weight_u, offsets = self._step_inputs(condition)
         p, dt = self.mixing, 1.0 / self.flow_steps
         x, y = augmented_action.split(self.action_dim, dim=-1)

@@ -2,7 +2,7 @@
 
 import weakref
 from functools import partial
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch as th
@@ -14,7 +14,7 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from sgpo_sb3.common.flow.deployment import DeploymentFlow
-from sgpo_sb3.common.flow.flow import DEFAULT_FLOW_STEPS, DEFAULT_HIDDEN, DEFAULT_MIXING, DEFAULT_TIME_EMBED_DIM, CoupledFlow, fast_activation
+from sgpo_sb3.common.flow.flow import DEFAULT_FLOW_STEPS, DEFAULT_HIDDEN, DEFAULT_MIXING, DEFAULT_TIME_EMBED_DIM, CoupledFlow, fast_activation, has_cxx_compiler
 
 
 def check_finite_observation(obs: PyTorchObs) -> None:
@@ -27,6 +27,10 @@ def check_finite_observation(obs: PyTorchObs) -> None:
                 "check the environment (or its VecNormalize statistics) before it reaches the policy"
             )
 
+
+# compile_flow="auto" compiles the flow for learn() calls of at least this many env steps: Ant-v5 at the paper's sizes
+# wins a cold compilation (~3 minutes on 2 cores) back in ~400k steps (docs/benchmarks.md)
+AUTO_COMPILE_TIMESTEPS = 1_000_000
 
 # policy -> {project: (parameter key, traced DeploymentFlow)}: outside the policy, so copying or pickling it copies no graph
 _TRACED_FLOWS: "weakref.WeakKeyDictionary[GenPOPolicy, dict[bool, tuple[tuple, th.jit.ScriptModule]]]" = weakref.WeakKeyDictionary()
@@ -59,7 +63,9 @@ class GenPOPolicy(ActorCriticPolicy):
         action starts with a standard deviation of about ``0.7 sigma`` per dimension
     :param compile_flow: run the flow's ``generate`` and ``invert`` through ``torch.compile`` in the update
         (CoupledFlow's option): the same updates to round-off, faster after a one-off compilation of a few minutes,
-        so it pays on long runs only; a CPU needs a C++ compiler
+        so it pays on long runs only; a CPU needs a C++ compiler. ``"auto"`` compiles for a ``learn`` call of at
+        least ``AUTO_COMPILE_TIMESTEPS`` steps on a CPU with a C++ compiler, and falls back to the written form
+        with a warning if the compilation fails (:meth:`compile_for_run`)
     :param merged_inference: evaluate the flow without gradients (rollouts, ``predict``, ``decode``) as a traced
         :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow`: the same map to float32 round-off in a fraction
         of the operations. False runs the written form (``CoupledFlow.generate``) everywhere, bit for bit
@@ -85,7 +91,7 @@ class GenPOPolicy(ActorCriticPolicy):
         time_embed_dim: int = DEFAULT_TIME_EMBED_DIM,
         time_net_arch: list[int] | None = None,
         latent_std: float = 1.0,
-        compile_flow: bool = False,
+        compile_flow: bool | Literal["auto"] = "auto",
         merged_inference: bool = True,
         features_extractor_class: type[BaseFeaturesExtractor] = FlattenExtractor,
         features_extractor_kwargs: dict[str, Any] | None = None,
@@ -98,6 +104,8 @@ class GenPOPolicy(ActorCriticPolicy):
             raise ValueError("GenPOPolicy does not support use_sde=True: exploration comes from the flow's latent z")
         if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
             raise ValueError(f"GenPOPolicy needs a 1-D Box action space, got {action_space}")
+        if compile_flow not in (True, False, "auto"):
+            raise ValueError(f"compile_flow must be True, False or 'auto', got {compile_flow!r}")
         if net_arch is None:
             net_arch = dict(pi=list(DEFAULT_HIDDEN), vf=list(DEFAULT_HIDDEN))
         self.flow_steps = flow_steps
@@ -150,7 +158,7 @@ class GenPOPolicy(ActorCriticPolicy):
             self.features_dim,
             list(arch.get("pi", [])),
             activation_fn=self.activation_fn,
-            **self._flow_kwargs(),
+            **{**self._flow_kwargs(), "compile_flow": self.compile_flow is True},  # "auto" decides per run
         )
         self.value_net = nn.Sequential(*create_mlp(self.features_dim, 1, list(arch.get("vf", [])), fast_activation(self.activation_fn)))
         if self.ortho_init:
@@ -272,6 +280,17 @@ class GenPOPolicy(ActorCriticPolicy):
             with th.no_grad():
                 traced[project] = (key, th.jit.trace(flow, example, check_trace=False))
         return traced[project][1]
+
+    def compile_for_run(self, timesteps: int) -> bool:
+        """Whether a training run of ``timesteps`` env steps updates through the compiled flow; sets the flow's
+        ``compile_flow`` accordingly and returns it. ``compile_flow`` True or False holds for every run; ``"auto"``
+        compiles for runs of at least ``AUTO_COMPILE_TIMESTEPS`` steps on a CPU with a C++ compiler (a cold
+        compilation's minutes are won back after a few hundred thousand steps at the paper's sizes; CUDA is not
+        measured), warning and going on with the written form if the compilation fails."""
+        if self.compile_flow == "auto":
+            self.flow.compile_flow = timesteps >= AUTO_COMPILE_TIMESTEPS and self.device.type == "cpu" and has_cxx_compiler()
+            self.flow.eager_on_compile_error = True
+        return self.flow.compile_flow
 
     def predict_values(self, obs: PyTorchObs) -> th.Tensor:
         """Value estimates: -> (n, 1)."""
