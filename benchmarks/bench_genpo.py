@@ -6,6 +6,7 @@ Everything printed is measured in this run, on this machine; ratios compare figu
     python benchmarks/bench_genpo.py --env HalfCheetah-v5 --timesteps 8192
     python benchmarks/bench_genpo.py --compress-batch-size 64   # also GenPO with a 64-state compression sample
     python benchmarks/bench_genpo.py --compile-flow             # also GenPO with compile_flow=True (torch.compile)
+    TORCHINDUCTOR_CACHE_DIR=$(mktemp -d) python benchmarks/bench_genpo.py --compile-flow   # ... from a cold compile cache
 """
 
 import argparse
@@ -21,6 +22,7 @@ from timing import deployment_latencies, format_deployment, median_latencies_ms,
 from sgpo_envs import LatentSteerVecEnv
 from sgpo_sb3 import GenPO, SteerGenPO
 from sgpo_sb3.common.flow.flow import standard_normal_log_prob
+from sgpo_sb3.common.flow.policies import AUTO_COMPILE_TIMESTEPS
 
 
 def jacobian_log_prob(flow, condition: th.Tensor, augmented: th.Tensor) -> th.Tensor:
@@ -88,10 +90,13 @@ def main() -> None:
     if args.compile_flow:
         compiled_sps = throughputs["compiled"]
         print(
-            f"training env-steps/s   GenPO, compile_flow=True: {compiled_sps:8.0f}   speed-up {compiled_sps / genpo_sps:.2f}x   "
-            f"ratio to PPO {compiled_sps / ppo_sps:.2f}   (first iteration, with the compilation: {warmups['compiled']:.0f} s; "
-            f"GenPO's {warmups['genpo']:.0f} s)"
+            f"training env-steps/s   GenPO, compile_flow=True (what the default 'auto' runs for learn() calls of >= {AUTO_COMPILE_TIMESTEPS:,} steps): "
+            f"{compiled_sps:8.0f}   speed-up {compiled_sps / genpo_sps:.2f}x   ratio to PPO {compiled_sps / ppo_sps:.2f}"
         )
+        compilation_s = warmups["compiled"] - warmups["genpo"]
+        saving_s = 1.0 / genpo_sps - 1.0 / compiled_sps  # per env step
+        break_even = f"won back after {compilation_s / saving_s:,.0f} env steps" if saving_s > 0 else "not won back"
+        print(f"  first iteration, with the compilation: {warmups['compiled']:.0f} s (GenPO's {warmups['genpo']:.0f} s): {break_even}")
 
     obs = ppo.get_env().reset()[0]
     latencies = median_latencies_ms({"ppo": lambda: ppo.predict(obs, deterministic=True), "genpo": lambda: genpo.predict(obs, deterministic=True)})
