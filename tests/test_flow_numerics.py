@@ -206,8 +206,9 @@ def test_compile_flow_auto_compiles_long_runs_on_a_cpu_with_a_compiler(monkeypat
         assert not fixed.flow.eager_on_compile_error
     model.save(tmp_path / "genpo.zip")
     assert GenPO.load(tmp_path / "genpo.zip").policy.compile_flow == "auto"
-    with pytest.raises(ValueError, match="compile_flow must be True, False or 'auto'"):
-        make_genpo("Pendulum-v1", policy_kwargs={**SMALL_POLICY, "compile_flow": "yes"})
+    for bad in ("yes", 1):
+        with pytest.raises(ValueError, match="compile_flow must be True, False or 'auto'"):
+            make_genpo("Pendulum-v1", policy_kwargs={**SMALL_POLICY, "compile_flow": bad})
 
 
 def test_a_failed_compilation_raises_or_under_auto_warns_and_runs_the_written_form(monkeypatch):

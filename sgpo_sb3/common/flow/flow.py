@@ -120,7 +120,7 @@ class CoupledFlow(nn.Module):
     :param latent_std: standard deviation ``sigma`` of the latent ``z ~ N(0, sigma^2 I)`` (paper: 1)
     :param compile_flow: run ``generate`` and ``invert`` through ``torch.compile`` (dynamic batch size) when
         gradients are on, i.e. in the update: each map's elementwise work fuses into a few kernels. The same maps to
-        float32 round-off; the first update pays the compilation (~3 minutes on a CPU, which needs a C++ compiler).
+        float32 round-off; the first update pays the compilation (minutes on a 2-core CPU, which needs a C++ compiler).
         The attribute may change between runs (``GenPOPolicy.compile_for_run``); so may ``eager_on_compile_error``,
         which turns a failed compilation into a warning and the written form instead of an error
     """

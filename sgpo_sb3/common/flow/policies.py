@@ -29,7 +29,7 @@ def check_finite_observation(obs: PyTorchObs) -> None:
 
 
 # compile_flow="auto" compiles the flow for learn() calls of at least this many env steps: Ant-v5 at the paper's sizes
-# wins a cold compilation (~3 minutes on 2 cores) back in ~400k steps (docs/benchmarks.md)
+# won a cold compilation (141 s on 2 cores) back in ~200k steps (docs/benchmarks.md)
 AUTO_COMPILE_TIMESTEPS = 1_000_000
 
 # policy -> {project: (parameter key, traced DeploymentFlow)}: outside the policy, so copying or pickling it copies no graph
@@ -104,7 +104,7 @@ class GenPOPolicy(ActorCriticPolicy):
             raise ValueError("GenPOPolicy does not support use_sde=True: exploration comes from the flow's latent z")
         if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
             raise ValueError(f"GenPOPolicy needs a 1-D Box action space, got {action_space}")
-        if compile_flow not in (True, False, "auto"):
+        if not (isinstance(compile_flow, bool) or compile_flow == "auto"):
             raise ValueError(f"compile_flow must be True, False or 'auto', got {compile_flow!r}")
         if net_arch is None:
             net_arch = dict(pi=list(DEFAULT_HIDDEN), vf=list(DEFAULT_HIDDEN))
@@ -285,8 +285,8 @@ class GenPOPolicy(ActorCriticPolicy):
         """Whether a training run of ``timesteps`` env steps updates through the compiled flow; sets the flow's
         ``compile_flow`` accordingly and returns it. ``compile_flow`` True or False holds for every run; ``"auto"``
         compiles for runs of at least ``AUTO_COMPILE_TIMESTEPS`` steps on a CPU with a C++ compiler (a cold
-        compilation's minutes are won back after a few hundred thousand steps at the paper's sizes; CUDA is not
-        measured), warning and going on with the written form if the compilation fails."""
+        compilation's minutes were won back within ~200k steps at the paper's sizes; CUDA is not measured),
+        warning and going on with the written form if the compilation fails."""
         if self.compile_flow == "auto":
             self.flow.compile_flow = timesteps >= AUTO_COMPILE_TIMESTEPS and self.device.type == "cpu" and has_cxx_compiler()
             self.flow.eager_on_compile_error = True
