@@ -211,6 +211,15 @@ def test_compile_flow_auto_compiles_long_runs_on_a_cpu_with_a_compiler(monkeypat
             make_genpo("Pendulum-v1", policy_kwargs={**SMALL_POLICY, "compile_flow": bad})
 
 
+def test_auto_does_not_compile_again_after_a_failed_compilation(monkeypatch):
+    """A flow whose compilation failed under "auto" stays in the written form for the later runs of its policy."""
+    policy = make_genpo("Pendulum-v1").policy
+    monkeypatch.setattr(policies_module, "has_cxx_compiler", lambda: True)
+    assert policy.compile_for_run(AUTO_COMPILE_TIMESTEPS)
+    policy.flow.compile_error = "RuntimeError: the backend failed"
+    assert not policy.compile_for_run(AUTO_COMPILE_TIMESTEPS) and not policy.flow.compile_flow
+
+
 def test_a_failed_compilation_raises_or_under_auto_warns_and_runs_the_written_form(monkeypatch):
     """compile_flow=True surfaces a torch.compile failure; under "auto" (eager_on_compile_error) the map warns once,
     turns compile_flow off and returns the written form's result."""

@@ -122,7 +122,8 @@ class CoupledFlow(nn.Module):
         gradients are on, i.e. in the update: each map's elementwise work fuses into a few kernels. The same maps to
         float32 round-off; the first update pays the compilation (minutes on a 2-core CPU, which needs a C++ compiler).
         The attribute may change between runs (``GenPOPolicy.compile_for_run``); so may ``eager_on_compile_error``,
-        which turns a failed compilation into a warning and the written form instead of an error
+        which turns a failed compilation into a warning and the written form instead of an error (the error is kept
+        in ``compile_error``, so a later run does not try again)
     """
 
     def __init__(
@@ -156,6 +157,7 @@ class CoupledFlow(nn.Module):
         self.latent_std = float(latent_std)
         self.compile_flow = bool(compile_flow)
         self.eager_on_compile_error = False
+        self.compile_error: str | None = None
         time_net_arch = list(DEFAULT_HIDDEN) if time_net_arch is None else list(time_net_arch)
         activation_fn = fast_activation(activation_fn)
 
@@ -208,7 +210,8 @@ class CoupledFlow(nn.Module):
         except Exception as error:  # torch.compile fails in many types (its backend's, the C++ build's, OSError)
             if not self.eager_on_compile_error:
                 raise
-            warnings.warn(f"torch.compile of the flow failed ({type(error).__name__}: {error}); the update runs the flow's written form", stacklevel=3)
+            self.compile_error = f"{type(error).__name__}: {error}"
+            warnings.warn(f"torch.compile of the flow failed ({self.compile_error}); the update runs the flow's written form", stacklevel=3)
             self.compile_flow = False
             return None
 

@@ -286,9 +286,10 @@ class GenPOPolicy(ActorCriticPolicy):
         ``compile_flow`` accordingly and returns it. ``compile_flow`` True or False holds for every run; ``"auto"``
         compiles for runs of at least ``AUTO_COMPILE_TIMESTEPS`` steps on a CPU with a C++ compiler (a cold
         compilation's minutes were won back within ~200k steps at the paper's sizes; CUDA is not measured),
-        warning and going on with the written form if the compilation fails."""
+        warning and going on with the written form if the compilation fails, and not trying again after that."""
         if self.compile_flow == "auto":
-            self.flow.compile_flow = timesteps >= AUTO_COMPILE_TIMESTEPS and self.device.type == "cpu" and has_cxx_compiler()
+            long_run = timesteps >= AUTO_COMPILE_TIMESTEPS and self.device.type == "cpu"
+            self.flow.compile_flow = long_run and self.flow.compile_error is None and has_cxx_compiler()
             self.flow.eager_on_compile_error = True
         return self.flow.compile_flow
 
