@@ -23,10 +23,30 @@ from torch import nn
 from sgpo_sb3.common.flow.flow import CoupledFlow, Mish
 
 
-def _deployment_activation(module: nn.Module) -> nn.Module:
-    """sgpo's written-out Mish as ATen's single ``mish`` (one operation in a traced graph; the ONNX export writes it
-    in a form onnxruntime runs faster, ``sgpo_sb3.common.export``); others as they are."""
+def _deployment_layer(module: nn.Module) -> nn.Module:
+    """A velocity-body layer for deployment: a linear layer as :class:`FrozenLinear`, sgpo's written-out Mish as
+    ATen's single ``mish`` (one operation in a traced graph; the ONNX export writes it in a form onnxruntime runs
+    faster, ``sgpo_sb3.common.export``), others as they are."""
+    if isinstance(module, nn.Linear):
+        return FrozenLinear(module)
     return nn.Mish() if isinstance(module, Mish) else module
+
+
+class FrozenLinear(nn.Module):
+    """A copy of a linear layer with its weight stored transposed, (in, out) contiguous: x W^T + b as
+    ``addmm(b, x, W^T)``: at a rollout's or ``predict``'s few rows MKL multiplies by the (in, out) matrix faster
+    than by ``nn.Linear``'s transposed view of the (out, in) weight."""
+
+    def __init__(self, linear: nn.Linear):
+        super().__init__()
+        with th.no_grad():
+            self.register_buffer("weight_t", linear.weight.t().contiguous().clone())
+            bias = th.zeros(linear.out_features, dtype=linear.weight.dtype, device=linear.weight.device) if linear.bias is None else linear.bias
+            self.register_buffer("bias", bias.detach().clone())
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        """(n, in) -> (n, out)."""
+        return th.addmm(self.bias, x, self.weight_t)
 
 
 class DeploymentFlow(nn.Module):
@@ -74,8 +94,8 @@ class DeploymentFlow(nn.Module):
             self.register_buffer(f"time_offset_{i}", offset.to(dtype).contiguous())
         for name, value in buffers.items():
             self.register_buffer(name, value.to(dtype).contiguous())
-        # the velocity body without its last layer (merged into write_x / write_y): the flow's own layers
-        self.hidden = nn.Sequential(*[_deployment_activation(module) for module in list(flow.velocity_body)[:-1]])
+        # the velocity body without its last layer (merged into write_x / write_y), its weights copied
+        self.hidden = nn.Sequential(*[_deployment_layer(module) for module in list(flow.velocity_body)[:-1]])
 
     def forward(self, condition: th.Tensor, z: th.Tensor) -> th.Tensor:
         """States (n, c) and latents (n, 2d) -> executable actions h(F(s, z)) (n, d), not clipped, or a~ (n, 2d)."""
