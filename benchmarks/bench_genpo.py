@@ -16,11 +16,13 @@ import time
 import torch as th
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
+from torch import nn
 
 from timing import deployment_latencies, format_deployment, median_latencies_ms, training_throughputs
 
 from sgpo_envs import LatentSteerVecEnv
 from sgpo_sb3 import GenPO, SteerGenPO
+from sgpo_sb3.common.flow.deployment import DeploymentFlow
 from sgpo_sb3.common.flow.flow import standard_normal_log_prob
 from sgpo_sb3.common.flow.policies import AUTO_COMPILE_TIMESTEPS
 
@@ -33,6 +35,23 @@ def jacobian_log_prob(flow, condition: th.Tensor, augmented: th.Tensor) -> th.Te
 
     jacobians = th.func.vmap(th.func.jacrev(inverse_single))(augmented, condition)
     return standard_normal_log_prob(flow.invert(condition, augmented)) + th.linalg.slogdet(jacobians).logabsdet
+
+
+def rollout_flow_latencies(policy, n: int) -> dict[str, float]:
+    """Latency (ms) of the rollout's traced flow call on n states (a~ = F(s, z)): DeploymentFlow as the policy runs it,
+    its linear layers as ``FrozenLinear`` (weight stored (in, out)), and with the flow's own ``nn.Linear`` layers in
+    their place (the (out, in) weight through a transposed view)."""
+    flow = policy.flow
+    generator = th.Generator().manual_seed(0)
+    condition, z = th.randn(n, flow.condition_dim, generator=generator), th.randn(n, flow.latent_dim, generator=generator)
+    with th.no_grad():
+        frozen_layers, linear_layers = DeploymentFlow(flow, project=False), DeploymentFlow(flow, project=False)
+        originals = list(flow.velocity_body)[:-1]
+        linear_layers.hidden = nn.Sequential(
+            *[original if isinstance(original, nn.Linear) else layer for layer, original in zip(linear_layers.hidden, originals)]
+        )
+        traced = {name: th.jit.trace(module, (condition, z), check_trace=False) for name, module in (("frozen", frozen_layers), ("linear", linear_layers))}
+        return median_latencies_ms({name: (lambda graph=graph: graph(condition, z)) for name, graph in traced.items()})
 
 
 def time_forward_backward(fn, repeats: int) -> float:
@@ -102,6 +121,11 @@ def main() -> None:
     latencies = median_latencies_ms({"ppo": lambda: ppo.predict(obs, deterministic=True), "genpo": lambda: genpo.predict(obs, deterministic=True)})
     ppo_ms, genpo_ms = latencies["ppo"], latencies["genpo"]
     print(f"predict latency (1 obs) PPO {ppo_ms:.3f} ms   GenPO {genpo_ms:.3f} ms   ratio {genpo_ms / ppo_ms:.1f}x")
+    layers = rollout_flow_latencies(genpo.policy, args.n_envs)
+    print(
+        f"rollout flow call (traced DeploymentFlow, {args.n_envs} states)   FrozenLinear layers {layers['frozen']:.3f} ms   "
+        f"nn.Linear layers {layers['linear']:.3f} ms ({layers['linear'] / layers['frozen']:.2f}x)"
+    )
     # the deployed SteerGenPO: a latent actor of the same size over this GenPO (untrained: latency does not depend on weights)
     latent = PPO("MlpPolicy", LatentSteerVecEnv(make_vec_env(args.env, n_envs=1, seed=args.seed), genpo), policy_kwargs=dict(net_arch=args.net), device="cpu")
     print(format_deployment(deployment_latencies(SteerGenPO(genpo, latent, device="cpu"), ppo, obs, args.threads)))

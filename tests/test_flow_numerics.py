@@ -287,3 +287,22 @@ def test_deployment_flow_is_the_flows_action_map_to_round_off(activation, flow_s
         assert scale > 1.0 and form.shape == written.shape  # far from the identity
         # as close to the float64 map as the flow's own float32 form is (a few ulps of the largest action)
         assert float((form.double() - exact).abs().max()) <= 4 * float((written.double() - exact).abs().max()) + 1e-6 * scale
+
+
+def test_deployment_flow_reads_its_flow_once():
+    """DeploymentFlow holds copies of every weight it multiplies by (the velocity body's linear layers as FrozenLinear,
+    stored (in, out)) and no parameter: a later change to the flow leaves it as built, as the merged constants are."""
+    from sgpo_sb3.common.flow.deployment import DeploymentFlow, FrozenLinear
+
+    th.manual_seed(0)
+    flow = CoupledFlow(3, 5, [32, 16, 8], time_net_arch=[8])
+    deployment = DeploymentFlow(flow)
+    assert list(deployment.parameters()) == []
+    frozen = [layer for layer in deployment.hidden if isinstance(layer, FrozenLinear)]
+    assert [tuple(layer.weight_t.shape) for layer in frozen] == [(32, 16), (16, 8)] and all(layer.weight_t.is_contiguous() for layer in frozen)
+    condition, z = th.randn(64, 5), th.randn(64, 6)
+    with th.no_grad():
+        before = deployment(condition, z)
+        for parameter in flow.parameters():
+            parameter.add_(1.0)
+        assert th.equal(deployment(condition, z), before)

@@ -29,7 +29,7 @@ def check_finite_observation(obs: PyTorchObs) -> None:
 
 
 # compile_flow="auto" compiles the flow for learn() calls of at least this many env steps: Ant-v5 at the paper's sizes
-# won a cold compilation (141 s on 2 cores) back in ~200k steps (docs/benchmarks.md)
+# won a cold compilation (~140 s on 2 cores) back in ~200k steps (docs/benchmarks.md)
 AUTO_COMPILE_TIMESTEPS = 1_000_000
 
 # policy -> {project: (parameter key, traced DeploymentFlow)}: outside the policy, so copying or pickling it copies no graph
