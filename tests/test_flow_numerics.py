@@ -164,18 +164,21 @@ def test_a_few_genpo_updates_are_the_same_with_aten_mish():
 
 
 def test_a_few_genpo_updates_are_the_same_with_the_written_form_in_rollouts():
-    """Rollouts, predict and decode run the flow merged and traced (merged_inference, the default); with it off they
-    run CoupledFlow.generate. The same updates to round-off (fixed learning rate, as above), and the same rollouts."""
+    """Rollouts, predict and decode run the flow merged and traced (merged_inference, the default; a rollout's values
+    from the value network's copy in the same graph); with it off they run CoupledFlow.generate and the value network.
+    The same updates to round-off (fixed learning rate, as above), and the same rollouts: actions and values."""
     runs = []
     for merged_inference in (True, False):
         kwargs = dict(policy_kwargs={**SMALL_POLICY, "merged_inference": merged_inference}, learning_rate=3e-4, desired_kl=None)
         model = make_genpo("Pendulum-v1", seed=7, **kwargs)
         model.learn(3 * model.n_steps)
-        actions = model.rollout_buffer.actions.copy()
-        runs.append((th.nn.utils.parameters_to_vector(model.policy.parameters()).detach(), actions))
+        buffer = model.rollout_buffer
+        runs.append((th.nn.utils.parameters_to_vector(model.policy.parameters()).detach(), buffer.actions.copy(), buffer.values.copy()))
     assert model.policy.merged_inference is False
     assert (runs[0][0] - runs[1][0]).abs().max().item() < 1e-5
     np.testing.assert_allclose(runs[0][1], runs[1][1], rtol=0, atol=1e-4)
+    assert np.abs(runs[1][2]).max() > 0.1  # values the update moved away from the initial ~0
+    np.testing.assert_allclose(runs[0][2], runs[1][2], rtol=0, atol=1e-4)
 
 
 def test_mish_exp_form_is_mish_to_round_off():

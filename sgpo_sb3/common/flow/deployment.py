@@ -17,6 +17,8 @@ round-off (the merged constants are formed in float64), not bit for bit; exporte
 ``predict`` to 1e-5 (``tests/test_export.py``).
 """
 
+from collections.abc import Iterable
+
 import torch as th
 from torch import nn
 
@@ -30,6 +32,12 @@ def _deployment_layer(module: nn.Module) -> nn.Module:
     if isinstance(module, nn.Linear):
         return FrozenLinear(module)
     return nn.Mish() if isinstance(module, Mish) else module
+
+
+def frozen_layers(layers: Iterable[nn.Module]) -> nn.Sequential:
+    """Copies of a network's layers for calls without gradients: linear layers as :class:`FrozenLinear`, sgpo's Mish
+    as ATen's (``_deployment_layer``)."""
+    return nn.Sequential(*[_deployment_layer(module) for module in layers])
 
 
 class FrozenLinear(nn.Module):
@@ -95,7 +103,7 @@ class DeploymentFlow(nn.Module):
         for name, value in buffers.items():
             self.register_buffer(name, value.to(dtype).contiguous())
         # the velocity body without its last layer (merged into write_x / write_y), its weights copied
-        self.hidden = nn.Sequential(*[_deployment_layer(module) for module in list(flow.velocity_body)[:-1]])
+        self.hidden = frozen_layers(list(flow.velocity_body)[:-1])
 
     def forward(self, condition: th.Tensor, z: th.Tensor) -> th.Tensor:
         """States (n, c) and latents (n, 2d) -> executable actions h(F(s, z)) (n, d), not clipped, or a~ (n, 2d)."""
@@ -108,3 +116,22 @@ class DeploymentFlow(nn.Module):
             if i < self.flow_steps - 1:
                 z = th.addmm(self.step_constant, z, self.mixing)  # both mixing lines (and the biases)
         return th.addmm(self.final_constant, z, self.final_matrix)  # the last mixing (and h)
+
+
+class RolloutStep(nn.Module):
+    """What a GenPO rollout step computes without gradients, as one module: the stored augmented action
+    a~ = F(s, z) of a frozen flow (:class:`DeploymentFlow`) and the value V(s) of a frozen copy of the value network
+    (:func:`frozen_layers`): (n, c), (n, c_v), (n, 2d) -> (n, 2d), (n, 1).
+
+    :param flow: the flow (read once)
+    :param value_net: the value network, an ``nn.Sequential`` (copied)
+    """
+
+    def __init__(self, flow: CoupledFlow, value_net: nn.Sequential):
+        super().__init__()
+        self.flow = DeploymentFlow(flow, project=False)
+        self.value_net = frozen_layers(value_net)
+
+    def forward(self, pi_features: th.Tensor, vf_features: th.Tensor, z: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Flow features (n, c), value features (n, c_v), latents (n, 2d) -> a~ (n, 2d), V(s) (n, 1)."""
+        return self.flow(pi_features, z), self.value_net(vf_features)

@@ -13,7 +13,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, Combine
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from sgpo_sb3.common.flow.deployment import DeploymentFlow
+from sgpo_sb3.common.flow.deployment import DeploymentFlow, RolloutStep
 from sgpo_sb3.common.flow.flow import DEFAULT_FLOW_STEPS, DEFAULT_HIDDEN, DEFAULT_MIXING, DEFAULT_TIME_EMBED_DIM, CoupledFlow, fast_activation, has_cxx_compiler
 
 
@@ -32,8 +32,9 @@ def check_finite_observation(obs: PyTorchObs) -> None:
 # won a cold compilation (~140 s on 2 cores) back in ~200k steps (docs/benchmarks.md)
 AUTO_COMPILE_TIMESTEPS = 1_000_000
 
-# policy -> {project: (parameter key, traced DeploymentFlow)}: outside the policy, so copying or pickling it copies no graph
-_TRACED_FLOWS: "weakref.WeakKeyDictionary[GenPOPolicy, dict[bool, tuple[tuple, th.jit.ScriptModule]]]" = weakref.WeakKeyDictionary()
+# policy -> {"action" | "rollout": (parameter key, traced graph)}: outside the policy, so copying or pickling it copies
+# no graph
+_TRACED_GRAPHS: "weakref.WeakKeyDictionary[GenPOPolicy, dict[str, tuple[tuple, th.jit.ScriptModule]]]" = weakref.WeakKeyDictionary()
 
 
 class GenPOPolicy(ActorCriticPolicy):
@@ -67,8 +68,10 @@ class GenPOPolicy(ActorCriticPolicy):
         least ``AUTO_COMPILE_TIMESTEPS`` steps on a CPU with a C++ compiler, and falls back to the written form
         with a warning if the compilation fails (:meth:`compile_for_run`)
     :param merged_inference: evaluate the flow without gradients (rollouts, ``predict``, ``decode``) as a traced
-        :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow`: the same map to float32 round-off in a fraction
-        of the operations. False runs the written form (``CoupledFlow.generate``) everywhere, bit for bit
+        :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow`, and a rollout's value with it from a copy of the
+        value network (:class:`~sgpo_sb3.common.flow.deployment.RolloutStep`): the same maps to float32 round-off in a
+        fraction of the operations. False runs the written form (``CoupledFlow.generate``) and the value network
+        itself everywhere, bit for bit
     :param features_extractor_class: features extractor (flat observations by default)
     :param features_extractor_kwargs: its keyword arguments
     :param share_features_extractor: share the extractor between actor and critic
@@ -236,11 +239,11 @@ class GenPOPolicy(ActorCriticPolicy):
         """Sample a~ = F(s, z): returns augmented action (n, 2d), values (n, 1), log-prob (n,)."""
         pi_features, vf_features = self._features(obs)
         z = self.sample_latent(pi_features.shape[0], deterministic)
-        if self._merged():  # a rollout: no gradient flows through the stored action
-            augmented_action = self._traced_flow(project=False)(pi_features, z)
+        if self._merged():  # a rollout: no gradient flows through the stored action or the value
+            augmented_action, values = self._traced("rollout")(pi_features, vf_features, z)
         else:
-            augmented_action = self.flow.generate(pi_features, z)
-        return augmented_action, self.value_net(vf_features), self.flow.log_prob_from_latent(z)
+            augmented_action, values = self.flow.generate(pi_features, z), self.value_net(vf_features)
+        return augmented_action, values, self.flow.log_prob_from_latent(z)
 
     def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, None]:
         """Values (n, 1), exact log-prob (n,) of stored augmented actions (n, 2d), and entropy None.
@@ -263,23 +266,29 @@ class GenPOPolicy(ActorCriticPolicy):
     def _action_map(self, pi_features: th.Tensor, z: th.Tensor) -> th.Tensor:
         """h(F(s, z)) on state features: (n, c), (n, 2d) -> (n, d); merged and traced without gradients."""
         if self._merged():
-            return self._traced_flow(project=True)(pi_features, z)
+            return self._traced("action")(pi_features, z)
         return self.flow.project(self.flow.generate(pi_features, z))
 
-    def _traced_flow(self, project: bool) -> th.jit.ScriptModule:
-        """The flow as a traced :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow` (a~ or, with ``project``,
-        h(a~)). Rebuilt whenever a flow parameter was replaced or changed in place (an optimiser step,
-        ``load_state_dict``): their identities and version counters are its key, so a rollout after an update
-        traces once (tens of milliseconds) and its calls then cost a fraction of the written form's."""
-        key = tuple((id(parameter), parameter._version) for parameter in self.flow.parameters())
-        traced = _TRACED_FLOWS.setdefault(self, {})
-        if project not in traced or traced[project][0] != key:
-            flow = DeploymentFlow(self.flow, project=project)
-            dtype = flow.read_x.dtype
-            example = (th.zeros(2, self.flow.condition_dim, dtype=dtype, device=self.device), th.zeros(2, self.latent_dim, dtype=dtype, device=self.device))
+    def _traced(self, graph: Literal["action", "rollout"]) -> th.jit.ScriptModule:
+        """A traced graph of what runs without gradients: ``"action"``, h(F(s, z)) as a
+        :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow` (``predict``, ``decode``); ``"rollout"``, a~ = F(s, z)
+        and V(s) as a :class:`~sgpo_sb3.common.flow.deployment.RolloutStep` (``forward`` in a rollout). Rebuilt whenever
+        a parameter it reads was replaced or changed in place (an optimiser step, ``load_state_dict``): their
+        identities and version counters are its key, so a rollout after an update traces once (tens of milliseconds)
+        and its calls then cost a fraction of the written form's."""
+        modules = (self.flow,) if graph == "action" else (self.flow, self.value_net)
+        key = tuple((id(parameter), parameter._version) for module in modules for parameter in module.parameters())
+        traced = _TRACED_GRAPHS.setdefault(self, {})
+        if graph not in traced or traced[graph][0] != key:
+            dtype, device = self.flow.velocity_input.weight.dtype, self.device
+            condition, z = th.zeros(2, self.flow.condition_dim, dtype=dtype, device=device), th.zeros(2, self.latent_dim, dtype=dtype, device=device)
+            if graph == "action":
+                module, example = DeploymentFlow(self.flow, project=True), (condition, z)
+            else:
+                module, example = RolloutStep(self.flow, self.value_net), (condition, th.zeros(2, self.features_dim, dtype=dtype, device=device), z)
             with th.no_grad():
-                traced[project] = (key, th.jit.trace(flow, example, check_trace=False))
-        return traced[project][1]
+                traced[graph] = (key, th.jit.trace(module, example, check_trace=False))
+        return traced[graph][1]
 
     def compile_for_run(self, timesteps: int) -> bool:
         """Whether a training run of ``timesteps`` env steps updates through the compiled flow; sets the flow's
