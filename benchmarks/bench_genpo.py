@@ -22,7 +22,7 @@ from timing import deployment_latencies, format_deployment, median_latencies_ms,
 
 from sgpo_envs import LatentSteerVecEnv
 from sgpo_sb3 import GenPO, SteerGenPO
-from sgpo_sb3.common.flow.deployment import DeploymentFlow
+from sgpo_sb3.common.flow.deployment import DeploymentFlow, RolloutStep
 from sgpo_sb3.common.flow.flow import standard_normal_log_prob
 from sgpo_sb3.common.flow.policies import AUTO_COMPILE_TIMESTEPS
 
@@ -37,21 +37,25 @@ def jacobian_log_prob(flow, condition: th.Tensor, augmented: th.Tensor) -> th.Te
     return standard_normal_log_prob(flow.invert(condition, augmented)) + th.linalg.slogdet(jacobians).logabsdet
 
 
-def rollout_flow_latencies(policy, n: int) -> dict[str, float]:
-    """Latency (ms) of the rollout's traced flow call on n states (a~ = F(s, z)): DeploymentFlow as the policy runs it,
-    its linear layers as ``FrozenLinear`` (weight stored (in, out)), and with the flow's own ``nn.Linear`` layers in
-    their place (the (out, in) weight through a transposed view)."""
+def rollout_step_latencies(policy, n: int) -> dict[str, float]:
+    """Latency (ms) of a rollout step's flow and value on n states (a~ = F(s, z), V(s)): the traced ``RolloutStep``
+    the policy runs (linear layers as ``FrozenLinear``, weight stored (in, out), the value network's copy in the
+    same graph), and the traced ``DeploymentFlow`` with the flow's own ``nn.Linear`` layers in their place (the
+    (out, in) weight through a transposed view) followed by the value network itself."""
     flow = policy.flow
     generator = th.Generator().manual_seed(0)
     condition, z = th.randn(n, flow.condition_dim, generator=generator), th.randn(n, flow.latent_dim, generator=generator)
     with th.no_grad():
-        frozen_layers, linear_layers = DeploymentFlow(flow, project=False), DeploymentFlow(flow, project=False)
+        rollout_step = th.jit.trace(RolloutStep(flow, policy.value_net), (condition, condition, z), check_trace=False)
+        linear_layers = DeploymentFlow(flow, project=False)
         originals = list(flow.velocity_body)[:-1]
         linear_layers.hidden = nn.Sequential(
             *[original if isinstance(original, nn.Linear) else layer for layer, original in zip(linear_layers.hidden, originals)]
         )
-        traced = {name: th.jit.trace(module, (condition, z), check_trace=False) for name, module in (("frozen", frozen_layers), ("linear", linear_layers))}
-        return median_latencies_ms({name: (lambda graph=graph: graph(condition, z)) for name, graph in traced.items()})
+        linear_flow = th.jit.trace(linear_layers, (condition, z), check_trace=False)
+        return median_latencies_ms(
+            {"rollout_step": lambda: rollout_step(condition, condition, z), "linear": lambda: (linear_flow(condition, z), policy.value_net(condition))}
+        )
 
 
 def time_forward_backward(fn, repeats: int) -> float:
@@ -121,10 +125,10 @@ def main() -> None:
     latencies = median_latencies_ms({"ppo": lambda: ppo.predict(obs, deterministic=True), "genpo": lambda: genpo.predict(obs, deterministic=True)})
     ppo_ms, genpo_ms = latencies["ppo"], latencies["genpo"]
     print(f"predict latency (1 obs) PPO {ppo_ms:.3f} ms   GenPO {genpo_ms:.3f} ms   ratio {genpo_ms / ppo_ms:.1f}x")
-    layers = rollout_flow_latencies(genpo.policy, args.n_envs)
+    step = rollout_step_latencies(genpo.policy, args.n_envs)
     print(
-        f"rollout flow call (traced DeploymentFlow, {args.n_envs} states)   FrozenLinear layers {layers['frozen']:.3f} ms   "
-        f"nn.Linear layers {layers['linear']:.3f} ms ({layers['linear'] / layers['frozen']:.2f}x)"
+        f"rollout step, flow + value ({args.n_envs} states)   RolloutStep {step['rollout_step']:.3f} ms   "
+        f"nn.Linear layers and the value network itself {step['linear']:.3f} ms ({step['linear'] / step['rollout_step']:.2f}x)"
     )
     # the deployed SteerGenPO: a latent actor of the same size over this GenPO (untrained: latency does not depend on weights)
     latent = PPO("MlpPolicy", LatentSteerVecEnv(make_vec_env(args.env, n_envs=1, seed=args.seed), genpo), policy_kwargs=dict(net_arch=args.net), device="cpu")
