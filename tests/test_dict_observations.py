@@ -61,11 +61,15 @@ def test_vecenv_matches_the_per_env_wrapper_on_dict_observations(dict_base, tmp_
         obs_a, rew_a, done_a, info_a = per_env.step(z)
         obs_b, rew_b, done_b, info_b = batched.step(z)
         for key in obs_a:
-            np.testing.assert_allclose(obs_a[key], obs_b[key], atol=1e-4)  # one batched forward vs n single ones: BLAS round-off
+            np.testing.assert_allclose(obs_a[key], obs_b[key], atol=1e-5)  # one batched forward vs n single ones: BLAS round-off
         np.testing.assert_allclose(rew_a, rew_b, atol=1e-4)
         np.testing.assert_array_equal(done_a, done_b)
         for a, b in zip(info_a, info_b):
             np.testing.assert_allclose(a["action"], b["action"], atol=1e-5)
+        # near the top the pendulum amplifies that round-off step after step (~1.2x a step): both go on from the
+        # batched env's state, so every step compares the two wrappers from the same state
+        for single, batched_env in zip(per_env.envs, batched.venv.envs):
+            single.unwrapped.state = batched_env.unwrapped.state.copy()
     # the frozen policy saw the per-key normalised observation: D(s, z) equals decoding by hand
     obs = {key: value[:1] for key, value in obs_b.items()}
     z = np.zeros((1, model.policy.latent_dim), dtype=np.float32)
