@@ -292,20 +292,24 @@ def test_deployment_flow_is_the_flows_action_map_to_round_off(activation, flow_s
         assert float((form.double() - exact).abs().max()) <= 4 * float((written.double() - exact).abs().max()) + 1e-6 * scale
 
 
-def test_deployment_flow_reads_its_flow_once():
-    """DeploymentFlow holds copies of every weight it multiplies by (the velocity body's linear layers as FrozenLinear,
-    stored (in, out)) and no parameter: a later change to the flow leaves it as built, as the merged constants are."""
-    from sgpo_sb3.common.flow.deployment import DeploymentFlow, FrozenLinear
+def test_deployment_flow_and_rollout_step_read_their_networks_once():
+    """DeploymentFlow and RolloutStep hold copies of every weight they multiply by (linear layers as FrozenLinear,
+    stored (in, out); the value network's (1, k) last layer too, whose transpose is contiguous already) and no
+    parameter: a later change to the flow or the value network leaves them as built, as the merged constants are."""
+    from sgpo_sb3.common.flow.deployment import DeploymentFlow, FrozenLinear, RolloutStep
 
     th.manual_seed(0)
     flow = CoupledFlow(3, 5, [32, 16, 8], time_net_arch=[8])
-    deployment = DeploymentFlow(flow)
-    assert list(deployment.parameters()) == []
+    value_net = th.nn.Sequential(th.nn.Linear(5, 8), th.nn.Mish(), th.nn.Linear(8, 1))
+    deployment, rollout_step = DeploymentFlow(flow), RolloutStep(flow, value_net)
+    assert list(deployment.parameters()) == [] and list(rollout_step.parameters()) == []
     frozen = [layer for layer in deployment.hidden if isinstance(layer, FrozenLinear)]
     assert [tuple(layer.weight_t.shape) for layer in frozen] == [(32, 16), (16, 8)] and all(layer.weight_t.is_contiguous() for layer in frozen)
     condition, z = th.randn(64, 5), th.randn(64, 6)
     with th.no_grad():
-        before = deployment(condition, z)
-        for parameter in flow.parameters():
+        np.testing.assert_allclose(rollout_step(condition, condition, z)[1].numpy(), value_net(condition).numpy(), rtol=0, atol=1e-6)
+        before = deployment(condition, z), *rollout_step(condition, condition, z)
+        for parameter in [*flow.parameters(), *value_net.parameters()]:
             parameter.add_(1.0)
-        assert th.equal(deployment(condition, z), before)
+        after = deployment(condition, z), *rollout_step(condition, condition, z)
+    assert all(th.equal(b, a) for b, a in zip(before, after))

@@ -48,7 +48,8 @@ class FrozenLinear(nn.Module):
     def __init__(self, linear: nn.Linear):
         super().__init__()
         with th.no_grad():
-            self.register_buffer("weight_t", linear.weight.t().contiguous().clone())
+            # clone, not contiguous(): a (1, k) weight's transpose is contiguous already and would stay the parameter
+            self.register_buffer("weight_t", linear.weight.t().clone(memory_format=th.contiguous_format))
             bias = th.zeros(linear.out_features, dtype=linear.weight.dtype, device=linear.weight.device) if linear.bias is None else linear.bias
             self.register_buffer("bias", bias.detach().clone())
 
