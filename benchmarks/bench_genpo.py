@@ -2,11 +2,12 @@
 
 Everything printed is measured in this run, on this machine; ratios compare figures from the same run.
 
-    python benchmarks/bench_genpo.py                       # Ant-v5, 8 envs, [400, 200, 100]
+    python benchmarks/bench_genpo.py                       # Ant-v5, 8 envs, [400, 200, 100]; with a C++ compiler also
+                                                           # GenPO with compile_flow=True (what "auto" runs for long runs)
     python benchmarks/bench_genpo.py --env HalfCheetah-v5 --timesteps 8192
     python benchmarks/bench_genpo.py --compress-batch-size 64   # also GenPO with a 64-state compression sample
-    python benchmarks/bench_genpo.py --compile-flow             # also GenPO with compile_flow=True (torch.compile)
-    TORCHINDUCTOR_CACHE_DIR=$(mktemp -d) python benchmarks/bench_genpo.py --compile-flow   # ... from a cold compile cache
+    python benchmarks/bench_genpo.py --no-compile-flow          # without the compiled flow (no compilation)
+    TORCHINDUCTOR_CACHE_DIR=$(mktemp -d) python benchmarks/bench_genpo.py   # the compiled flow from a cold compile cache
 """
 
 import argparse
@@ -23,7 +24,7 @@ from timing import deployment_latencies, format_deployment, median_latencies_ms,
 from sgpo_envs import LatentSteerVecEnv
 from sgpo_sb3 import GenPO, SteerGenPO
 from sgpo_sb3.common.flow.deployment import DeploymentFlow, RolloutStep
-from sgpo_sb3.common.flow.flow import standard_normal_log_prob
+from sgpo_sb3.common.flow.flow import has_cxx_compiler, standard_normal_log_prob
 from sgpo_sb3.common.flow.policies import AUTO_COMPILE_TIMESTEPS
 
 
@@ -76,9 +77,18 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=th.get_num_threads())
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--compress-batch-size", type=int, default=None, help="also time GenPO with this compression sample size")
-    parser.add_argument("--compile-flow", action="store_true", help="also time GenPO with compile_flow=True (its compilation is the warm-up)")
+    parser.add_argument(
+        "--compile-flow",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="also time GenPO with compile_flow=True, its compilation the warm-up (default: where a C++ compiler is on the PATH)",
+    )
     args = parser.parse_args()
     th.set_num_threads(args.threads)
+    if args.compile_flow is None:
+        args.compile_flow = has_cxx_compiler()
+        if not args.compile_flow:
+            print("# no C++ compiler on the PATH: the compiled flow (torch.compile) is not timed")
 
     shared = dict(n_steps=256, batch_size=512, n_epochs=5, learning_rate=1e-3, seed=args.seed, device="cpu")
 
