@@ -280,12 +280,12 @@ class GenPOPolicy(ActorCriticPolicy):
         key = tuple((id(parameter), parameter._version) for module in modules for parameter in module.parameters())
         traced = _TRACED_GRAPHS.setdefault(self, {})
         if graph not in traced or traced[graph][0] != key:
-            dtype, device = self.flow.velocity_input.weight.dtype, self.device
-            condition, z = th.zeros(2, self.flow.condition_dim, dtype=dtype, device=device), th.zeros(2, self.latent_dim, dtype=dtype, device=device)
+            zeros = partial(th.zeros, dtype=self.flow.velocity_input.weight.dtype, device=self.device)
+            condition, z = zeros(2, self.flow.condition_dim), zeros(2, self.latent_dim)
             if graph == "action":
                 module, example = DeploymentFlow(self.flow, project=True), (condition, z)
             else:
-                module, example = RolloutStep(self.flow, self.value_net), (condition, th.zeros(2, self.features_dim, dtype=dtype, device=device), z)
+                module, example = RolloutStep(self.flow, self.value_net), (condition, zeros(2, self.features_dim), z)
             with th.no_grad():
                 traced[graph] = (key, th.jit.trace(module, example, check_trace=False))
         return traced[graph][1]
