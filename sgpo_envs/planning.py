@@ -2,8 +2,9 @@
 
 The paper's Fig. 3 has "a shared high-level planner [that] converts root-pose error into body-frame
 velocity commands (v_x, v_y, w_z)"; it gives no planner details. This one is pure pursuit on the base
-pose, with the look-ahead point held at sharp corners (so corners are turned, not cut) and the
-commands saturated to the task's ranges:
+pose, with the look-ahead point held at sharp corners (so corners are turned, not cut) until the base
+reaches the corner or crosses the line through it square to the incoming leg (a base that misses the
+corner by a few centimetres would otherwise circle it), and the commands saturated to the task's ranges:
 
     alpha = atan2(e_y, e_x)                  heading error to the look-ahead point p, e = R(-yaw) (p - xy)
     kappa = 2 sin(alpha) / |e|               pure-pursuit curvature of the arc through p
@@ -183,6 +184,8 @@ class PlannerParams:
     :param lateral_gain: v_y per metre of lateral offset (used only where the task commands v_y)
     :param goal_tolerance: distance to the end point (m) at which the path counts as completed
     :param corner_tolerance: distance to a corner (m) at which the look-ahead moves on past it
+    :param corner_capture: distance to a corner (m) within which crossing the line through the corner, square to
+        the incoming leg, also counts as reaching it
     :param align_tolerance: heading error to the next leg (rad) below which the base stops turning at a corner
     :param projection_window: how far ahead (m) the progress along the path may jump in one step
     :param turn_speed: forward speed (m/s) while turning at a corner or on a large heading error: 0 turns in place,
@@ -196,6 +199,7 @@ class PlannerParams:
     lateral_gain: float = 1.0
     goal_tolerance: float = 0.1
     corner_tolerance: float = 0.03
+    corner_capture: float = 0.5
     align_tolerance: float = math.radians(5.0)
     projection_window: float = 0.5
     turn_speed: float = 0.0
@@ -244,6 +248,17 @@ class PathPlanner:
         self._corner_passed = -math.inf  # arc length of the last corner reached
         self._aligning = True  # turning in place onto the next leg (at the start and after each corner)
 
+    def _reached_corner(self, corner_s: float, xy: np.ndarray) -> bool:
+        """Whether the base at ``xy`` has reached the corner at arc length ``corner_s``: within ``corner_tolerance``
+        of it, or within ``corner_capture`` and past the line through it square to the incoming leg."""
+        corner = self.path.point_at(corner_s)
+        offset = xy - corner
+        distance = float(np.linalg.norm(offset))
+        incoming = corner - self.path.point_at(corner_s - 0.02)
+        return distance <= self.params.corner_tolerance or (
+            distance <= self.params.corner_capture and float(offset @ incoming) >= 0.0
+        )
+
     def update(self, xy: np.ndarray, yaw: float) -> np.ndarray:
         """Advance the progress along the path from the base pose; returns the command (v_x, v_y, w_z) in the task's ranges."""
         xy = np.asarray(xy, dtype=np.float64)
@@ -261,7 +276,7 @@ class PathPlanner:
         target_s = self.progress + p.lookahead
         ahead = self._corners[self._corners > self._corner_passed + 1e-6]
         if len(ahead) and target_s > ahead[0]:
-            if np.linalg.norm(self.path.point_at(ahead[0]) - xy) > p.corner_tolerance:
+            if not self._reached_corner(ahead[0], xy):
                 target_s = ahead[0]  # hold the look-ahead at the corner until the base is there
             else:  # at the corner: turn onto the next leg before driving it
                 self._corner_passed, self._aligning = ahead[0], True

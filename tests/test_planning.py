@@ -101,3 +101,30 @@ def test_with_a_turn_speed_the_planner_turns_while_walking():
     assert command[0] == pytest.approx(0.3) and abs(command[2]) == pytest.approx(0.8)
     in_place = PathPlanner(reference_paths()["square"], low, high).update(np.array([0.0, 0.0]), yaw=np.pi / 2)
     assert in_place[0] == 0.0 and abs(in_place[2]) == pytest.approx(0.8)
+
+
+def follow_with_a_sluggish_base(path, params, yaw_rate_gain=0.6, lag_s=0.3, dt=0.02):
+    """A base that turns at ``yaw_rate_gain`` of the commanded yaw rate and follows each command with a first-order
+    lag, as a legged controller with a weak turn does: whether the planner completes the path with it."""
+    low, high = np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 1.0])  # H1's ranges
+    planner = PathPlanner(path, low, high, params)
+    x = y = yaw = 0.0
+    velocity = np.zeros(3)
+    for _ in range(int(path.time_limit_s / dt)):
+        command = planner.update(np.array([x, y]), yaw)
+        if planner.done:
+            return True
+        velocity += (command - velocity) * dt / lag_s
+        x, y = x + velocity[0] * np.cos(yaw) * dt, y + velocity[0] * np.sin(yaw) * dt
+        yaw += yaw_rate_gain * velocity[2] * dt
+    return False
+
+
+@pytest.mark.parametrize("turn_speed", [0.0, 0.3])
+@pytest.mark.parametrize("name", sorted(reference_paths()))
+def test_a_base_that_misses_a_corner_goes_on_instead_of_circling_it(name, turn_speed):
+    from sgpo_envs.planning import PlannerParams
+
+    # turning while walking, such a base passes a few centimetres beside each sharp corner; the planner used to hold
+    # its look-ahead there until the base came within 3 cm, and the base circled the corner until the time ran out
+    assert follow_with_a_sluggish_base(reference_paths()[name], PlannerParams(turn_speed=turn_speed))
