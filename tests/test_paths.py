@@ -45,11 +45,16 @@ def test_paths_writes_metrics_and_figure_without_overwriting(tiny_run, short_pat
         assert summary[metric]["mean"] >= 0
     assert results["results"]["line"]["ppo"]["episodes"][0]["seed"] == 1000
     assert (tmp_path / "out" / "path_following.png").read_bytes()[:4] == b"\x89PNG"
+    completed = summary["completed"]
+    markdown = (tmp_path / "out" / "path_following.md").read_text()
+    assert f"| line | ppo | {summary['progress_pct']['mean']:.1f} | {completed}/2 |" in markdown
+    assert f"| ppo | {completed} of 2 | {int(completed == 2)} of 1 | {summary['falls']} |" in markdown
     assert main(command) == 0  # a second run writes beside the first
     assert {p.name for p in (tmp_path / "out").iterdir()} >= {
         "path_following.json",
         "path_following_2.json",
         "path_following_2.png",
+        "path_following_2.md",
     }
 
 

@@ -233,12 +233,54 @@ def format_path_table(results: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def format_path_markdown(results: dict[str, Any]) -> str:
+    """Markdown tables of a path study: per path and controller (means over episodes), then per controller over
+    all paths (episodes completed, paths completed in every episode, falls, cross-track mean over paths)."""
+    lines = [
+        f"{results['env']}, {results['episodes']} episodes per path and controller (env seeds "
+        f"{results['seeds'][0]}..{results['seeds'][1]}), mean over episodes:",
+        "",
+        "| path | controller | progress (%) | completed | cross-track mean (m) | falls | jitter | power > 5 Hz |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    totals: dict[str, dict[str, Any]] = {}
+    for path_name, per_controller in results["results"].items():
+        for row, (label, entry) in enumerate(per_controller.items()):
+            s = entry["summary"]
+            lines.append(
+                f"| {path_name if row == 0 else ''} | {label} | {s['progress_pct']['mean']:.1f} | "
+                f"{s['completed']}/{s['episodes']} | {s['cross_track_mean']['mean']:.3f} | {s['falls']} | "
+                f"{s['jitter']['mean']:.2f} | {s['power_above_5hz']['mean']:.3f} |"
+            )
+            total = totals.setdefault(label, {"completed": 0, "episodes": 0, "all": 0, "falls": 0, "cross_track": []})
+            total["completed"] += s["completed"]
+            total["episodes"] += s["episodes"]
+            total["all"] += int(s["completed"] == s["episodes"])
+            total["falls"] += s["falls"]
+            total["cross_track"].append(s["cross_track_mean"]["mean"])
+    paths = len(results["results"])
+    lines += [
+        "",
+        "| controller | episodes completed | paths completed in every episode | falls | cross-track mean over paths (m) |",
+        "|---|---|---|---|---|",
+    ]
+    for label, total in totals.items():
+        lines.append(
+            f"| {label} | {total['completed']} of {total['episodes']} | {total['all']} of {paths} | {total['falls']} | "
+            f"{float(np.mean(total['cross_track'])):.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def write_path_results(results: dict[str, Any], folder: Path) -> list[Path]:
-    """``path_following.json`` (with trajectories), ``.csv`` (summaries) and ``.png`` (the figure); never overwriting."""
+    """``path_following.json`` (with trajectories), ``.csv`` (summaries), ``.md`` (the tables) and ``.png`` (the
+    figure); never overwriting."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     json_path = unique_path(folder / "path_following.json")
     json_path.write_text(json.dumps(results) + "\n")
+    markdown_path = unique_path(json_path.with_suffix(".md"))
+    markdown_path.write_text(format_path_markdown(results))
     csv_path = unique_path(json_path.with_suffix(".csv"))
     with csv_path.open("w", newline="") as file:
         writer = csv.writer(file)
@@ -258,7 +300,7 @@ def write_path_results(results: dict[str, Any], folder: Path) -> list[Path]:
                 s = entry["summary"]
                 figures = [s[m][k] for m in METRICS for k in ("mean", "std")]
                 writer.writerow([path_name, label, s["episodes"], s["completed"], s["falls"], s["repeatability_m"], *figures])
-    return [json_path, csv_path, plot_paths(results, unique_path(json_path.with_suffix(".png")))]
+    return [json_path, csv_path, markdown_path, plot_paths(results, unique_path(json_path.with_suffix(".png")))]
 
 
 def plot_paths(results: dict[str, Any], path: Path) -> Path:
