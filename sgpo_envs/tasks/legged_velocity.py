@@ -47,6 +47,7 @@ from gymnasium.envs.mujoco import MujocoEnv
 from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.actions import checked_action
 from sgpo_envs.tasks.robots import ROBOTS, LeggedSpec
+from sgpo_envs.tasks.symmetry import SignedPermutation, feet_mirror, joint_mirror
 from sgpo_envs.tasks.terrain import HeightScanner, add_height_field
 
 BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
@@ -299,6 +300,42 @@ class LeggedVelocityEnv(MujocoEnv):
     def dt(self) -> float:
         """Policy step in seconds: frame_skip physics steps of ``physics_dt``."""
         return self._policy_dt
+
+    # ----- left-right symmetry (sgpo_envs.tasks.symmetry) -----
+
+    @cached_property
+    def joint_mirror(self) -> SignedPermutation:
+        """The mirror map of the policy's joints (positions, velocities, actions), read at the default pose."""
+        data = mujoco.MjData(self.model)
+        data.qpos[:] = self.default_qpos
+        data.qpos[3:7] = (1.0, 0.0, 0.0, 0.0)  # upright, facing +x: the sagittal plane is the world's xz plane
+        mujoco.mj_forward(self.model, data)
+        mirror = joint_mirror(self.model, data, self.model.actuator_trnid[: self.n_joints, 0])
+        if not np.allclose(mirror(self.default_joint_pos), self.default_joint_pos, atol=1e-6):
+            raise ValueError(f"{self.robot.name}: the default pose is not its own mirror image")
+        return mirror
+
+    @cached_property
+    def feet_mirror(self) -> np.ndarray:
+        """For each foot, the position of its mirror partner among ``robot.feet_sites``."""
+        return feet_mirror(self.robot.feet_sites)
+
+    def symmetry(self) -> dict[str, np.ndarray]:
+        """The task's left-right mirror maps as signed permutations ``x -> sign * x[index]``: ``observation_index``,
+        ``observation_sign`` (over the observation vector), ``action_index``, ``action_sign`` (over the action), the
+        protocol ``sgpo_sb3.MirrorAugmentation`` reads. A ValueError names an observation term without a mirror."""
+        parts = []
+        for name, term in self.robot.observations.items():
+            if term.mirror is None:
+                raise ValueError(f"{self.robot.name}: observation term {name!r} has no mirror map")
+            parts.append(term.mirror(self))
+        observation = SignedPermutation.concatenate(parts)
+        return {
+            "observation_index": observation.index,
+            "observation_sign": observation.sign,
+            "action_index": self.joint_mirror.index,
+            "action_sign": self.joint_mirror.sign,
+        }
 
     # ----- commands (for a high-level planner) -----
 

@@ -3,7 +3,8 @@ manager-based tasks list them. A robot's spec holds its terms in order (``Legged
 concatenates them into one float32 vector, and ``LeggedVelocityEnv.observation_slices`` says where each one lies.
 
 A term is ``func(env) -> values`` (an array view or a list of floats, read from the simulation after a step) with
-``size(env) -> int`` entries. n = the policy's joints, f = the feet.
+``size(env) -> int`` entries, and ``mirror(env)``, its left-right mirror image as a signed permutation of those
+entries (``sgpo_envs.tasks.symmetry``; None where the term has none). n = the policy's joints, f = the feet.
 """
 
 import math
@@ -11,7 +12,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from sgpo_envs.tasks import rewards
+from sgpo_envs.tasks.symmetry import COMMAND_SIGNS, PSEUDOVECTOR_SIGNS, VECTOR_SIGNS, SignedPermutation
 
 
 @dataclass(frozen=True)
@@ -20,10 +24,12 @@ class ObservationTerm:
 
     :param func: the term's values in the current state, ``func(env)``
     :param size: how many entries it has, ``size(env)``
+    :param mirror: its values in the mirrored state as a map of its values, ``mirror(env)``; None: not defined
     """
 
     func: Callable[[Any], Any]
     size: Callable[[Any], int]
+    mirror: Callable[[Any], SignedPermutation] | None = None
 
 
 def base_angular_velocity(env) -> Any:
@@ -80,16 +86,30 @@ def _joints(env) -> int:
     return env.n_joints
 
 
+def _signs(signs: tuple[float, ...]) -> Callable[[Any], SignedPermutation]:
+    return lambda env: SignedPermutation.signs(signs)
+
+
+def _joint_mirror(env) -> SignedPermutation:
+    return env.joint_mirror
+
+
+def _gait_phase_mirror(env) -> SignedPermutation:
+    """The feet trade phases: cos and sin entries each permuted by the feet's mirror pairs."""
+    feet = env.feet_mirror
+    return SignedPermutation(np.concatenate([feet, feet + len(feet)]), np.ones(2 * len(feet)))
+
+
 # Isaac Lab's velocity-task policy observations in their order, with the gait phase of MuJoCo Playground's joystick tasks
 VELOCITY_OBSERVATIONS = {
-    "base_ang_vel": ObservationTerm(base_angular_velocity, _fixed(3)),
-    "projected_gravity": ObservationTerm(projected_gravity, _fixed(3)),
-    "base_lin_vel": ObservationTerm(base_linear_velocity, _fixed(3)),
-    "velocity_command": ObservationTerm(velocity_command, _fixed(3)),
-    "joint_pos": ObservationTerm(joint_positions, _joints),
-    "joint_vel": ObservationTerm(joint_velocities, _joints),
-    "actions": ObservationTerm(previous_action, _joints),
-    "gait_phase": ObservationTerm(gait_phase, lambda env: 2 * len(env.robot.feet_sites)),
+    "base_ang_vel": ObservationTerm(base_angular_velocity, _fixed(3), _signs(PSEUDOVECTOR_SIGNS)),
+    "projected_gravity": ObservationTerm(projected_gravity, _fixed(3), _signs(VECTOR_SIGNS)),
+    "base_lin_vel": ObservationTerm(base_linear_velocity, _fixed(3), _signs(VECTOR_SIGNS)),
+    "velocity_command": ObservationTerm(velocity_command, _fixed(3), _signs(COMMAND_SIGNS)),
+    "joint_pos": ObservationTerm(joint_positions, _joints, _joint_mirror),
+    "joint_vel": ObservationTerm(joint_velocities, _joints, _joint_mirror),
+    "actions": ObservationTerm(previous_action, _joints, _joint_mirror),
+    "gait_phase": ObservationTerm(gait_phase, lambda env: 2 * len(env.robot.feet_sites), _gait_phase_mirror),
 }
 # the rough tasks add Isaac Lab's height scan
 ROUGH_VELOCITY_OBSERVATIONS = {
