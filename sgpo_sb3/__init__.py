@@ -12,6 +12,7 @@ from sgpo_sb3.common.flow import (
 )
 from sgpo_sb3.common.kl_adaptive import KLAdaptiveLR, kl_adaptive_learning_rate
 from sgpo_sb3.common.normalization import ObservationNormalizer
+from sgpo_sb3.common.symmetry import MirrorAugmentation
 from sgpo_sb3.genpo import GenPO
 from sgpo_sb3.steer import LatentRule, LatentSteering, LatentWarmStart, SteerGenPO, load_frozen_genpo
 from sgpo_sb3.version import __version__
@@ -29,6 +30,7 @@ __all__ = [
     "LatentRule",
     "LatentSteering",
     "LatentWarmStart",
+    "MirrorAugmentation",
     "MultiInputGenPOPolicy",
     "ObservationNormalizer",
     "SteerGenPO",

@@ -1,0 +1,132 @@
+"""Symmetry augmentation for on-policy training (rsl_rl's ``use_data_augmentation``), as a callback for SB3's PPO and
+for GenPO.
+
+A left-right symmetric robot has a mirror map of its observations ``s -> M_s s`` and actions ``a -> M_a a``, each a
+signed permutation ``x -> sign * x[index]``. After each rollout the callback adds the mirror image of every sample to
+the rollout buffer, with the sample's advantage, return, value and old log-likelihood:
+
+    (s, a, A, R, V, log pi_old(a | s))  ->  also  (M_s s, M_a a, A, R, V, log pi_old(a | s))
+
+so each update sees every state with its mirror image, and a policy that turns left learns to turn right alike. The
+old log-likelihood of a mirrored sample is its original's, exact for a symmetric policy (rsl_rl's choice); PPO's
+clipping bounds the ratio where the policy is not yet symmetric. GenPO's augmented actions a~ = (x, y) mirror half by
+half, so h(M a~) = M_a h(a~). Observations normalised by VecNormalize are mirrored in the raw space and normalised
+again with the same statistics.
+
+The env says its maps through a ``symmetry()`` method (found through wrappers) that returns ``observation_index``,
+``observation_sign``, ``action_index`` and ``action_sign`` arrays; the legged tasks of ``sgpo_envs`` have one.
+"""
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+MIRROR_KEYS = ("observation_index", "observation_sign", "action_index", "action_sign")
+# the buffer's per-sample arrays, (buffer_size, n_envs, ...): what the mirror image copies or maps
+_COPIED = ("rewards", "returns", "episode_starts", "values", "log_probs", "advantages")
+
+
+def signed_permutation(maps: dict[str, Any], name: str, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """``maps[name + '_index']``, ``maps[name + '_sign']`` checked to be a signed permutation of ``size`` entries."""
+    index, sign = np.asarray(maps[f"{name}_index"]), np.asarray(maps[f"{name}_sign"], dtype=np.float32)
+    if index.shape != (size,) or sign.shape != (size,) or sorted(index.tolist()) != list(range(size)):
+        raise ValueError(
+            f"MirrorAugmentation: the env's {name} mirror must be a permutation of {size} entries with {size} signs, got "
+            f"index {index.tolist()} and sign {sign.tolist()}"
+        )
+    if not np.all(np.abs(sign) == 1.0):
+        raise ValueError(f"MirrorAugmentation: the env's {name} mirror signs must be +1 or -1, got {sign.tolist()}")
+    return index, sign
+
+
+class MirrorAugmentation(BaseCallback):
+    """Adds the mirror image of every rollout sample to the rollout buffer before each update (module docstring).
+
+    The update then runs over twice the samples (twice the minibatches of ``batch_size``). Works with SB3's PPO on a
+    Box observation space and with :class:`~sgpo_sb3.GenPO`; the env must define ``symmetry()``.
+    """
+
+    def __init__(self, verbose: int = 0):
+        super().__init__(verbose)
+        self.observation_mirror: tuple[np.ndarray, np.ndarray] | None = None
+        self.action_mirror: tuple[np.ndarray, np.ndarray] | None = None
+        self._n_envs: int | None = None  # the buffer's own n_envs while it holds mirror images
+
+    def _init_callback(self) -> None:
+        if not isinstance(self.model, OnPolicyAlgorithm):
+            raise ValueError(f"MirrorAugmentation needs an on-policy algorithm (PPO, GenPO), got {type(self.model).__name__}")
+        observation_space, action_space = self.model.observation_space, self.model.action_space
+        if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+            raise ValueError(f"MirrorAugmentation needs a flat Box observation space, got {observation_space}")
+        if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
+            raise ValueError(f"MirrorAugmentation needs a 1-D Box action space, got {action_space}")
+        try:
+            maps = self.training_env.env_method("symmetry", indices=[0])[0]
+        except AttributeError:
+            raise ValueError(
+                "MirrorAugmentation: the env has no symmetry() method giving its mirror maps (sgpo_envs' legged tasks do)"
+            ) from None
+        missing = [key for key in MIRROR_KEYS if key not in maps]
+        if missing:
+            raise ValueError(f"MirrorAugmentation: the env's symmetry() lacks {missing}")
+        self.observation_mirror = signed_permutation(maps, "observation", observation_space.shape[0])
+        self.action_mirror = signed_permutation(maps, "action", action_space.shape[0])
+
+    def _on_rollout_start(self) -> None:
+        self._restore_buffer()
+
+    def _on_training_end(self) -> None:
+        self._restore_buffer()  # a later learn() call collects into a buffer of the env's size
+
+    def _restore_buffer(self) -> None:
+        """After an update on mirror images: the buffer back to the env's number of envs, emptied."""
+        if self._n_envs is not None:
+            buffer = self._buffer()
+            buffer.n_envs, self._n_envs = self._n_envs, None
+            buffer.reset()
+
+    def _buffer(self) -> RolloutBuffer:
+        assert isinstance(self.model, OnPolicyAlgorithm)  # checked in _init_callback
+        return self.model.rollout_buffer
+
+    def _on_rollout_end(self) -> None:
+        buffer = self._buffer()
+        if isinstance(buffer, DictRolloutBuffer) or not isinstance(buffer, RolloutBuffer):
+            raise ValueError(f"MirrorAugmentation needs a RolloutBuffer of flat observations, got {type(buffer).__name__}")
+        buffer.observations = np.concatenate([buffer.observations, self.mirror_observations(buffer.observations)], axis=1)
+        buffer.actions = np.concatenate([buffer.actions, self.mirror_actions(buffer.actions)], axis=1)
+        for name in _COPIED:
+            values = getattr(buffer, name)
+            setattr(buffer, name, np.concatenate([values, values], axis=1))
+        self._n_envs, buffer.n_envs = buffer.n_envs, 2 * buffer.n_envs
+
+    def mirror_observations(self, observations: np.ndarray) -> np.ndarray:
+        """M_s of stored observations (..., n), through the raw space where VecNormalize normalised them."""
+        assert self.observation_mirror is not None  # set in _init_callback
+        index, sign = self.observation_mirror
+        normalizer = self.model.get_vec_normalize_env()
+        if normalizer is None or not normalizer.norm_obs:
+            return observations[..., index] * sign
+        rms = normalizer.obs_rms
+        assert isinstance(rms, RunningMeanStd)  # a Box observation space: one set of statistics
+        scale = np.sqrt(rms.var + normalizer.epsilon)
+        raw = observations * scale + rms.mean
+        mirrored = (raw[..., index] * sign - rms.mean) / scale
+        return np.clip(mirrored, -normalizer.clip_obs, normalizer.clip_obs).astype(observations.dtype)
+
+    def mirror_actions(self, actions: np.ndarray) -> np.ndarray:
+        """M_a of stored actions (..., d), or of GenPO's augmented actions (..., 2d) half by half."""
+        assert self.action_mirror is not None  # set in _init_callback
+        index, sign = self.action_mirror
+        d = len(index)
+        if actions.shape[-1] == 2 * d:
+            return np.concatenate([actions[..., :d][..., index] * sign, actions[..., d:][..., index] * sign], axis=-1)
+        return actions[..., index] * sign
+
+    def _on_step(self) -> bool:
+        return True
