@@ -3,16 +3,16 @@ for GenPO.
 
 A left-right symmetric robot has a mirror map of its observations ``s -> M_s s`` and actions ``a -> M_a a``, each a
 signed permutation ``x -> sign * x[index]``. After each rollout the callback adds the mirror image of every sample to
-the rollout buffer, with the sample's advantage and return (the task is symmetric, so they carry over), and the value
-and log-likelihood that the policy which collected the rollout gives the mirror image:
+the rollout buffer, with the sample's advantage, return, value and old log-likelihood:
 
-    (s, a, A, R, V(s), log pi_old(a | s))  ->  also  (M_s s, M_a a, A, R, V(M_s s), log pi_old(M_a a | M_s s))
+    (s, a, A, R, V, log pi_old(a | s))  ->  also  (M_s s, M_a a, A, R, V, log pi_old(a | s))
 
-so each update sees every state with its mirror image, and a policy that turns left learns to turn right alike.
-rsl_rl copies the original's log-likelihood instead, which is exact only for a policy that is already symmetric: an
-asymmetric one (a controller trained without the mirror images) gives its mirror images ratios near 0, which PPO's
-clipped objective does not learn from. Recomputed, each mirrored sample starts at ratio 1 and pulls the policy toward
-the mirrored action by its advantage, within the clip range. GenPO's augmented actions a~ = (x, y) mirror half by
+so each update sees every state with its mirror image, and a policy that turns left learns to turn right alike. The
+old log-likelihood of a mirrored sample is its original's, exact for a symmetric policy (rsl_rl's choice). It is meant
+for training from the start, where the policy begins symmetric and the mirror images keep it so: a controller trained
+without them gives its mirror images ratios near 0, which PPO's clipped objective does not learn from; and with their
+log-likelihoods recomputed under the old policy instead, far-off-policy samples make the clipped objective's negative
+side unbounded and the update diverges (both tried on H1). GenPO's augmented actions a~ = (x, y) mirror half by
 half, so h(M a~) = M_a h(a~). Observations normalised by VecNormalize are mirrored in the raw space and normalised
 again with the same statistics.
 
@@ -23,7 +23,6 @@ The env says its maps through a ``symmetry()`` method (found through wrappers) t
 from typing import Any
 
 import numpy as np
-import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
@@ -31,9 +30,8 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.running_mean_std import RunningMeanStd
 
 MIRROR_KEYS = ("observation_index", "observation_sign", "action_index", "action_sign")
-# the buffer's per-sample arrays, (buffer_size, n_envs, ...), that the mirror image copies
-_COPIED = ("rewards", "returns", "episode_starts", "advantages")
-EVALUATION_BATCH = 4096  # mirrored samples per policy evaluation
+# the buffer's per-sample arrays, (buffer_size, n_envs, ...): what the mirror image copies or maps
+_COPIED = ("rewards", "returns", "episode_starts", "values", "log_probs", "advantages")
 
 
 def signed_permutation(maps: dict[str, Any], name: str, size: int) -> tuple[np.ndarray, np.ndarray]:
@@ -103,33 +101,12 @@ class MirrorAugmentation(BaseCallback):
         buffer = self._buffer()
         if isinstance(buffer, DictRolloutBuffer) or not isinstance(buffer, RolloutBuffer):
             raise ValueError(f"MirrorAugmentation needs a RolloutBuffer of flat observations, got {type(buffer).__name__}")
-        observations, actions = self.mirror_observations(buffer.observations), self.mirror_actions(buffer.actions)
-        values, log_probs = self.evaluate(observations, actions)
-        buffer.observations = np.concatenate([buffer.observations, observations], axis=1)
-        buffer.actions = np.concatenate([buffer.actions, actions], axis=1)
-        buffer.values = np.concatenate([buffer.values, values], axis=1)
-        buffer.log_probs = np.concatenate([buffer.log_probs, log_probs], axis=1)
+        buffer.observations = np.concatenate([buffer.observations, self.mirror_observations(buffer.observations)], axis=1)
+        buffer.actions = np.concatenate([buffer.actions, self.mirror_actions(buffer.actions)], axis=1)
         for name in _COPIED:
             values = getattr(buffer, name)
             setattr(buffer, name, np.concatenate([values, values], axis=1))
         self._n_envs, buffer.n_envs = buffer.n_envs, 2 * buffer.n_envs
-
-    def evaluate(self, observations: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """V(s) and log pi(a | s) of the current policy for stored (T, n, ...) observations and actions: two (T, n)."""
-        policy, shape = self.model.policy, observations.shape[:2]
-        flat_observations = observations.reshape(-1, observations.shape[-1])
-        flat_actions = actions.reshape(-1, actions.shape[-1])
-        values, log_probs = [], []
-        with th.no_grad():
-            for start in range(0, len(flat_observations), EVALUATION_BATCH):
-                chunk = slice(start, start + EVALUATION_BATCH)
-                value, log_prob, _ = policy.evaluate_actions(  # type: ignore[operator]  # an ActorCriticPolicy
-                    th.as_tensor(flat_observations[chunk], device=policy.device),
-                    th.as_tensor(flat_actions[chunk], device=policy.device),
-                )
-                values.append(value.flatten().cpu().numpy())
-                log_probs.append(log_prob.flatten().cpu().numpy())
-        return np.concatenate(values).reshape(shape), np.concatenate(log_probs).reshape(shape)
 
     def mirror_observations(self, observations: np.ndarray) -> np.ndarray:
         """M_s of stored observations (..., n), through the raw space where VecNormalize normalised them."""
