@@ -8,7 +8,8 @@ corner by a few centimetres would otherwise circle it), and the commands saturat
 
     alpha = atan2(e_y, e_x)                  heading error to the look-ahead point p, e = R(-yaw) (p - xy)
     kappa = 2 sin(alpha) / |e|               pure-pursuit curvature of the arc through p
-    v_x   = v_nominal * max(0, cos(alpha))   (0 when |alpha| > turn_in_place: turn first)
+    v_x   = min(v_nominal, max(v_approach, v_nominal |e| / lookahead)) * max(0, cos(alpha))
+                                             (0 when |alpha| > turn_in_place: turn first)
     w_z   = v_x * kappa, or w_turn * sign(alpha) when turning in place; |w_z| <= w_max with v_x scaled alike
     v_y   = lateral_gain * d_lateral         (body-frame offset of the nearest path point; 0 where the task has no v_y)
 
@@ -188,6 +189,9 @@ class PlannerParams:
         the incoming leg, also counts as reaching it
     :param align_tolerance: heading error to the next leg (rad) below which the base stops turning at a corner
     :param projection_window: how far ahead (m) the progress along the path may jump in one step
+    :param approach_speed: the lowest forward speed (m/s) on the way to a corner or the end point: legged controllers
+        stand still under much smaller commands, and a base that stops a few centimetres short of a corner never
+        reaches it
     :param turn_speed: forward speed (m/s) while turning at a corner or on a large heading error: 0 turns in place,
         more turns while walking (for controllers that track walking turns better than turning in place)
     """
@@ -202,6 +206,7 @@ class PlannerParams:
     corner_capture: float = 0.5
     align_tolerance: float = math.radians(5.0)
     projection_window: float = 0.5
+    approach_speed: float = 0.2
     turn_speed: float = 0.0
 
     def __post_init__(self):
@@ -214,6 +219,8 @@ class PlannerParams:
                 raise ValueError(
                     f"planner parameter {name} must be {'positive' if name != 'lateral_gain' else '>= 0'}, got {value!r}"
                 )
+        if self.approach_speed > self.speed:
+            raise ValueError(f"planner parameter approach_speed ({self.approach_speed}) must not exceed speed ({self.speed})")
 
 
 class PathPlanner:
@@ -298,7 +305,8 @@ class PathPlanner:
         elif abs(alpha) > p.turn_in_place:
             v_x, w_z = p.turn_speed, math.copysign(p.turn_rate, alpha)
         else:
-            v_x = min(p.speed, reach / max(p.lookahead, 1e-6) * p.speed) * max(0.0, math.cos(alpha))
+            arrive = max(p.approach_speed, reach / max(p.lookahead, 1e-6) * p.speed)  # slowing towards a corner or the end
+            v_x = min(p.speed, arrive) * max(0.0, math.cos(alpha))
             w_z = v_x * 2.0 * math.sin(alpha) / reach
             limit = self.high[2] if w_z > 0 else -self.low[2]
             if abs(w_z) > limit:  # keep the arc: slow down rather than leave it

@@ -83,6 +83,7 @@ def test_planner_refuses_a_non_finite_pose(pose):
         ({"speed": np.nan}, "finite"),
         ({"turn_rate": -1.0}, "turn_rate"),
         ({"lateral_gain": "1"}, "finite number"),
+        ({"approach_speed": 0.6}, "approach_speed .* must not exceed speed"),
     ],
 )
 def test_planner_parameters_are_checked(params, message):
@@ -103,9 +104,10 @@ def test_with_a_turn_speed_the_planner_turns_while_walking():
     assert in_place[0] == 0.0 and abs(in_place[2]) == pytest.approx(0.8)
 
 
-def follow_with_a_sluggish_base(path, params, yaw_rate_gain=0.6, lag_s=0.3, dt=0.02):
-    """A base that turns at ``yaw_rate_gain`` of the commanded yaw rate and follows each command with a first-order
-    lag, as a legged controller with a weak turn does: whether the planner completes the path with it."""
+def follow_with_a_sluggish_base(path, params, yaw_rate_gain=0.6, lag_s=0.3, dt=0.02, deadband=0.0):
+    """A base that turns at ``yaw_rate_gain`` of the commanded yaw rate, follows each command with a first-order lag
+    and stands still under forward commands below ``deadband`` (m/s), as legged controllers do: whether the planner
+    completes the path with it."""
     low, high = np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 1.0])  # H1's ranges
     planner = PathPlanner(path, low, high, params)
     x = y = yaw = 0.0
@@ -114,6 +116,8 @@ def follow_with_a_sluggish_base(path, params, yaw_rate_gain=0.6, lag_s=0.3, dt=0
         command = planner.update(np.array([x, y]), yaw)
         if planner.done:
             return True
+        if abs(command[0]) < deadband:
+            command = np.array([0.0, command[1], command[2]])
         velocity += (command - velocity) * dt / lag_s
         x, y = x + velocity[0] * np.cos(yaw) * dt, y + velocity[0] * np.sin(yaw) * dt
         yaw += yaw_rate_gain * velocity[2] * dt
@@ -128,3 +132,16 @@ def test_a_base_that_misses_a_corner_goes_on_instead_of_circling_it(name, turn_s
     # turning while walking, such a base passes a few centimetres beside each sharp corner; the planner used to hold
     # its look-ahead there until the base came within 3 cm, and the base circled the corner until the time ran out
     assert follow_with_a_sluggish_base(reference_paths()[name], PlannerParams(turn_speed=turn_speed))
+
+
+@pytest.mark.parametrize("turn_speed", [0.0, 0.3])
+@pytest.mark.parametrize("name", ["triangle", "square", "zigzag"])
+def test_a_base_that_stands_under_small_commands_still_reaches_each_corner(name, turn_speed):
+    from sgpo_envs.planning import PlannerParams
+
+    # slowing towards a corner without a floor, the commands fell below such a base's deadband a few centimetres
+    # short of the corner, where it stood until the time ran out
+    path = reference_paths()[name]
+    base = dict(yaw_rate_gain=1.0, lag_s=0.1, deadband=0.1)
+    assert follow_with_a_sluggish_base(path, PlannerParams(turn_speed=turn_speed), **base)
+    assert not follow_with_a_sluggish_base(path, PlannerParams(turn_speed=turn_speed, approach_speed=0.0), **base)
