@@ -165,6 +165,10 @@ sgpo_envs/Velocity-Flat-H1-v0: &h1_ppo  # paper table "Isaaclab-Unitree-H1-v0"
 
 sgpo_envs/Velocity-Flat-G1-Legs-v0:  # this project's G1 with the policy on the 12 leg joints (waist and arms held)
   <<: *h1_ppo  # H1's CPU adaptations (fixed rate, smaller initial std, no entropy bonus), with which H1 learnt to walk
+  # each rollout sample joined by its left-right mirror image: H1 trained without them turned right at a fraction of
+  # its left-turn rate (docs/experiments.md, "Symmetry on H1")
+  callback:
+    - sgpo_sb3.MirrorAugmentation
 
 sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
   n_envs: 8
