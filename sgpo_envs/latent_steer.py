@@ -26,6 +26,14 @@ def steering_info(info: dict[str, Any], env_reward: float, action: np.ndarray, p
     return {**info, "env_reward": env_reward, "action": action, "latent_penalty": penalty}
 
 
+def latent_symmetry(maps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """An env's mirror maps (``symmetry()``) for its latent-action MDP: the observations' as they are, the latent
+    z = (x, y) mirrored half by half by the action map, so that h(M_z z) = M_a h(z). Steering mirror images this way
+    holds for a generator trained with mirror images (``sgpo_sb3.MirrorAugmentation``), which maps M_z z near M_a a."""
+    index, sign = np.asarray(maps["action_index"]), np.asarray(maps["action_sign"])
+    return {**maps, "action_index": np.concatenate([index, index + len(index)]), "action_sign": np.concatenate([sign, sign])}
+
+
 def raw_observation(obs: VecEnvObs) -> Observation:
     """A VecEnv's observations as the latent steering takes them: an array, or a dict of arrays (not a tuple)."""
     if isinstance(obs, tuple):
@@ -81,6 +89,10 @@ class LatentSteerWrapper(gym.Wrapper, RecordConstructorArgs):
         self.action_space = self.steering.latent_space
         self._last_obs: np.ndarray | None = None
 
+    def symmetry(self) -> dict[str, np.ndarray]:
+        """The wrapped env's mirror maps with the latent as the action (:func:`latent_symmetry`)."""
+        return latent_symmetry(self.env.get_wrapper_attr("symmetry")())
+
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
         self._last_obs = obs
@@ -125,6 +137,11 @@ class LatentSteerVecEnv(VecEnvWrapper):
         super().__init__(venv, action_space=self.steering.latent_space)
         self._last_obs: Observation | None = None
         self._pending: tuple[np.ndarray, np.ndarray] | None = None
+
+    def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
+        """The wrapped envs' methods; ``symmetry`` gives their mirror maps with the latent as the action."""
+        results = self.venv.env_method(method_name, *method_args, indices=indices, **method_kwargs)
+        return [latent_symmetry(maps) for maps in results] if method_name == "symmetry" else results
 
     def reset(self) -> VecEnvObs:
         self._last_obs = raw_observation(self.venv.reset())

@@ -112,3 +112,27 @@ def test_bad_mirror_maps_are_refused_by_name(env, message):
     model = PPO("MlpPolicy", env, n_steps=8, batch_size=8)
     with pytest.raises(ValueError, match=message):
         model.learn(8, callback=MirrorAugmentation())
+
+
+def test_stage_two_mirrors_the_latent_half_by_half(tmp_path):
+    from sgpo_envs import LatentSteerVecEnv, LatentSteerWrapper
+
+    base = GenPO("MlpPolicy", make_vec_env(H1, n_envs=1, seed=0), n_steps=16, batch_size=16, policy_kwargs=SMALL_POLICY)
+    base.save(tmp_path / "base.zip")
+    venv = LatentSteerVecEnv(make_vec_env(H1, n_envs=2, seed=0), tmp_path / "base.zip")
+    env_maps = venv.venv.env_method("symmetry", indices=[0])[0]
+    maps = venv.env_method("symmetry", indices=[0])[0]
+    d = len(env_maps["action_index"])
+    np.testing.assert_array_equal(maps["observation_index"], env_maps["observation_index"])
+    assert maps["action_index"].tolist() == [*env_maps["action_index"], *(env_maps["action_index"] + d)]
+    one = LatentSteerWrapper(gym.make(H1), tmp_path / "base.zip").symmetry()
+    assert all(np.array_equal(one[key], maps[key]) for key in maps)
+    z = np.random.default_rng(0).standard_normal(2 * d)
+    mirrored = z[maps["action_index"]] * maps["action_sign"]
+    project = lambda latent: 0.5 * (latent[:d] + latent[d:])  # noqa: E731
+    np.testing.assert_allclose(project(mirrored), project(z)[env_maps["action_index"]] * env_maps["action_sign"])
+    model = PPO("MlpPolicy", VecNormalize(venv, clip_obs=1e6), n_steps=16, batch_size=32, n_epochs=1, seed=0)
+    snapshot = BufferSnapshot()
+    model.learn(32, callback=CallbackList([MirrorAugmentation(), snapshot]))
+    actions = snapshot.snapshots[0]["actions"]
+    np.testing.assert_array_equal(actions[:, 2:], actions[:, :2][..., maps["action_index"]] * maps["action_sign"])
