@@ -226,6 +226,10 @@ sgpo_envs/Velocity-Flat-H1-v0: &h1_steergenpo  # table column "Unitree-H1"
 
 sgpo_envs/Velocity-Flat-G1-Legs-v0:  # this project's G1 with the policy on the 12 leg joints (waist and arms held)
   <<: *h1_steergenpo  # H1's CPU adaptations, with which H1 learnt to walk
+  # the generator trains with mirror images (genpo.yml), so the latent actor does too (the latent mirrored half by half)
+  callback:
+    - sgpo_sb3.LatentWarmStart
+    - sgpo_sb3.MirrorAugmentation
 
 sgpo_envs/Lift-Cube-Franka-v0:  # table column "Franka Arm"
   n_envs: 8
