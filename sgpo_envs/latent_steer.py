@@ -11,6 +11,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
 from sgpo_sb3.common.normalization import Normalizer
+from sgpo_sb3.common.symmetry import SignedPermutation
 from sgpo_sb3.steer.frozen import (
     DEFAULT_LATENT_BOUND,
     DEFAULT_LATENT_PENALTY,
@@ -30,8 +31,9 @@ def latent_symmetry(maps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """An env's mirror maps (``symmetry()``) for its latent-action MDP: the observations' as they are, the latent
     z = (x, y) mirrored half by half by the action map, so that h(M_z z) = M_a h(z). Steering mirror images this way
     holds for a generator trained with mirror images (``sgpo_sb3.MirrorAugmentation``), which maps M_z z near M_a a."""
-    index, sign = np.asarray(maps["action_index"]), np.asarray(maps["action_sign"])
-    return {**maps, "action_index": np.concatenate([index, index + len(index)]), "action_sign": np.concatenate([sign, sign])}
+    action = SignedPermutation(np.asarray(maps["action_index"]), np.asarray(maps["action_sign"]))
+    latent = SignedPermutation.concatenate([action, action])
+    return {**maps, "action_index": latent.index, "action_sign": latent.sign}
 
 
 def raw_observation(obs: VecEnvObs) -> Observation:

@@ -20,6 +20,7 @@ The env says its maps through a ``symmetry()`` method (found through wrappers) t
 ``observation_sign``, ``action_index`` and ``action_sign`` arrays; the legged tasks of ``sgpo_envs`` have one.
 """
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -34,17 +35,58 @@ MIRROR_KEYS = ("observation_index", "observation_sign", "action_index", "action_
 _COPIED = ("rewards", "returns", "episode_starts", "values", "log_probs", "advantages")
 
 
-def signed_permutation(maps: dict[str, Any], name: str, size: int) -> tuple[np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class SignedPermutation:
+    """``x -> sign * x[..., index]``: one mirror map over a vector of ``len(index)`` entries.
+
+    :param index: (n,) the entry each output entry reads
+    :param sign: (n,) +1 or -1 per output entry
+    """
+
+    index: np.ndarray
+    sign: np.ndarray
+
+    def __post_init__(self):
+        index, sign = np.asarray(self.index, dtype=np.int64), np.asarray(self.sign, dtype=np.float64)
+        if index.ndim != 1 or index.shape != sign.shape or sorted(index.tolist()) != list(range(len(index))):
+            raise ValueError(f"must be a permutation of 0..n-1 with n signs, got {index.tolist()} and {sign.tolist()}")
+        if not np.all(np.abs(sign) == 1.0):
+            raise ValueError(f"signs must be +1 or -1, got {sign.tolist()}")
+        object.__setattr__(self, "index", index)
+        object.__setattr__(self, "sign", sign)
+
+    @classmethod
+    def signs(cls, signs) -> "SignedPermutation":
+        """Entries kept in place with these signs."""
+        return cls(np.arange(len(signs)), np.asarray(signs, dtype=np.float64))
+
+    @classmethod
+    def concatenate(cls, parts: list["SignedPermutation"]) -> "SignedPermutation":
+        """The map of the concatenated vector, each part acting on its own slice."""
+        indices, signs, start = [], [], 0
+        for part in parts:
+            indices.append(part.index + start)
+            signs.append(part.sign)
+            start += len(part.index)
+        return cls(np.concatenate(indices), np.concatenate(signs))
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """(..., n) -> (..., n)."""
+        return x[..., self.index] * self.sign
+
+
+def signed_permutation(maps: dict[str, Any], name: str, size: int) -> SignedPermutation:
     """``maps[name + '_index']``, ``maps[name + '_sign']`` checked to be a signed permutation of ``size`` entries."""
-    index, sign = np.asarray(maps[f"{name}_index"]), np.asarray(maps[f"{name}_sign"], dtype=np.float32)
-    if index.shape != (size,) or sign.shape != (size,) or sorted(index.tolist()) != list(range(size)):
+    try:
+        mirror = SignedPermutation(np.asarray(maps[f"{name}_index"]), np.asarray(maps[f"{name}_sign"]))
+    except ValueError as error:
+        raise ValueError(f"MirrorAugmentation: the env's {name} mirror {error}") from None
+    if len(mirror.index) != size:
         raise ValueError(
             f"MirrorAugmentation: the env's {name} mirror must be a permutation of {size} entries with {size} signs, got "
-            f"index {index.tolist()} and sign {sign.tolist()}"
+            f"index {mirror.index.tolist()} and sign {mirror.sign.tolist()}"
         )
-    if not np.all(np.abs(sign) == 1.0):
-        raise ValueError(f"MirrorAugmentation: the env's {name} mirror signs must be +1 or -1, got {sign.tolist()}")
-    return index, sign
+    return mirror
 
 
 class MirrorAugmentation(BaseCallback):
@@ -56,8 +98,8 @@ class MirrorAugmentation(BaseCallback):
 
     def __init__(self, verbose: int = 0):
         super().__init__(verbose)
-        self.observation_mirror: tuple[np.ndarray, np.ndarray] | None = None
-        self.action_mirror: tuple[np.ndarray, np.ndarray] | None = None
+        self.observation_mirror: SignedPermutation | None = None
+        self.action_mirror: SignedPermutation | None = None
         self._n_envs: int | None = None  # the buffer's own n_envs while it holds mirror images
 
     def _init_callback(self) -> None:
@@ -111,25 +153,23 @@ class MirrorAugmentation(BaseCallback):
     def mirror_observations(self, observations: np.ndarray) -> np.ndarray:
         """M_s of stored observations (..., n), through the raw space where VecNormalize normalised them."""
         assert self.observation_mirror is not None  # set in _init_callback
-        index, sign = self.observation_mirror
+        mirror = self.observation_mirror
         normalizer = self.model.get_vec_normalize_env()
         if normalizer is None or not normalizer.norm_obs:
-            return observations[..., index] * sign
+            return mirror(observations).astype(observations.dtype)
         rms = normalizer.obs_rms
         assert isinstance(rms, RunningMeanStd)  # a Box observation space: one set of statistics
         scale = np.sqrt(rms.var + normalizer.epsilon)
-        raw = observations * scale + rms.mean
-        mirrored = (raw[..., index] * sign - rms.mean) / scale
+        mirrored = (mirror(observations * scale + rms.mean) - rms.mean) / scale
         return np.clip(mirrored, -normalizer.clip_obs, normalizer.clip_obs).astype(observations.dtype)
 
     def mirror_actions(self, actions: np.ndarray) -> np.ndarray:
         """M_a of stored actions (..., d), or of GenPO's augmented actions (..., 2d) half by half."""
         assert self.action_mirror is not None  # set in _init_callback
-        index, sign = self.action_mirror
-        d = len(index)
-        if actions.shape[-1] == 2 * d:
-            return np.concatenate([actions[..., :d][..., index] * sign, actions[..., d:][..., index] * sign], axis=-1)
-        return actions[..., index] * sign
+        mirror = self.action_mirror
+        if actions.shape[-1] == 2 * len(mirror.index):
+            mirror = SignedPermutation.concatenate([mirror, mirror])
+        return mirror(actions).astype(actions.dtype)
 
     def _on_step(self) -> bool:
         return True
