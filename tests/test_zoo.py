@@ -350,6 +350,7 @@ def test_resume_refuses_a_run_of_another_algo_or_env(checkpointed_run, tmp_path,
         ("policy_kwargs:'dict(foo=1)'", "takes no ['foo']"),
         ("policy_kwargs:\"__import__('os').system('exit 3')\"", "Call expressions are not read"),
         ("n_steps", "key:value"),
+        ("callback:['sgpo_sb3.MirrorAugmentation']", "has no symmetry() method"),
     ],
 )
 def test_bad_params_are_refused_before_a_run_folder_exists(tmp_path, capsys, param, message):

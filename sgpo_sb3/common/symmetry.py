@@ -29,6 +29,7 @@ from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.running_mean_std import RunningMeanStd
+from stable_baselines3.common.vec_env import VecEnv
 
 MIRROR_KEYS = ("observation_index", "observation_sign", "action_index", "action_sign")
 # the buffer's per-sample arrays, (buffer_size, n_envs, ...): what the mirror image copies or maps
@@ -103,15 +104,21 @@ class MirrorAugmentation(BaseCallback):
         self._n_envs: int | None = None  # the buffer's own n_envs while it holds mirror images
 
     def _init_callback(self) -> None:
-        if not isinstance(self.model, OnPolicyAlgorithm):
-            raise ValueError(f"MirrorAugmentation needs an on-policy algorithm (PPO, GenPO), got {type(self.model).__name__}")
-        observation_space, action_space = self.model.observation_space, self.model.action_space
+        self.observation_mirror, self.action_mirror = self.mirror_maps(type(self.model), self.training_env)
+
+    @staticmethod
+    def mirror_maps(algorithm: type, env: VecEnv) -> tuple[SignedPermutation, SignedPermutation]:
+        """The observation and action mirrors of ``env`` for training ``algorithm`` on it, or a ValueError naming what
+        does not fit. Also what a trainer calls on a probe env before it writes anything (``check_setup``)."""
+        if not (isinstance(algorithm, type) and issubclass(algorithm, OnPolicyAlgorithm)):
+            raise ValueError(f"MirrorAugmentation needs an on-policy algorithm (PPO, GenPO), got {algorithm.__name__}")
+        observation_space, action_space = env.observation_space, env.action_space
         if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
             raise ValueError(f"MirrorAugmentation needs a flat Box observation space, got {observation_space}")
         if not isinstance(action_space, spaces.Box) or len(action_space.shape) != 1:
             raise ValueError(f"MirrorAugmentation needs a 1-D Box action space, got {action_space}")
         try:
-            maps = self.training_env.env_method("symmetry", indices=[0])[0]
+            maps = env.env_method("symmetry", indices=[0])[0]
         except AttributeError:
             raise ValueError(
                 "MirrorAugmentation: the env has no symmetry() method giving its mirror maps (sgpo_envs' legged tasks do)"
@@ -119,8 +126,14 @@ class MirrorAugmentation(BaseCallback):
         missing = [key for key in MIRROR_KEYS if key not in maps]
         if missing:
             raise ValueError(f"MirrorAugmentation: the env's symmetry() lacks {missing}")
-        self.observation_mirror = signed_permutation(maps, "observation", observation_space.shape[0])
-        self.action_mirror = signed_permutation(maps, "action", action_space.shape[0])
+        return (
+            signed_permutation(maps, "observation", observation_space.shape[0]),
+            signed_permutation(maps, "action", action_space.shape[0]),
+        )
+
+    def check_setup(self, algorithm: type, env: VecEnv) -> None:
+        """Raise the ValueError ``_init_callback`` would, before training starts (the sgpo command's pre-flight)."""
+        self.mirror_maps(algorithm, env)
 
     def _on_rollout_start(self) -> None:
         self._restore_buffer()

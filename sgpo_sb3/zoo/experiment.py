@@ -264,6 +264,25 @@ class SgpoExperimentManager(ExperimentManager):
         print(f"Best trial of this study as a zoo_configs/{self.algo}.yml entry:")
         print(yaml.safe_dump(entry, sort_keys=False, default_flow_style=False, width=200))
 
+    def create_log_folder(self) -> None:
+        self._check_callback_setup()
+        super().create_log_folder()
+
+    def _check_callback_setup(self) -> None:
+        """Callbacks that can check their set-up (``check_setup(algorithm, env)``, e.g. MirrorAugmentation's mirror
+        maps) check it on a one-env probe before the run folder is made: a bad set-up leaves nothing behind."""
+        checks = [check for callback in self.callbacks if callable(check := getattr(callback, "check_setup", None))]
+        if not checks:
+            return
+        from rl_zoo3.utils import ALGOS
+
+        probe = self.create_envs(1, no_log=True)
+        try:
+            for check in checks:
+                check(ALGOS[self.algo], probe)
+        finally:
+            probe.close()
+
     def create_callbacks(self) -> None:
         save_freq = self.save_freq
         self.save_freq = -1  # the zoo's checkpoint callback does not save VecNormalize statistics
