@@ -118,6 +118,16 @@ def test_sweep_builds_one_cell_per_value_each_on_its_own_seed_base(tmp_path):
     assert "latent_init_std=0.3" in steer[1].name
 
 
+def test_only_stage_two_cells_have_a_base(tmp_path):
+    """A PPO cell trains from scratch: it neither waits for its seed's GenPO cell nor counts that cell's steps or wall
+    time as its own (its learning curve starts at zero)."""
+    methods = {"genpo": {"n_timesteps": 1024}, "steergenpo": {"n_timesteps": 512}, "ppo": {"n_timesteps": 1536}}
+    study = load_study(write_study(tmp_path, seeds=[3], methods={**methods, "ppo_zoo": {"n_timesteps": 1536}}))
+    bases = {cell.method: cell.base for cell in study.cells}
+    assert bases["steergenpo"] is not None and bases["steergenpo"].method == "genpo"
+    assert bases["genpo"] is None and bases["ppo"] is None and bases["ppo_zoo"] is None
+
+
 def test_a_results_folder_of_another_study_is_refused_untouched(tmp_path):
     results = tmp_path / "results"
     claim_results_folder(load_study(write_study(tmp_path)), results)
@@ -261,6 +271,8 @@ def test_smoke_study_resumes_after_a_kill_and_reports(tmp_path):
             assert cell["total_env_steps"] == cell["env_steps"] + next(
                 c["env_steps"] for c in summary["cells"] if c["cell"] == cell["base"]
             )
+        else:
+            assert cell["base"] is None and cell["total_env_steps"] == cell["env_steps"]
     assert all(set(cell["eval_at"]) == {"2048"} for cell in summary["cells"] if cell["method"] == "ppo")
     markdown = (results / "summary.md").read_text()
     assert "| PPO (4.096k) |" in markdown and "steer − zero" in markdown
@@ -298,3 +310,25 @@ def test_probability_of_improvement_over_pairs_of_seeds():
     assert probability_of_improvement([3.0, 4.0], [1.0, 2.0]) == 1.0
     assert probability_of_improvement([1.0, 4.0], [2.0, 3.0]) == 0.5
     assert probability_of_improvement([2.0], [2.0]) == 0.5  # a tie counts one half
+
+
+def test_time_to_the_ppo_return_is_per_seed():
+    """Two GenPO seeds on different clocks: the slow one reaches the PPO's final return at 300 s, the fast one never.
+    A seed-mean curve would report the fast seed's end, where only the slow seed is still running."""
+    from sgpo_sb3.zoo.study_report import time_to_reference
+
+    def cell(method, seed, wall, returns):
+        config = {"n_timesteps": 100}
+        curve = {"env_steps": [10 * (i + 1) for i in range(len(wall))], "wall_s": wall, "return": returns}
+        return {"method": method, "task": "T", "seed": seed, "settings": {}, "config": config, "curve": curve}
+
+    cells = [
+        cell("ppo", 0, [10.0, 20.0], [50.0, 100.0]),
+        cell("ppo", 1, [10.0, 20.0], [50.0, 100.0]),
+        cell("genpo", 0, [100.0, 200.0, 300.0], [20.0, 60.0, 120.0]),
+        cell("genpo", 1, [10.0, 20.0], [30.0, 40.0]),
+    ]
+    found = time_to_reference(cells)["T"]
+    assert found["reference"] == "PPO (0.1k)" and found["target_return"] == 100.0
+    assert found["wall_s"]["GenPO (0.1k)"] == {"per_seed": [300.0, None], "reached": 1, "seeds": 2, "mean": 300.0}
+    assert found["wall_s"]["PPO (0.1k)"]["per_seed"] == [20.0, 20.0]

@@ -371,7 +371,8 @@ def _cells(
                 swept = tuple(sorted(plan["sweep"]))
                 for combo in _combinations([(key, plan["sweep"][key]) for key in swept]):
                     settings = tuple(sorted({**plan["settings"], **dict(combo)}.items()))
-                    cell = Cell(task, method, seed, plan["n_timesteps"], settings, tuple(plan["eval_at"]), base, swept)
+                    steered = base if method == "steergenpo" else None  # a PPO cell trains from scratch: no base
+                    cell = Cell(task, method, seed, plan["n_timesteps"], settings, tuple(plan["eval_at"]), steered, swept)
                     if method == "genpo":
                         base = cell
                     cells.append(cell)

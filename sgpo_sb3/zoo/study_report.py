@@ -211,8 +211,11 @@ def summarize(study: Study, cells: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def time_to_reference(cells: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    """Per task and method: the wall time (s, one thread) at which its seed-mean training curve first reaches the
-    project PPO's final training return (its curve's last point, mean over seeds), or None where it never does."""
+    """Per task and method: the wall time (s, one thread) at which each seed's training curve first reaches the
+    project PPO's final training return (its curves' last points, mean over seeds): ``per_seed`` (None where a seed
+    never does), ``reached`` of ``seeds``, and ``mean`` over the seeds that reach it (None if none does). Per seed,
+    not on the seed-mean curve: seeds' wall times differ, and a mean over the seeds still running at a time is one
+    seed's curve once the others have ended."""
     groups = _curve_groups(cells)
     found: dict[str, dict[str, Any]] = {}
     for task, labels in groups.items():
@@ -223,15 +226,21 @@ def time_to_reference(cells: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
         target = float(np.mean([curve["return"][-1] for curve in labels[ppo]]))
         found[task] = {"reference": ppo, "target_return": target, "wall_s": {}}
         for label, curves in labels.items():
-            grid, mean = _mean_curve(curves, "wall_s")
-            reached = np.flatnonzero(mean >= target)
-            found[task]["wall_s"][label] = None if not len(reached) else float(grid[reached[0]])
+            per_seed = [_first_reached(curve, target) for curve in curves]
+            reached = [value for value in per_seed if value is not None]
+            found[task]["wall_s"][label] = {
+                "per_seed": per_seed,
+                "reached": len(reached),
+                "seeds": len(per_seed),
+                "mean": float(np.mean(reached)) if reached else None,
+            }
     return found
 
 
-def _mean_curve(curves: list[dict[str, Any]], x_key: str) -> tuple[np.ndarray, np.ndarray]:
-    grid, mean, _, _ = _curve_band(curves, x_key)
-    return grid, mean
+def _first_reached(curve: dict[str, Any], target: float) -> float | None:
+    """The first wall time at which a training curve's return is at least ``target``, or None."""
+    reached = np.flatnonzero(np.asarray(curve["return"]) >= target)
+    return None if not len(reached) else float(curve["wall_s"][reached[0]])
 
 
 def _curve_band(curves: list[dict[str, Any]], x_key: str, points: int = 60) -> tuple[np.ndarray, ...]:
@@ -348,9 +357,10 @@ def markdown(summary: dict[str, Any]) -> str:
             "",
             "## Wall time to the project PPO's final training return",
             "",
-            "Seconds (one torch thread) until the seed-mean training curve first reaches the final training return of "
-            "the "
-            "project's PPO run (mean of its seeds' last curve points); – where it never does within its budget.",
+            "Seconds (one torch thread) until a seed's training curve first reaches the final training return of the "
+            "project's PPO run (mean of its seeds' last curve points), mean over the seeds that reach it, with how many "
+            "do; – where none does within its budget. SteerGenPO's clock includes its GenPO base's training. Cells ran "
+            "beside other one-core runs, so their clocks carry that machine's load.",
             "",
             "| method | " + " | ".join(tasks) + " |",
             "|---|" + "---|" * len(tasks),
@@ -359,8 +369,12 @@ def markdown(summary: dict[str, Any]) -> str:
         for label in labels:
             cells = []
             for task in tasks:
-                value = summary["time_to_ppo_return"].get(task, {}).get("wall_s", {}).get(label)
-                cells.append("–" if value is None else f"{value:.0f}")
+                entry = summary["time_to_ppo_return"].get(task, {}).get("wall_s", {}).get(label)
+                if entry is None:
+                    cells.append("–")
+                else:
+                    mean = "–" if entry["mean"] is None else f"{entry['mean']:.0f}"
+                    cells.append(f"{mean} ({entry['reached']}/{entry['seeds']} seeds)")
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
     lines += [
         "",
