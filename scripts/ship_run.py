@@ -1,8 +1,10 @@
-"""Copy a finished run folder into pretrained/ as a small, self-contained controller.
+"""Copy a run folder into pretrained/ as a small, self-contained controller.
 
     python scripts/ship_run.py RUN_DIR pretrained/<algo>/ [--env ENV]
 
-What is copied: the final model, its config / args / command, the VecNormalize statistics (npz and SB3's pkl),
+What is copied: the final model (an unfinished run's newest complete checkpoint, with the statistics saved beside it:
+a training longer than one machine's session continues from it with ``sgpo train ... -i MODEL.zip``), its config /
+args / command, the VecNormalize statistics (npz and SB3's pkl),
 the monitor files and any tracking results; not the checkpoints or TensorBoard logs. The model is saved again
 without its optimizer's moments (a fresh optimizer state: the policy and everything predict uses are as
 trained; training resumed from it restarts Adam's averages), which halves its size. A steer run's frozen base is
@@ -24,7 +26,8 @@ def ship(run: Path, destination_root: Path, env_id: str) -> Path:
     from rl_zoo3.utils import ALGOS
 
     from sgpo_sb3.zoo.configs import register_algorithms
-    from sgpo_sb3.zoo.runs import env_name, run_model
+    from sgpo_sb3.zoo.experiment import truncate_monitor
+    from sgpo_sb3.zoo.runs import CHECKPOINT_PATTERN, env_name, run_model, run_vecnormalize
 
     register_algorithms()
     algo, name = run.parent.name, env_name(env_id)
@@ -32,11 +35,22 @@ def ship(run: Path, destination_root: Path, env_id: str) -> Path:
     if target.exists():
         raise FileExistsError(f"{target} exists; nothing is overwritten")
     model_path = run_model(run, env_id)
+    statistics = run_vecnormalize(run, env_id, model_path)
     target.mkdir(parents=True)
     shutil.copytree(run / name, target / name)
     for pattern in KEPT:
         for file in run.glob(pattern):
             shutil.copy2(file, target / file.name)
+    if checkpoint := CHECKPOINT_PATTERN.search(model_path.name):
+        # an unfinished run ships its newest checkpoint: with the statistics saved beside it (a finished run keeps its
+        # own in <ENV>/), and its monitor files cut to the episodes that ended within the checkpoint's steps
+        if statistics is not None:
+            for suffix in (".npz", ".pkl"):
+                if statistics.with_suffix(suffix).is_file():
+                    shutil.copy2(statistics.with_suffix(suffix), target / name / f"vecnormalize{suffix}")
+        monitors = sorted(target.glob("*.monitor.csv"))
+        for monitor in monitors:
+            truncate_monitor(monitor, int(checkpoint.group(1)) // len(monitors))
     model = ALGOS[algo].load(model_path, device="cpu")
     policy = model.policy
     policy.optimizer = policy.optimizer_class(

@@ -539,3 +539,29 @@ def test_a_run_config_with_a_misused_tag_is_refused_unread(tmp_path):
 def test_track_on_a_task_without_velocity_commands_is_an_rc_2_error(checkpointed_run, capsys):
     command = ["track", "--env", "Pendulum-v1", "--run", str(checkpointed_run), "--command", "0", "0", "0", "--episodes", "1"]
     assert main(command) == 2 and "is not a velocity task" in capsys.readouterr().err
+
+
+def test_an_unfinished_run_ships_its_newest_checkpoint_with_that_checkpoint_s_statistics(checkpointed_run, tmp_path):
+    """scripts/ship_run.py on a run stopped after its 1024-step checkpoint: the shipped folder holds that checkpoint's
+    policy, the statistics saved with it, and the monitor episodes that ended within its steps."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ship_run", Path(__file__).parents[1] / "scripts" / "ship_run.py")
+    ship_run = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ship_run)
+    run = tmp_path / "logs" / "genpo" / checkpointed_run.name
+    shutil.copytree(checkpointed_run, run)
+    for unfinished in [run / "HalfCheetah-v5.zip", *run.glob("HalfCheetah-v5/vecnormalize.*"), *run.glob("rl_model*2048*")]:
+        unfinished.unlink()
+    target = ship_run.ship(run, tmp_path / "pretrained" / "genpo", "HalfCheetah-v5")
+
+    shipped = target / "HalfCheetah-v5"
+    assert (shipped / "vecnormalize.npz").read_bytes() == (run / "rl_model_vecnormalize_1024_steps.npz").read_bytes()
+    assert (shipped / "vecnormalize.pkl").read_bytes() == (run / "rl_model_vecnormalize_1024_steps.pkl").read_bytes()
+    model = GenPO.load(target / "HalfCheetah-v5.zip", device="cpu")
+    checkpoint = GenPO.load(run / "rl_model_1024_steps.zip", device="cpu")
+    assert model.num_timesteps == 1024
+    for name, tensor in checkpoint.policy.state_dict().items():
+        assert np.array_equal(model.policy.state_dict()[name].numpy(), tensor.numpy())
+    episodes = (target / "0.monitor.csv").read_text().splitlines()[2:]
+    assert len((run / "0.monitor.csv").read_text().splitlines()[2:]) == 2 and len(episodes) == 1  # 1000-step episodes
