@@ -141,6 +141,8 @@ def study_command(args: argparse.Namespace) -> int:
     """``sgpo study``: run the study's unfinished cells (exit 1 if any failed), or write its report."""
     from sgpo_sb3.zoo.scheduler import run_study
 
+    if args.report and args.cells:
+        raise ValueError("--cells selects cells to run; --report aggregates every finished cell")
     if args.report:
         from sgpo_sb3.zoo.study_report import write_report
 
@@ -161,7 +163,14 @@ def study_command(args: argparse.Namespace) -> int:
     return (
         1
         if run_study(
-            args.study_file, args.workers, args.runs_folder, args.results_folder, args.executor, args.max_retries, **options
+            args.study_file,
+            args.workers,
+            args.runs_folder,
+            args.results_folder,
+            args.executor,
+            args.max_retries,
+            only=args.cells,
+            **options,
         )
         else 0
     )
@@ -420,6 +429,14 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=3,
         help="times a cell whose worker died is started again, resuming its checkpoint (default 3)",
+    )
+    study.add_argument(
+        "--cells",
+        action="append",
+        default=[],
+        metavar="PATTERN",
+        help="run only the cells whose names match this shell-style pattern (repeatable; e.g. 'Humanoid-v5__*'), with "
+        "the GenPO base of each stage-2 cell selected",
     )
     study.add_argument(
         "--report", action="store_true", help="aggregate the finished cells into summary.json, summary.md and figures"

@@ -332,3 +332,24 @@ def test_time_to_the_ppo_return_is_per_seed():
     assert found["reference"] == "PPO (0.1k)" and found["target_return"] == 100.0
     assert found["wall_s"]["GenPO (0.1k)"] == {"per_seed": [300.0, None], "reached": 1, "seeds": 2, "mean": 300.0}
     assert found["wall_s"]["PPO (0.1k)"]["per_seed"] == [20.0, 20.0]
+
+
+def test_cells_selects_by_name_with_each_stage_two_cell_s_base():
+    from sgpo_sb3.zoo.scheduler import select_cells
+
+    study = load_study(SMOKE)
+    names = [cell.name for cell in select_cells(study, ["*__steergenpo__seed1"])]
+    assert names == ["Pendulum-v1__genpo__seed1", "Pendulum-v1__steergenpo__seed1"]  # its base comes with it
+    assert [c.name for c in select_cells(study, ["*__ppo__*"])] == ["Pendulum-v1__ppo__seed0", "Pendulum-v1__ppo__seed1"]
+    assert select_cells(study, []) == list(study.cells)
+    with pytest.raises(StudyError, match="'Humanoid-v5__\\*'\\] match no cell"):
+        select_cells(study, ["*__ppo__*", "Humanoid-v5__*"])
+
+
+def test_a_cells_pattern_that_matches_nothing_is_refused_before_anything_is_written(tmp_path, capsys):
+    folders = ["--results-folder", str(tmp_path / "results"), "--runs-folder", str(tmp_path / "runs")]
+    assert main(["study", str(SMOKE), "--cells", "Hopper*", *folders]) == 2
+    assert "match no cell" in capsys.readouterr().err
+    assert not (tmp_path / "results").exists() and not (tmp_path / "runs").exists()
+    assert main(["study", str(SMOKE), "--report", "--cells", "*", *folders]) == 2
+    assert "--cells selects cells to run" in capsys.readouterr().err

@@ -3,11 +3,13 @@ it, printing progress and the remaining time. The executors: worker processes on
 thread each) or Ray tasks on a cluster (``ray``, :mod:`sgpo_sb3.zoo.ray_executor`). The study file, its cells and their
 configurations are ``sgpo_sb3.zoo.study``'s; one cell's work is ``sgpo_sb3.zoo.study_cell``'s."""
 
+import fnmatch
 import os
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -72,6 +74,19 @@ class Executor(Protocol):
     def shutdown(self) -> None: ...
 
 
+def select_cells(study: Study, only: Sequence[str]) -> list[Cell]:
+    """The study's cells whose names match any of the shell-style patterns ``only`` (every cell if none), with the
+    base of each selected stage-2 cell, in the study's order; a pattern that matches no cell is a StudyError."""
+    if not only:
+        return list(study.cells)
+    unmatched = [pattern for pattern in only if not any(fnmatch.fnmatchcase(cell.name, pattern) for cell in study.cells)]
+    if unmatched:
+        raise StudyError(f"--cells {unmatched} match no cell of study {study.name} (names such as {study.cells[0].name})")
+    chosen = {cell for cell in study.cells if any(fnmatch.fnmatchcase(cell.name, pattern) for pattern in only)}
+    chosen |= {cell.base for cell in chosen if cell.base is not None}
+    return [cell for cell in study.cells if cell in chosen]
+
+
 def run_study(
     study_path: Path,
     workers: int | None = None,
@@ -79,15 +94,20 @@ def run_study(
     results_folder: Path | None = None,
     executor: str = "local",
     max_retries: int = DEFAULT_MAX_RETRIES,
+    only: Sequence[str] = (),
     **executor_options,
 ) -> int:
-    """Run every unfinished cell of a study; returns the number of cells that failed.
+    """Run every unfinished cell of a study (or those that ``only`` selects); returns the number of cells that failed.
+
+    :param only: shell-style patterns of cell names (``Humanoid-v5__*``, ``*__genpo__*``): run the unfinished cells
+        that match any, with the GenPO base of each selected stage-2 cell
 
     :param executor: ``local`` (``workers`` processes on this machine) or ``ray`` (Ray tasks; ``executor_options`` are
         :class:`sgpo_sb3.zoo.ray_executor.RayExecutor`'s: ``address``, ``cpus_per_cell``, ``gpus_per_cell``, ``shared``)
     :param max_retries: times a cell is started again after its worker died mid-cell (it resumes from its checkpoint)
     """
     study = load_study(study_path)
+    selected = select_cells(study, only)
     results_folder = Path(results_folder or Path("docs") / "results" / study.name)
     runs_folder = Path(runs_folder or Path("runs") / study.name)
     if max_retries < 0:
@@ -109,7 +129,7 @@ def run_study(
         raise StudyError(f"--executor must be 'local' or 'ray', got {executor!r}")
     claim_results_folder(study, results_folder)
     done = {cell for cell in study.cells if cell_result_path(results_folder, cell).is_file()}
-    pending = [cell for cell in study.cells if cell not in done]
+    pending = [cell for cell in selected if cell not in done]
     if executor == "local":
         pool: Executor = LocalExecutor(study, runs_folder, results_folder, workers or 1, max_retries)
     else:
