@@ -162,13 +162,13 @@ sgpo_envs/Velocity-Flat-H1-v0: &h1_ppo  # paper table "Isaaclab-Unitree-H1-v0"
   vf_coef: 1.0
   max_grad_norm: 1.0
   policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, log_std_init=-1.0)"
-
-sgpo_envs/Velocity-Flat-G1-Legs-v0:  # this project's G1 with the policy on the 12 leg joints (waist and arms held)
-  <<: *h1_ppo  # H1's CPU adaptations (fixed rate, smaller initial std, no entropy bonus), with which H1 learnt to walk
   # each rollout sample joined by its left-right mirror image: H1 trained without them turned right at a fraction of
-  # its left-turn rate (docs/experiments.md, "Symmetry on H1")
+  # its left-turn rate (docs/experiments.md, "Symmetry on H1"; pretrained/ppo/sgpo_envs-Velocity-Flat-H1-v0_2)
   callback:
     - sgpo_sb3.MirrorAugmentation
+
+sgpo_envs/Velocity-Flat-G1-Legs-v0:  # this project's G1 with the policy on the 12 leg joints (waist and arms held)
+  <<: *h1_ppo  # H1's CPU adaptations (fixed rate, smaller initial std, no entropy bonus) and mirror images
 
 sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
   n_envs: 8
@@ -212,6 +212,7 @@ sgpo_envs/Velocity-Flat-Spot-v0:  # paper table "Isaaclab-Anymal-D-v0" (Spot sta
 
 sgpo_envs/Velocity-Rough-H1-v0:  # the paper's H1 task is Isaac Lab's rough one: the flat H1 settings above
   <<: *h1_ppo
+  callback: []  # no mirror images: the height scan observation has no mirror map (MirrorAugmentation refuses it)
 
 sgpo_envs/Velocity-Rough-Go1-v0:  # paper table "Isaaclab-Unitree-Go2-v0" (Go1 stands in for Go2)
   n_envs: 8
