@@ -353,3 +353,38 @@ def test_a_cells_pattern_that_matches_nothing_is_refused_before_anything_is_writ
     assert not (tmp_path / "results").exists() and not (tmp_path / "runs").exists()
     assert main(["study", str(SMOKE), "--report", "--cells", "*", *folders]) == 2
     assert "--cells selects cells to run" in capsys.readouterr().err
+
+
+def _cell(method, seed, n_timesteps, eval_, eval_at=None, base_n_timesteps=None):
+    return {
+        "task": "T",
+        "method": method,
+        "seed": seed,
+        "settings": {},
+        "config": {"n_timesteps": n_timesteps},
+        "eval": {rule: {"mean": value} for rule, value in eval_.items()},
+        "eval_at": {steps: {"deterministic": {"mean": v}} for steps, v in (eval_at or {}).items()},
+        "base_n_timesteps": base_n_timesteps,
+    }
+
+
+def test_claims_are_judged_by_one_rule_at_equal_budgets():
+    """zero > random holds on every seed; steer - zero straddles 0 (not shown); GenPO-zero is compared with PPO's
+    1k-step evaluation (its eval_at), SteerGenPO with PPO's final 1.5k; the rl-zoo3 PPO has two seeds: too few."""
+    from sgpo_sb3.zoo.study_report import claims
+
+    cells = []
+    for seed, (random, zero, steer) in enumerate([(1.0, 5.0, 9.0), (2.0, 6.0, 3.0), (1.5, 7.0, 8.0)]):
+        cells.append(_cell("genpo", seed, 1000, {"random": random, "zero": zero}))
+        cells.append(_cell("steergenpo", seed, 500, {"random": random, "zero": zero, "steer": steer}, base_n_timesteps=1000))
+        cells.append(_cell("ppo", seed, 1500, {"deterministic": 20.0 + seed}, {"1000": 10.0 + seed}))
+    cells += [_cell("ppo_zoo", seed, 1500, {"deterministic": 0.0}, {"1000": 0.0}) for seed in (0, 1)]
+    by_claim = {entry["claim"]: entry for entry in claims(cells)}
+    assert by_claim["GenPO: zero > random"]["verdict"] == "holds" and by_claim["GenPO: zero > random"]["wins"] == 3
+    steer = by_claim["SteerGenPO (1k+0.5k): steer > zero"]
+    assert steer["wins"] == 2 and steer["difference"] == pytest.approx(2 / 3) and steer["verdict"] == "not shown"
+    genpo_vs_ppo = by_claim["GenPO-zero > PPO (1k)"]
+    assert genpo_vs_ppo["difference"] == pytest.approx(6.0 - 11.0) and genpo_vs_ppo["verdict"] == "reversed"
+    assert by_claim["SteerGenPO (1k+0.5k) > PPO (1.5k)"]["difference"] == pytest.approx(20 / 3 - 21.0)
+    assert by_claim["GenPO-zero > PPO rl-zoo3 (1k)"]["verdict"] == "too few seeds"
+    assert len(by_claim) == 6

@@ -115,6 +115,109 @@ def probability_of_improvement(x: list[float], y: list[float]) -> float:
     return float(np.mean((a > b) + 0.5 * (a == b)))
 
 
+def difference_interval(x: list[float], y: list[float]) -> tuple[float, float] | None:
+    """95% percentile-bootstrap interval of mean(x) - mean(y) for independent runs (each side resampled on its own,
+    seeded), or None where either side has fewer than 3 seeds."""
+    if min(len(x), len(y)) < INTERVAL_MIN_SEEDS:
+        return None
+    bootstrap = require("scipy.stats", "report", "sgpo study --report").bootstrap
+
+    a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    if np.all(a == a[0]) and np.all(b == b[0]):
+        return float(a[0] - b[0]), float(a[0] - b[0])
+
+    def difference(u: np.ndarray, v: np.ndarray, axis: int = -1) -> np.ndarray:
+        return np.mean(u, axis=axis) - np.mean(v, axis=axis)
+
+    result = bootstrap(
+        (a, b),
+        difference,
+        n_resamples=BOOTSTRAP_REPS,
+        confidence_level=0.95,
+        method="percentile",
+        rng=np.random.default_rng(BOOTSTRAP_SEED),
+    )
+    return float(result.confidence_interval.low), float(result.confidence_interval.high)
+
+
+def verdict(interval: tuple[float, float] | None) -> str:
+    """The rule every claim is judged by: ``holds`` where the 95% interval of (claimed better - worse) lies above 0,
+    ``reversed`` where it lies below, ``not shown`` where it holds 0, ``too few seeds`` below 3 seeds a side."""
+    if interval is None:
+        return "too few seeds"
+    low, high = interval
+    return "holds" if low > 0 else "reversed" if high < 0 else "not shown"
+
+
+def _scores_at(cells: list[dict[str, Any]], steps: int) -> dict[int, float]:
+    """seed -> a PPO method's deterministic score at ``steps`` env steps (its final evaluation or an ``eval_at`` one)."""
+    found = {}
+    for cell in cells:
+        if int(cell["config"]["n_timesteps"]) == steps:
+            found[cell["seed"]] = cell["eval"]["deterministic"]["mean"]
+        elif str(steps) in cell["eval_at"]:
+            found[cell["seed"]] = cell["eval_at"][str(steps)]["deterministic"]["mean"]
+    return found
+
+
+def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The paper's orderings, judged per task by :func:`verdict` on this study's cells.
+
+    Paired on one frozen GenPO and the same episodes: zero > random (Table 9), steer > zero (Table 9; per stage-2
+    variant). Independent runs, at equal env steps: GenPO-zero > each PPO at GenPO's budget, SteerGenPO > each PPO at
+    GenPO's plus stage 2's (Table 1); a PPO without a score at that budget is left out.
+    """
+    found: list[dict[str, Any]] = []
+
+    def add(task: str, claim: str, better: dict[int, float], worse: dict[int, float], paired: bool) -> None:
+        if paired:
+            seeds = sorted(set(better) & set(worse))
+            gains = [better[seed] - worse[seed] for seed in seeds]
+            interval = mean_interval(gains)
+            entry: dict[str, Any] = {"seeds": len(seeds), "wins": int(sum(g > 0 for g in gains))}
+            entry["difference"] = float(np.mean(gains))
+        else:
+            a, b = list(better.values()), list(worse.values())
+            interval = difference_interval(a, b)
+            entry = {"seeds": [len(a), len(b)], "difference": float(np.mean(a) - np.mean(b))}
+            entry["probability_of_improvement"] = probability_of_improvement(a, b)
+        found.append(
+            {"task": task, "claim": claim, "paired": paired, **entry}
+            | {"ci95": None if interval is None else list(interval), "verdict": verdict(interval)}
+        )
+
+    by_task: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    for cell in cells:
+        by_task[cell["task"]][cell["method"]].append(cell)
+    for task, methods in by_task.items():
+        genpo = methods.get("genpo", [])
+        zero = {c["seed"]: c["eval"]["zero"]["mean"] for c in genpo}
+        if genpo:
+            add(task, "GenPO: zero > random", zero, {c["seed"]: c["eval"]["random"]["mean"] for c in genpo}, True)
+        variants: dict[str, list[dict[str, Any]]] = defaultdict(list)
+        for cell in methods.get("steergenpo", []):
+            variants[method_label(cell, "steer")].append(cell)
+        for label, members in variants.items():
+            steer = {c["seed"]: c["eval"]["steer"]["mean"] for c in members}
+            add(task, f"{label}: steer > zero", steer, {c["seed"]: c["eval"]["zero"]["mean"] for c in members}, True)
+        for ppo_method in ("ppo", "ppo_zoo"):
+            ppo = methods.get(ppo_method, [])
+            if not ppo:
+                continue
+            if genpo:
+                steps = int(genpo[0]["config"]["n_timesteps"])
+                at = _scores_at(ppo, steps)
+                if at:
+                    add(task, f"GenPO-zero > {method_label(ppo[0], 'deterministic', steps)}", zero, at, False)
+            for label, members in variants.items():
+                steps = int(members[0]["config"]["n_timesteps"]) + int(members[0]["base_n_timesteps"])  # planned budgets
+                at = _scores_at(ppo, steps)
+                if at:
+                    steer = {c["seed"]: c["eval"]["steer"]["mean"] for c in members}
+                    add(task, f"{label} > {method_label(ppo[0], 'deterministic', steps)}", steer, at, False)
+    return found
+
+
 def _aggregate(values: list[float]) -> dict[str, Any]:
     figures: dict[str, Any] = {"mean": float(np.mean(values)), "std": float(np.std(values)), "seeds": len(values)}
     interval = mean_interval(values)
@@ -205,6 +308,7 @@ def summarize(study: Study, cells: list[dict[str, Any]]) -> dict[str, Any]:
         "final_return": final,
         "latent_rules": latent_rule_pairs(cells),
         "probability_of_improvement": improvement,
+        "claims": claims(cells),
         "time_to_ppo_return": time_to_reference(cells),
         "wall_s_mean": {method: {task: float(np.mean(v)) for task, v in tasks.items()} for method, tasks in wall.items()},
     }
@@ -280,6 +384,37 @@ def _figure_text(figures: dict[str, Any]) -> str:
     return text
 
 
+def _claim_lines(entries: list[dict[str, Any]]) -> list[str]:
+    """summary.md's section of judged claims (:func:`claims`)."""
+    if not entries:
+        return []
+    lines = [
+        "",
+        "## The paper's orderings, judged",
+        "",
+        "Difference = claimed better − worse: paired per seed on one frozen GenPO and the same episodes (mean of the "
+        "per-seed differences, wins = seeds where it is > 0), or between independent runs at equal env steps (difference "
+        "of the means, P = probability of improvement over pairs of seeds). Verdict by one rule: holds where the 95% "
+        "bootstrap interval lies above 0, reversed where it lies below, not shown where it holds 0, too few seeds below "
+        "3 a side.",
+        "",
+        "| task | claim | difference [95% interval] | seeds | wins / P | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    for entry in entries:
+        d = _decimals(entry["difference"])
+        interval = "" if entry["ci95"] is None else " [{:+.{d}f}, {:+.{d}f}]".format(*entry["ci95"], d=d)
+        if entry["paired"]:
+            seeds, record = str(entry["seeds"]), f"{entry['wins']}/{entry['seeds']}"
+        else:
+            seeds, record = " vs ".join(map(str, entry["seeds"])), f"P = {entry['probability_of_improvement']:.2f}"
+        lines.append(
+            f"| {entry['task']} | {entry['claim']} | {entry['difference']:+.{d}f}{interval} | {seeds} | {record} | "
+            f"{entry['verdict']} |"
+        )
+    return lines
+
+
 def markdown(summary: dict[str, Any]) -> str:
     spec = summary["spec"]
     tasks = spec["tasks"]
@@ -352,6 +487,7 @@ def markdown(summary: dict[str, Any]) -> str:
                     + " |"
                 )
             lines.append("")
+    lines += _claim_lines(summary["claims"])
     if summary["time_to_ppo_return"]:
         lines += [
             "",
