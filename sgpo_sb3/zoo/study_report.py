@@ -5,7 +5,8 @@ over seeds (population std) with a seeded 95% bootstrap interval of the mean (``
 seeds), and the interquartile mean only where the 25% trimming removes seeds (4 seeds and more: at 3 the IQM is the
 mean). The latent-rule comparison pairs rules on the same frozen base and episodes (steer - zero per seed, its
 bootstrap interval, the share of seeds won); methods are compared by the probability of improvement
-P(X > Y) over pairs of seeds (ties count one half).
+P(X > Y) over pairs of seeds (ties count one half). The paper's orderings are judged by one rule (:func:`verdict`)
+on the interval of their difference (:func:`claims`).
 """
 
 import json
