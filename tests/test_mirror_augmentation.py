@@ -136,3 +136,26 @@ def test_stage_two_mirrors_the_latent_half_by_half(tmp_path):
     model.learn(32, callback=CallbackList([MirrorAugmentation(), snapshot]))
     actions = snapshot.snapshots[0]["actions"]
     np.testing.assert_array_equal(actions[:, 2:], actions[:, :2][..., maps["action_index"]] * maps["action_sign"])
+
+
+@pytest.mark.parametrize("larger_minibatches, sizes", [(False, [32, 32]), (True, [64])])
+def test_the_mirror_images_make_more_minibatches_or_larger_ones(larger_minibatches, sizes):
+    """One epoch over 2 envs x 16 steps and their mirror images, batch_size 32: two minibatches of 32 (the default) or,
+    as rsl_rl, one of 64; batch_size is the model's own again after the update."""
+    model = PPO("MlpPolicy", make_vec_env(H1, n_envs=2, seed=0), n_steps=16, batch_size=32, n_epochs=1, seed=0)
+    seen, evaluate = [], model.policy.evaluate_actions
+
+    def counting(obs, actions):
+        seen.append(len(obs))
+        return evaluate(obs, actions)
+
+    model.policy.evaluate_actions = counting
+    model.learn(32, callback=MirrorAugmentation(larger_minibatches=larger_minibatches))
+    assert seen == sizes and model.batch_size == 32
+
+
+def test_larger_minibatches_need_ppo_s_minibatches():
+    from stable_baselines3 import A2C
+
+    with pytest.raises(ValueError, match="needs PPO's minibatches"):
+        A2C("MlpPolicy", make_vec_env(H1, n_envs=1, seed=0), n_steps=8).learn(8, callback=MirrorAugmentation(True))

@@ -7,7 +7,8 @@ the rollout buffer, with the sample's advantage, return, value and old log-likel
 
     (s, a, A, R, V, log pi_old(a | s))  ->  also  (M_s s, M_a a, A, R, V, log pi_old(a | s))
 
-so each update sees every state with its mirror image, and a policy that turns left learns to turn right alike. The
+so each update sees every state with its mirror image, and a policy that turns left learns to turn right alike (in
+twice the minibatches by default; ``larger_minibatches=True`` keeps rsl_rl's number of minibatches). The
 old log-likelihood of a mirrored sample is its original's, exact for a symmetric policy (rsl_rl's choice). It is meant
 for training from the start, where the policy begins symmetric and the mirror images keep it so: a controller trained
 without them gives its mirror images ratios near 0, which PPO's clipped objective does not learn from; and with their
@@ -25,6 +26,7 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+from stable_baselines3 import PPO
 from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
@@ -93,23 +95,30 @@ def signed_permutation(maps: dict[str, Any], name: str, size: int) -> SignedPerm
 class MirrorAugmentation(BaseCallback):
     """Adds the mirror image of every rollout sample to the rollout buffer before each update (module docstring).
 
-    The update then runs over twice the samples (twice the minibatches of ``batch_size``). Works with SB3's PPO on a
-    Box observation space and with :class:`~sgpo_sb3.GenPO`; the env must define ``symmetry()``.
+    The update then runs over twice the samples. Works with SB3's PPO on a Box observation space and with
+    :class:`~sgpo_sb3.GenPO`; the env must define ``symmetry()``.
+
+    :param larger_minibatches: False (the default): the mirror images make twice the minibatches of ``batch_size``,
+        so each epoch takes twice the optimizer steps. True: rsl_rl's way, the same number of minibatches each twice as
+        large (``batch_size`` doubled for the update; rsl_rl appends each minibatch's mirror images to it, here the
+        doubled minibatches draw originals and mirror images shuffled together)
     """
 
-    def __init__(self, verbose: int = 0):
+    def __init__(self, larger_minibatches: bool = False, verbose: int = 0):
         super().__init__(verbose)
+        self.larger_minibatches = bool(larger_minibatches)
         self.observation_mirror: SignedPermutation | None = None
         self.action_mirror: SignedPermutation | None = None
         self._n_envs: int | None = None  # the buffer's own n_envs while it holds mirror images
+        self._batch_size: int | None = None  # the model's own batch_size while the update runs on doubled minibatches
 
     def _init_callback(self) -> None:
-        self.observation_mirror, self.action_mirror = self.mirror_maps(type(self.model), self.training_env)
+        self.observation_mirror, self.action_mirror = self._checked_maps(type(self.model), self.training_env)
 
     @staticmethod
     def mirror_maps(algorithm: type, env: VecEnv) -> tuple[SignedPermutation, SignedPermutation]:
         """The observation and action mirrors of ``env`` for training ``algorithm`` on it, or a ValueError naming what
-        does not fit. Also what a trainer calls on a probe env before it writes anything (``check_setup``)."""
+        does not fit."""
         if not (isinstance(algorithm, type) and issubclass(algorithm, OnPolicyAlgorithm)):
             raise ValueError(f"MirrorAugmentation needs an on-policy algorithm (PPO, GenPO), got {algorithm.__name__}")
         observation_space, action_space = env.observation_space, env.action_space
@@ -133,7 +142,13 @@ class MirrorAugmentation(BaseCallback):
 
     def check_setup(self, algorithm: type, env: VecEnv) -> None:
         """Raise the ValueError ``_init_callback`` would, before training starts (the sgpo command's pre-flight)."""
-        self.mirror_maps(algorithm, env)
+        self._checked_maps(algorithm, env)
+
+    def _checked_maps(self, algorithm: type, env: VecEnv) -> tuple[SignedPermutation, SignedPermutation]:
+        maps = self.mirror_maps(algorithm, env)
+        if self.larger_minibatches and not issubclass(algorithm, PPO):
+            raise ValueError(f"MirrorAugmentation(larger_minibatches=True) needs PPO's minibatches, got {algorithm.__name__}")
+        return maps
 
     def _on_rollout_start(self) -> None:
         self._restore_buffer()
@@ -143,10 +158,16 @@ class MirrorAugmentation(BaseCallback):
 
     def _restore_buffer(self) -> None:
         """After an update on mirror images: the buffer back to the env's number of envs, emptied."""
+        if self._batch_size is not None:
+            self._ppo().batch_size, self._batch_size = self._batch_size, None
         if self._n_envs is not None:
             buffer = self._buffer()
             buffer.n_envs, self._n_envs = self._n_envs, None
             buffer.reset()
+
+    def _ppo(self) -> PPO:
+        assert isinstance(self.model, PPO)  # checked in _init_callback where larger_minibatches is set
+        return self.model
 
     def _buffer(self) -> RolloutBuffer:
         assert isinstance(self.model, OnPolicyAlgorithm)  # checked in _init_callback
@@ -162,6 +183,9 @@ class MirrorAugmentation(BaseCallback):
             values = getattr(buffer, name)
             setattr(buffer, name, np.concatenate([values, values], axis=1))
         self._n_envs, buffer.n_envs = buffer.n_envs, 2 * buffer.n_envs
+        if self.larger_minibatches:
+            ppo = self._ppo()
+            self._batch_size, ppo.batch_size = ppo.batch_size, 2 * ppo.batch_size
 
     def mirror_observations(self, observations: np.ndarray) -> np.ndarray:
         """M_s of stored observations (..., n), through the raw space where VecNormalize normalised them."""
