@@ -23,7 +23,7 @@ from sgpo_sb3 import GenPO, SteerGenPO
 from sgpo_sb3.cli import main
 from sgpo_sb3.zoo.configs import ALGORITHMS, config_path, load_config
 from sgpo_sb3.zoo.experiment import check_hyperparameter_keys
-from sgpo_sb3.zoo.runs import checkpoints, latest_complete_checkpoint
+from sgpo_sb3.zoo.runs import checkpoint_wall_s, checkpoints, latest_complete_checkpoint
 
 PAPER_ENVS = {"Ant-v5", "Humanoid-v5", "HalfCheetah-v5", "Hopper-v5", "Pendulum-v1"}
 SGPO = [sys.executable, "-m", "sgpo_sb3.cli"]
@@ -117,6 +117,7 @@ def test_resume_continues_killed_run(tmp_path):
     process.wait()
     assert (run / "rl_model_3072_steps.zip").is_file() and not (run / "Pendulum-v1.zip").is_file()
     monitor_before = monitor_rows(run / "0.monitor.csv")
+    wall_before = checkpoint_wall_s(run, 3072)
     tensorboard_before = set((tmp_path / "tensorboard").rglob("events*"))
     moved = tmp_path / "elsewhere" / "my_run"  # out of <log>/genpo/: resumed from what its args.yml says
     shutil.copytree(run, moved)
@@ -132,6 +133,8 @@ def test_resume_continues_killed_run(tmp_path):
         assert sum(int(row.split(",")[1]) for row in monitor_after) <= 6144 // 4  # env 0's steps: no episode counted twice
         times = [float(row.split(",")[2]) for row in monitor_after]
         assert times == sorted(times)  # the clock continues across the resume
+        walls = [checkpoint_wall_s(folder, steps) for steps in (1536, 3072, 4608, 6144)]
+        assert 0 < walls[0] < wall_before <= walls[1] < walls[2] < walls[3]  # so does the manifests' wall time
     assert not (tmp_path / "genpo" / "Pendulum-v1_2").exists()  # resumed in place
     assert tensorboard_before <= set((tmp_path / "tensorboard").rglob("events*"))
     final = (run / "Pendulum-v1.zip").read_bytes()
@@ -565,3 +568,8 @@ def test_an_unfinished_run_ships_its_newest_checkpoint_with_that_checkpoint_s_st
         assert np.array_equal(model.policy.state_dict()[name].numpy(), tensor.numpy())
     episodes = (target / "0.monitor.csv").read_text().splitlines()[2:]
     assert len((run / "0.monitor.csv").read_text().splitlines()[2:]) == 2 and len(episodes) == 1  # 1000-step episodes
+
+
+def test_each_checkpoint_records_the_training_wall_time_up_to_it(checkpointed_run):
+    walls = [checkpoint_wall_s(checkpointed_run, steps) for steps in (1024, 2048)]
+    assert 0 < walls[0] < walls[1]

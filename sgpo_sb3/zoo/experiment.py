@@ -19,7 +19,13 @@ from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.common.normalization import NormalizerStatistics, statistics_npz
 from sgpo_sb3.zoo.configs import LITERAL_KEYS, check_hyperparameter_value
 from sgpo_sb3.zoo.literals import LiteralError, parse_literal
-from sgpo_sb3.zoo.runs import checkpoint_manifest, checkpoint_vecnormalize, latest_complete_checkpoint, write_manifest
+from sgpo_sb3.zoo.runs import (
+    checkpoint_manifest,
+    checkpoint_vecnormalize,
+    checkpoint_wall_s,
+    latest_complete_checkpoint,
+    write_manifest,
+)
 
 # Keys that rl-zoo3 consumes itself instead of passing them to the algorithm.
 ZOO_KEYS = {
@@ -147,7 +153,13 @@ class AtomicCheckpointCallback(CheckpointCallback):
     then a manifest of their sizes and SHA-256 written last: a kill at any moment leaves either a complete
     checkpoint or files that ``latest_complete_checkpoint`` skips. Checkpoints fall on multiples of the save
     frequency in env steps counted from the run's start (SB3 counts calls of this callback), so a resumed run writes
-    them at the step counts an undisturbed run would."""
+    them at the step counts an undisturbed run would. Each manifest records the training wall time up to its
+    checkpoint: ``wall_offset`` (the resumed checkpoint's) plus this process's."""
+
+    wall_offset = 0.0
+
+    def _on_training_start(self) -> None:
+        self._started = time.monotonic()
 
     def _on_step(self) -> bool:
         if self.num_timesteps % (self.save_freq * self.training_env.num_envs) != 0:
@@ -161,7 +173,8 @@ class AtomicCheckpointCallback(CheckpointCallback):
             statistics_path = Path(self._checkpoint_path("vecnormalize_", extension="pkl"))
             written.append(atomic_write(statistics_path, pickle.dumps(normalizer)))  # SB3's format, for rl-zoo3's tools
             written.append(NormalizerStatistics.of(normalizer).save(statistics_npz(statistics_path)))  # what sgpo reads
-        write_manifest(checkpoint_manifest(Path(self.save_path), self.num_timesteps), written)
+        wall_s = self.wall_offset + time.monotonic() - self._started
+        write_manifest(checkpoint_manifest(Path(self.save_path), self.num_timesteps), written, wall_s)
         if self.verbose >= 2:
             print(f"Saved checkpoint {model_path}")
         return True
@@ -289,15 +302,16 @@ class SgpoExperimentManager(ExperimentManager):
         super().create_callbacks()
         self.save_freq = save_freq
         if save_freq > 0:
-            self.callbacks.append(
-                AtomicCheckpointCallback(
-                    save_freq=max(save_freq // self.n_envs, 1),
-                    save_path=self.save_path,
-                    name_prefix="rl_model",
-                    save_vecnormalize=True,
-                    verbose=1,
-                )
+            checkpoints = AtomicCheckpointCallback(
+                save_freq=max(save_freq // self.n_envs, 1),
+                save_path=self.save_path,
+                name_prefix="rl_model",
+                save_vecnormalize=True,
+                verbose=1,
             )
+            if self._resume_from is not None:  # the clock continues from the resumed checkpoint's
+                checkpoints.wall_offset = checkpoint_wall_s(Path(self.save_path), self._resume_from[1]) or 0.0
+            self.callbacks.append(checkpoints)
 
     def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
         if self._resume_from is None:

@@ -69,10 +69,23 @@ def file_digest(path: Path) -> dict[str, Any]:
     return {"size": path.stat().st_size, "sha256": digest.hexdigest()}
 
 
-def write_manifest(manifest: Path, files: list[Path]) -> None:
-    """Size and SHA-256 of each file, written to a temporary name and renamed (the checkpoint's last write)."""
-    record = {"files": {file.name: file_digest(file) for file in files}}
+def write_manifest(manifest: Path, files: list[Path], wall_s: float | None = None) -> None:
+    """Size and SHA-256 of each file, written to a temporary name and renamed (the checkpoint's last write), and the
+    run's training wall time up to the checkpoint (seconds, before any resume included) where given."""
+    record: dict[str, Any] = {"files": {file.name: file_digest(file) for file in files}}
+    if wall_s is not None:
+        record["wall_s"] = round(wall_s, 2)
     atomic_write(manifest, json.dumps(record, indent=1) + "\n")
+
+
+def checkpoint_wall_s(run_dir: Path, steps: int) -> float | None:
+    """The training wall time its manifest records for the checkpoint of ``steps`` steps, or None (no manifest, or
+    one written before manifests recorded it)."""
+    try:
+        value = json.loads(checkpoint_manifest(run_dir, steps).read_text()).get("wall_s")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return float(value) if isinstance(value, (int, float)) else None
 
 
 def _manifest_matches(manifest: Path) -> bool:

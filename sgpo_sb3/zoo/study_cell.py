@@ -22,7 +22,14 @@ import torch as th
 
 from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.zoo.evaluation import controller_from_model, run_episodes
-from sgpo_sb3.zoo.runs import checkpoints, env_name, latest_complete_checkpoint, latest_run, run_vecnormalize
+from sgpo_sb3.zoo.runs import (
+    checkpoint_wall_s,
+    checkpoints,
+    env_name,
+    latest_complete_checkpoint,
+    latest_run,
+    run_vecnormalize,
+)
 from sgpo_sb3.zoo.study import (
     RULES,
     Cell,
@@ -71,6 +78,8 @@ def train(cell: Cell, runs_folder: Path) -> Path:
     checkpoint = None if run is None else latest_complete_checkpoint(run)
     resume = run if checkpoint is not None else None
     resumed_from = None if checkpoint is None else checkpoint[1]  # before training writes more
+    # a resumed cell's wall time includes the training before the resume, as the checkpoint's manifest recorded it
+    before = 0.0 if run is None or resumed_from is None else checkpoint_wall_s(run, resumed_from) or 0.0
     started = time.monotonic()
     if cell.method == "steergenpo":
         assert cell.base is not None  # a steergenpo cell always has its genpo base
@@ -81,7 +90,7 @@ def train(cell: Cell, runs_folder: Path) -> Path:
         run = steer(cell.task, base_run, _train_flags(cell, log_folder), resume=resume, wrapper_settings=wrapper)
     else:
         run = zoo_train(cell.method, cell.task, _train_flags(cell, log_folder), resume=resume)
-    record = {"wall_s": time.monotonic() - started, "resumed_from_steps": resumed_from}
+    record = {"wall_s": before + time.monotonic() - started, "resumed_from_steps": resumed_from}
     (run / TRAINING_RECORD).write_text(json.dumps(record) + "\n")
     return run
 
