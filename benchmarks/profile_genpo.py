@@ -20,6 +20,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.env_util import make_vec_env
 
+import sgpo_envs  # noqa: F401  (registers the sgpo_envs/ tasks for --env)
 from sgpo_sb3 import GenPO
 from sgpo_sb3.genpo.genpo import compression_loss, first_rows
 
