@@ -198,9 +198,9 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
         variants: dict[str, list[dict[str, Any]]] = defaultdict(list)
         for cell in methods.get("steergenpo", []):
             variants[method_label(cell, "steer")].append(cell)
+        steered = {label: {c["seed"]: c["eval"]["steer"]["mean"] for c in members} for label, members in variants.items()}
         for label, members in variants.items():
-            steer = {c["seed"]: c["eval"]["steer"]["mean"] for c in members}
-            add(task, f"{label}: steer > zero", steer, {c["seed"]: c["eval"]["zero"]["mean"] for c in members}, True)
+            add(task, f"{label}: steer > zero", steered[label], {c["seed"]: c["eval"]["zero"]["mean"] for c in members}, True)
         for ppo_method in ("ppo", "ppo_zoo"):
             ppo = methods.get(ppo_method, [])
             if not ppo:
@@ -214,8 +214,7 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 steps = int(members[0]["config"]["n_timesteps"]) + int(members[0]["base_n_timesteps"])  # planned budgets
                 at = _scores_at(ppo, steps)
                 if at:
-                    steer = {c["seed"]: c["eval"]["steer"]["mean"] for c in members}
-                    add(task, f"{label} > {method_label(ppo[0], 'deterministic', steps)}", steer, at, False)
+                    add(task, f"{label} > {method_label(ppo[0], 'deterministic', steps)}", steered[label], at, False)
     return found
 
 
