@@ -316,12 +316,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="ppo_zoo: PPO with rl-zoo3's own tuned hyper-parameters",
     )
     train.add_argument("--env", required=True)
-    train.add_argument("--resume", type=Path, help="continue this run folder from its latest checkpoint")
+    train.add_argument(
+        "--resume",
+        type=Path,
+        help="continue this run folder from its latest checkpoint, with the seed, budget and hyper-parameters it was "
+        "started with (-n sets a new total budget)",
+    )
 
     steer_parser = commands.add_parser("steer", help="stage 2: stock PPO on the latent wrapper around a frozen run")
     steer_parser.add_argument("--env", required=True)
     steer_parser.add_argument("--base", required=True, type=Path, help="run folder of the frozen GenPO")
-    steer_parser.add_argument("--resume", type=Path, help="continue this steer run folder from its latest checkpoint")
+    steer_parser.add_argument(
+        "--resume",
+        type=Path,
+        help="continue this steer run folder from its latest checkpoint, with the settings it was started with",
+    )
 
     pipe = commands.add_parser("pipeline", help="stage 1 + stage 2 + bundle + evaluation")
     pipe.add_argument("--env", default=DEFAULT_ENV)

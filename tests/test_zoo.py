@@ -327,6 +327,29 @@ def test_checkpoint_completeness_never_unpickles(checkpointed_run, tmp_path):
     assert not sentinel.exists()
 
 
+def test_resume_trains_on_with_the_runs_own_settings(checkpointed_run, tmp_path, capsys):
+    """``--resume RUN`` alone continues the run as it was started (its budget, seed, checkpoint frequency and
+    ``-params``, not the zoo config's); a seed or hyper-parameter other than the recorded one is refused untouched."""
+    import shutil
+
+    logs = tmp_path / "logs"
+    run = logs / "genpo" / checkpointed_run.name
+    shutil.copytree(checkpointed_run, run)
+    for leftover in ["HalfCheetah-v5.zip", *[p.name for p in run.glob("rl_model*_2048_steps*")]]:
+        (run / leftover).unlink()
+    before = {p: p.read_bytes() for p in sorted(run.rglob("*")) if p.is_file()}
+    resume = ["train", "--algo", "genpo", "--env", "HalfCheetah-v5", "--resume", str(run), "-f", str(logs), "--no-progress"]
+    for flags, message in [(["--seed", "1"], "started with --seed 0"), (["-params", "n_steps:512"], "n_steps:1024")]:
+        assert main([*resume, *flags]) == 2
+        assert message in capsys.readouterr().err
+        assert {p: p.read_bytes() for p in sorted(run.rglob("*")) if p.is_file()} == before
+    assert main(resume) == 0
+    assert "Seed: 0" in capsys.readouterr().out
+    model = GenPO.load(run / "HalfCheetah-v5.zip")
+    assert model.num_timesteps == 2048 and model.n_steps == 1024 and model.n_envs == 1  # the zoo config: 1M, 2048 x 8
+    assert sorted(steps for steps, _ in checkpoints(run)) == [1024, 2048]
+
+
 @pytest.mark.parametrize(
     "algo, env_id, message", [("ppo", "HalfCheetah-v5", "'genpo' run"), ("genpo", "Hopper-v5", "made for HalfCheetah-v5")]
 )

@@ -5,7 +5,9 @@ import inspect
 import io
 import pickle
 import time
+from collections import OrderedDict
 from pathlib import Path
+from pprint import pprint
 from typing import Any
 
 import gymnasium as gym
@@ -85,13 +87,20 @@ def check_resumable(run_dir: Path, algo: str, env_name: str) -> None:
 
 def _recorded_args(run_dir: Path) -> dict[str, Any]:
     """``algo`` and ``env`` from the run's ``args.yml`` (read without running anything), or {} if it has none."""
+    args = recorded_run(run_dir)[0]
+    return {key: args[key] for key in ("algo", "env") if isinstance(args.get(key), str)}
+
+
+def recorded_run(run_dir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ``args.yml`` (the command's flags) and ``config.yml`` (the hyper-parameters, ``-params`` applied) a run
+    was started with, read without running anything; {} for a file the run lacks."""
     from sgpo_sb3.zoo.steering import read_run_config
 
-    found = sorted(run_dir.glob("*/args.yml"))
-    if not found:
-        return {}
-    args = read_run_config(found[0])
-    return {key: args[key] for key in ("algo", "env") if isinstance(args.get(key), str)}
+    def read(name: str) -> dict[str, Any]:
+        found = sorted(Path(run_dir).glob(f"*/{name}"))
+        return read_run_config(found[0]) if found else {}
+
+    return read("args.yml"), read("config.yml")
 
 
 def finished_model(run_dir: Path, env_name: str) -> Path | None:
@@ -210,7 +219,15 @@ class SgpoExperimentManager(ExperimentManager):
         SgpoExperimentManager.last_save_path = self.save_path
 
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
-        hyperparams, saved = super().read_hyperparameters()
+        if self._resume_from is None:
+            hyperparams, saved = super().read_hyperparameters()
+        else:  # the run's own config.yml: a resumed run trains on as it started, whatever the zoo config says now
+            hyperparams = recorded_run(Path(self.save_path))[1]
+            if not hyperparams:
+                raise FileNotFoundError(f"cannot resume {self.save_path}: its {self.env_name}/config.yml is missing")
+            saved = OrderedDict(sorted(hyperparams.items()))
+            print(f"Hyperparameters of the resumed run ({self.params_path}/config.yml):")
+            pprint(saved)
         from rl_zoo3.utils import ALGOS
 
         check_hyperparameter_keys(ALGOS[self.algo], hyperparams, f"{self.config} [{self.env_name.gym_id}]")

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from sgpo_sb3.steer.frozen import load_frozen_genpo
 from sgpo_sb3.zoo.configs import MAX_TIMESTEPS, check_params, config_path, env_config, register_algorithms
+from sgpo_sb3.zoo.literals import LiteralError, parse_literal, render_literal
 from sgpo_sb3.zoo.runs import env_name, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import latent_wrapper_with, wrappers_with_base
 
@@ -29,12 +30,69 @@ def _zoo_flags(rest: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("-f", "--log-folder", default="logs")
     parser.add_argument("-n", "--n-timesteps", type=int, default=-1)
-    parser.add_argument("--save-freq", type=int, default=None)
     parser.add_argument("-tb", "--tensorboard-log", default=None)
     parser.add_argument("-params", "--hyperparams", nargs="+", default=[])
     parser.add_argument("-P", "--progress", action="store_true", default=None)
     parser.add_argument("--no-progress", action="store_true")
+    for flag, kind in RECORDED_FLAGS.values():  # rl-zoo3's own defaults unless given (or recorded, for a resume)
+        parser.add_argument(flag, type=kind, default=None)
+    parser.add_argument("--env-kwargs", nargs="+", default=None)
     return parser.parse_known_args(rest)
+
+
+# args.yml entries a resumed run takes from its record where the command line does not give them
+RECORDED_FLAGS = {
+    "seed": ("--seed", int),
+    "save_freq": ("--save-freq", int),
+    "eval_freq": ("--eval-freq", int),
+    "eval_episodes": ("--eval-episodes", int),
+    "n_eval_envs": ("--n-eval-envs", int),
+}
+
+
+def _resumed_flags(run: Path, flags: argparse.Namespace, params: Sequence[str]) -> None:
+    """Complete ``flags`` for resuming ``run`` from the ``args.yml`` it was started with, so the run trains on as it
+    started: its seed, env kwargs, checkpoint and evaluation frequencies and budget (``-n`` on the resume sets a new
+    total budget). A seed, env kwargs or ``-params`` value other than the recorded one is refused: a resumed run keeps
+    its ``config.yml`` (start a new run with ``-i`` to change them)."""
+    from sgpo_sb3.zoo.experiment import recorded_run
+
+    args, config = recorded_run(run)
+    if flags.seed is not None and args.get("seed") is not None and flags.seed != args["seed"]:
+        raise ValueError(f"cannot resume {run} with --seed {flags.seed}: it was started with --seed {args['seed']}")
+    for name in RECORDED_FLAGS:
+        if getattr(flags, name) is None and args.get(name) is not None:
+            setattr(flags, name, int(args[name]))
+    if flags.n_timesteps == -1 and int(args.get("n_timesteps") or -1) > 0:
+        flags.n_timesteps = int(args["n_timesteps"])
+    recorded_env_kwargs = args.get("env_kwargs") or {}
+    if flags.env_kwargs is None:
+        flags.env_kwargs = [f"{key}:{render_literal(value)}" for key, value in recorded_env_kwargs.items()] or None
+    elif _entries(flags.env_kwargs, "--env-kwargs") != recorded_env_kwargs:
+        raise ValueError(
+            f"cannot resume {run} with --env-kwargs {' '.join(flags.env_kwargs)}: it was started with {recorded_env_kwargs}"
+        )
+    for key, value in _entries(params, "-params").items():
+        if key not in config or config[key] != value:
+            was = f"{key}:{render_literal(config[key])}" if key in config else f"no {key}"
+            raise ValueError(
+                f"cannot resume {run} with -params {key}:{render_literal(value)}: it was started with {was} (a resumed run "
+                "keeps its config.yml; start a new run with -i to change it)"
+            )
+
+
+def _entries(entries: Sequence[str], flag: str) -> dict:
+    """``key:value`` entries as rl-zoo3 reads them (values as literals)."""
+    parsed = {}
+    for entry in entries:
+        key, separator, text = entry.partition(":")
+        if not separator or not key:
+            raise ValueError(f"{flag} {entry!r}: expected key:value")
+        try:
+            parsed[key] = parse_literal(text)
+        except LiteralError as error:
+            raise ValueError(f"{flag} {entry!r}: {error}") from None
+    return parsed
 
 
 def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = None, extra_params: Sequence[str] = ()) -> Path:
@@ -50,6 +108,15 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
 
     register_algorithms()
     flags, passthrough = _zoo_flags(rest)
+    params = [*flags.hyperparams, *extra_params]
+    check_params(algo, flags.hyperparams)
+    if resume is not None:
+        check_resumable(Path(resume), algo, env_name(env_id))
+        finished = finished_model(Path(resume), env_name(env_id))
+        if finished is not None:
+            print(f"{resume} finished training ({finished.name} is its final model): nothing to resume, nothing changed")
+            return Path(resume)
+        _resumed_flags(Path(resume), flags, params)
     if flags.n_timesteps != -1 and not 1 <= flags.n_timesteps <= MAX_TIMESTEPS:
         raise ValueError(
             f"-n {flags.n_timesteps}: the budget must be a whole number of env steps in [1, {MAX_TIMESTEPS:g}] (omit -n for "
@@ -61,21 +128,16 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
     argv = ["sgpo", "--algo", algo, "--env", env_id, "--conf-file", str(config_path(algo)), "--gym-packages", "sgpo_envs"]
     argv += ["-f", flags.log_folder, "-n", str(flags.n_timesteps), "--save-freq", str(save_freq)]
     argv += ["-tb", flags.tensorboard_log or str(Path(flags.log_folder) / "tensorboard")]
+    for name, (flag, _) in RECORDED_FLAGS.items():
+        if name != "save_freq" and getattr(flags, name) is not None:
+            argv += [flag, str(getattr(flags, name))]
+    if flags.env_kwargs:
+        argv += ["--env-kwargs", *flags.env_kwargs]
     if flags.progress or (flags.progress is None and not flags.no_progress and sys.stdout.isatty()):
         argv.append("-P")
-    params = [*flags.hyperparams, *extra_params]
-    check_params(algo, flags.hyperparams)
     if params:
         argv += ["-params", *params]
     argv += passthrough
-    if resume is not None and not Path(resume).is_dir():
-        raise FileNotFoundError(f"cannot resume: run folder {resume} does not exist")
-    if resume is not None:
-        check_resumable(Path(resume), algo, env_name(env_id))
-        finished = finished_model(Path(resume), env_name(env_id))
-        if finished is not None:
-            print(f"{resume} finished training ({finished.name} is its final model): nothing to resume, nothing changed")
-            return Path(resume)
     SgpoExperimentManager.resume_dir = None if resume is None else Path(resume)
     saved_manager = rl_zoo3.train.ExperimentManager
     rl_zoo3.train.ExperimentManager = SgpoExperimentManager  # type: ignore[misc]  # rl-zoo3's train() builds this name
