@@ -22,7 +22,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 import sgpo_envs  # noqa: F401
 from sgpo_envs import DefaultPosePolicy
 from sgpo_envs.tasks import rewards
-from sgpo_envs.tasks.commands import COMMAND_KINDS, VelocityCommands, wrap_angle
+from sgpo_envs.tasks.commands import COMMAND_KINDS, CommandCurriculum, VelocityCommands, wrap_angle
 from sgpo_envs.tasks.franka_lift import LIFT_REWARD_COEFFICIENTS, MINIMAL_HEIGHT, FrankaLiftEnv
 from sgpo_envs.tasks.legged_velocity import LeggedVelocityEnv, _contiguous
 from sgpo_envs.tasks.rewards import RewardTerm
@@ -31,6 +31,7 @@ from sgpo_envs.tasks.robots import (
     HUMANOID_COMMANDS,
     ISAAC_LAB_H1_REWARDS,
     ISAAC_LAB_QUADRUPED_REWARDS,
+    g1_legs_flat_spec,
     h1_flat_spec,
 )
 from sgpo_envs.tasks.terrain import HeightScanner, RoughTerrain, add_height_field
@@ -527,6 +528,48 @@ def test_a_heading_command_turns_w_z_towards_its_target_each_step():
     assert env.heading_target is None and env.command[2] == 0.2
 
 
+def test_command_curriculum_widens_the_components_whose_tracking_earned_the_share():
+    curriculum = CommandCurriculum(start=((-0.1, 0.1), (-0.1, 0.1), (-0.2, 0.2)), step=(0.1, 0.1, 0.2))
+    limits = np.array(((-1.0, 0.25), (-0.5, 0.5), (-1.0, 1.0)))
+    ranges = np.array(curriculum.start)
+    weights = {"track_lin_vel_xy": 1.0, "track_ang_vel_z": 0.5}
+    # 20 s episode: the linear term earned 17 of 20 (85% > 80%), the angular 7 of 10 (70%)
+    promoted = curriculum.promoted(ranges, limits, {"track_lin_vel_xy": 17.0, "track_ang_vel_z": 7.0}, weights, 20.0)
+    np.testing.assert_allclose(promoted, [(-0.2, 0.2), (-0.2, 0.2), (-0.2, 0.2)])
+    promoted = curriculum.promoted(promoted, limits, {"track_lin_vel_xy": 17.0, "track_ang_vel_z": 9.0}, weights, 20.0)
+    np.testing.assert_allclose(promoted, [(-0.3, 0.25), (-0.3, 0.3), (-0.4, 0.4)])  # v_x clipped at its limit
+    # the same sums over an episode that fell at 5 s, judged on the 20 s time limit: nothing widens
+    short = curriculum.promoted(ranges, limits, {"track_lin_vel_xy": 4.5, "track_ang_vel_z": 2.4}, weights, 20.0)
+    np.testing.assert_array_equal(short, ranges)
+
+
+def test_a_curriculum_task_samples_within_its_level_and_carries_it_through_a_resume():
+    eager = CommandCurriculum(start=((0.0, 0.1), (0.0, 0.0), (-0.2, 0.2)), promote_at=1e-9)  # every episode promotes
+    ranges = ((0.0, 1.0), (0.0, 0.0), (-1.0, 1.0))
+    spec = replace(g1_legs_flat_spec(), commands=replace(HUMANOID_COMMANDS, ranges=ranges, curriculum=eager))
+    env = LeggedVelocityEnv(robot=spec)
+    env.reset(seed=0)
+    for _ in range(300):
+        env._sample_command()
+        assert np.all(env.command >= env.command_ranges[:, 0]) and np.all(env.command <= env.command_ranges[:, 1])
+    assert env.curriculum_state() == {"command_ranges": [[0.0, 0.1], [0.0, 0.0], [-0.2, 0.2]]}
+    env.set_command(1.0, 0.0, -1.0)  # a planner's commands: the full ranges at any level
+    for _episode in range(3):
+        for _ in range(5):
+            env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+        env.reset()
+    np.testing.assert_allclose(env.command_ranges, [(0.0, 0.4), (0.0, 0.0), (-0.5, 0.5)])  # v_x low clipped at 0
+    fresh = LeggedVelocityEnv(robot=spec)
+    fresh.set_curriculum_state(env.curriculum_state())
+    np.testing.assert_array_equal(fresh.command_ranges, env.command_ranges)
+    with pytest.raises(ValueError, match="outside"):
+        fresh.set_curriculum_state({"command_ranges": [[-2.0, 0.4], [0.0, 0.0], [-0.5, 0.5]]})
+    assert LeggedVelocityEnv(robot="H1").curriculum_state() is None  # no curriculum: nothing to carry
+    h1_with_g1_terms = replace(h1_flat_spec(), commands=replace(h1_flat_spec().commands, curriculum=eager))
+    with pytest.raises(ValueError, match="lacks"):  # H1's tracking terms have other names
+        LeggedVelocityEnv(robot=h1_with_g1_terms)
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [
@@ -536,6 +579,8 @@ def test_a_heading_command_turns_w_z_towards_its_target_each_step():
         (dict(standing_share=0.6, heading_share=0.6), "sum to at most 1"),
         (dict(turn_in_place_share=float("nan")), "shares"),
         (dict(heading_stiffness=0.0), "heading_stiffness"),
+        (dict(curriculum=CommandCurriculum(start=((0.0, 2.0), (0.0, 0.0), (0.0, 0.0)))), "inside the command ranges"),
+        (dict(curriculum=CommandCurriculum(start=((0.5, 0.0), (0.0, 0.0), (0.0, 0.0)))), "low <= high"),
     ],
 )
 def test_command_generator_refuses_bad_settings(kwargs, message):

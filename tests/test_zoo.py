@@ -142,6 +142,36 @@ def test_resume_continues_killed_run(tmp_path):
     assert "finished training" in done.stdout and (run / "Pendulum-v1.zip").read_bytes() == final
 
 
+@pytest.mark.e2e
+def test_a_resumed_run_continues_its_command_curriculum(tmp_path):
+    """G1's command curriculum: each checkpoint's manifest records every training env's ranges, and a resume sets
+    them back (here ranges written into the manifest, which a random policy's falls never widen further)."""
+    import json
+
+    logs = tmp_path / "logs"
+    train = ["train", "--algo", "ppo", "--env", "sgpo_envs/Velocity-Flat-G1-Legs-v0", "-f", str(logs), "-n", "1024"]
+    train += ["--save-freq", "256", "--seed", "0", "--eval-freq", "-1", "--no-progress", "-params", "n_envs:2", "n_steps:256"]
+    assert main(train) == 0
+    run = logs / "ppo" / "sgpo_envs-Velocity-Flat-G1-Legs-v0_1"
+    manifest = run / "rl_model_512_steps.manifest.json"
+    record = json.loads(manifest.read_text())
+    assert record["curriculum"] == [{"command_ranges": [[-0.1, 0.1], [-0.1, 0.1], [-0.2, 0.2]]}] * 2
+    wider = [
+        {"command_ranges": [[-0.7, 0.7], [-0.4, 0.4], [-0.9, 0.9]]},
+        {"command_ranges": [[-0.3, 0.3], [-0.2, 0.2], [-0.5, 0.5]]},
+    ]
+    manifest.write_text(json.dumps({**record, "curriculum": wider}))
+    (run / "sgpo_envs-Velocity-Flat-G1-Legs-v0.zip").unlink()
+    for later in (768, 1024):  # the run resumes from its 512-step checkpoint
+        for leftover in run.glob(f"rl_model*_{later}_steps*"):
+            leftover.unlink()
+    assert (
+        main(["train", "--algo", "ppo", "--env", "sgpo_envs/Velocity-Flat-G1-Legs-v0", "--resume", str(run), "-f", str(logs)])
+        == 0
+    )
+    assert json.loads((run / "rl_model_1024_steps.manifest.json").read_text())["curriculum"] == wider
+
+
 def test_resume_skips_checkpoints_written_only_in_part(tmp_path):
     """A run killed while saving leaves a truncated zip, or a zip without its statistics: resume from the one before."""
 

@@ -13,6 +13,9 @@ Standing teaches the robot to stand still on a zero command, turning in place a 
 (what a path planner asks at a sharp corner), heading commands walking turns that end on a heading. A generator
 with every share 0 and a fixed interval draws exactly what ``np_random.uniform(low, high)`` draws (the tasks'
 recorded reference relies on it).
+
+With a ``CommandCurriculum`` every kind draws within the current ranges, which start narrow and widen as tracking
+improves (below); ``set_command`` (a planner, ``sgpo track``) accepts the full ranges whatever the level.
 """
 
 import math
@@ -28,6 +31,56 @@ def wrap_angle(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
+Ranges = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+
+
+@dataclass(frozen=True, kw_only=True)
+class CommandCurriculum:
+    """Command ranges that widen as tracking improves: Unitree RL Lab's ``lin_vel_cmd_levels`` and
+    ``ang_vel_cmd_levels``, kept by each env over its own episodes.
+
+        ranges_0 = start
+        at the end of an episode, for each component c of (v_x, v_y, w_z) and its tracking term k(c):
+            if  S_k / T  >  promote_at * w_k :   ranges[c] = clip(ranges[c] + (-step_c, +step_c), the generator's ranges[c])
+
+    S_k is the episode's sum of the term's weighted reward (weight x value x dt), w_k its weight and T the episode's
+    time limit in seconds (its own length where the env has none): an episode cut short by a fall widens nothing.
+    v_x and v_y are gated by ``linear_term``, w_z by ``angular_term``.
+
+    :param start: (low, high) of v_x, v_y, w_z at level 0, inside the generator's ranges
+    :param step: widening of each component's range at each end, per promotion
+    :param promote_at: the share of the term's full reward an episode must earn per second
+    """
+
+    start: Ranges
+    step: tuple[float, float, float] = (0.1, 0.1, 0.1)
+    promote_at: float = 0.8
+    linear_term: str = "track_lin_vel_xy"
+    angular_term: str = "track_ang_vel_z"
+
+    def __post_init__(self):
+        if not all(math.isfinite(v) and v >= 0 for v in self.step) or len(self.step) != 3:
+            raise ValueError(f"curriculum step must be three finite values >= 0, got {self.step}")
+        if not (math.isfinite(self.promote_at) and 0 < self.promote_at <= 1):
+            raise ValueError(f"curriculum promote_at must be in (0, 1], got {self.promote_at}")
+
+    @property
+    def terms(self) -> tuple[str, str, str]:
+        """The tracking term that gates each component."""
+        return (self.linear_term, self.linear_term, self.angular_term)
+
+    def promoted(
+        self, ranges: np.ndarray, limits: np.ndarray, earned: dict[str, float], weights: dict[str, float], time_limit_s: float
+    ) -> np.ndarray:
+        """The (3, 2) ranges after an episode that earned ``earned[term]`` (S_k) of each gating term."""
+        widened = ranges.copy()
+        for component, term in enumerate(self.terms):
+            if earned[term] / time_limit_s > self.promote_at * weights[term]:
+                step = self.step[component]
+                widened[component] = np.clip(ranges[component] + (-step, step), *limits[component])
+        return widened
+
+
 @dataclass(frozen=True, kw_only=True)
 class VelocityCommands:
     """A legged task's command generator.
@@ -39,21 +92,24 @@ class VelocityCommands:
     :param heading_share: share that steer w_z towards a target heading (proportional, ``heading_stiffness``)
     :param heading_stiffness: w_z per radian of heading error (rad/s / rad)
     :param heading_range: (low, high) of the target heading relative to the yaw at resampling (rad)
+    :param curriculum: ranges that start narrow and widen as tracking improves; None samples the full ranges
     """
 
-    ranges: tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
+    ranges: Ranges
     resample_s: tuple[float, float] = (10.0, 10.0)
     standing_share: float = 0.0
     turn_in_place_share: float = 0.0
     heading_share: float = 0.0
     heading_stiffness: float = 0.5
     heading_range: tuple[float, float] = (-math.pi, math.pi)
+    curriculum: CommandCurriculum | None = None
 
     def __post_init__(self):
-        if len(self.ranges) != 3 or any(
-            len(r) != 2 or not all(math.isfinite(v) for v in r) or r[0] > r[1] for r in self.ranges
-        ):
-            raise ValueError(f"command ranges must be three finite (low, high) pairs with low <= high, got {self.ranges}")
+        for name, ranges in [("command ranges", self.ranges), ("curriculum start ranges", self.start_ranges)]:
+            if len(ranges) != 3 or any(len(r) != 2 or not all(math.isfinite(v) for v in r) or r[0] > r[1] for r in ranges):
+                raise ValueError(f"{name} must be three finite (low, high) pairs with low <= high, got {ranges}")
+        if any(s[0] < r[0] or s[1] > r[1] for s, r in zip(self.start_ranges, self.ranges)):
+            raise ValueError(f"curriculum start ranges {self.start_ranges} must lie inside the command ranges {self.ranges}")
         low, high = self.resample_s
         if not (math.isfinite(low) and math.isfinite(high) and 0 < low <= high):
             raise ValueError(f"resample_s must be (shortest, longest) with 0 < shortest <= longest, got {self.resample_s}")
@@ -77,6 +133,11 @@ class VelocityCommands:
         """(3,) upper bounds of (v_x, v_y, w_z)."""
         return np.array([r[1] for r in self.ranges])
 
+    @property
+    def start_ranges(self) -> Ranges:
+        """The ranges sampled before any promotion: the curriculum's start, or the full ranges."""
+        return self.ranges if self.curriculum is None else self.curriculum.start
+
     def interval(self, rng: np.random.Generator) -> float:
         """Seconds until the next resampling (no draw when the interval is fixed)."""
         low, high = self.resample_s
@@ -93,10 +154,13 @@ class VelocityCommands:
                 return kind
         return "uniform"
 
-    def sample(self, rng: np.random.Generator, yaw: float) -> tuple[np.ndarray, float | None]:
-        """A new command (3,) and its target heading (world frame; None unless a heading command)."""
+    def sample(
+        self, rng: np.random.Generator, yaw: float, ranges: np.ndarray | None = None
+    ) -> tuple[np.ndarray, float | None]:
+        """A new command (3,) and its target heading (world frame; None unless a heading command), within ``ranges``
+        ((3, 2) low and high of v_x, v_y, w_z: a curriculum's current ones; None: the full ranges)."""
         kind = self.kind(rng)
-        low, high = self.low, self.high
+        low, high = (self.low, self.high) if ranges is None else (ranges[:, 0], ranges[:, 1])
         if kind == "standing":
             return np.zeros(3), None
         if kind == "turn_in_place":
@@ -105,10 +169,10 @@ class VelocityCommands:
         if kind == "uniform":
             return command, None
         target = yaw + self.heading_range[0] + (self.heading_range[1] - self.heading_range[0]) * float(rng.random())
-        command[2] = self.heading_rate(target, yaw)
+        command[2] = self.heading_rate(target, yaw, (low[2], high[2]))
         return command, target
 
-    def heading_rate(self, target: float, yaw: float) -> float:
-        """w_z = clip(heading_stiffness * wrap(target - yaw), w_z range)."""
-        low, high = self.ranges[2]
+    def heading_rate(self, target: float, yaw: float, yaw_range: tuple[float, float] | None = None) -> float:
+        """w_z = clip(heading_stiffness * wrap(target - yaw), w_z range) (``yaw_range``: a curriculum's current one)."""
+        low, high = self.ranges[2] if yaw_range is None else yaw_range
         return min(max(self.heading_stiffness * wrap_angle(target - yaw), low), high)

@@ -248,6 +248,10 @@ class LeggedVelocityEnv(MujocoEnv):
         self.gait_offsets = list(self.robot.gait_offsets)
         self.commands = self.robot.commands
         self.command_low, self.command_high = self.commands.low, self.commands.high
+        # (3, 2) low and high of (v_x, v_y, w_z) the generator samples within: a curriculum widens them
+        self.command_ranges = np.array(self.commands.start_ranges, dtype=np.float64)
+        self.curriculum_earned = {term: 0.0 for term in self._curriculum_terms()}  # this episode's S_k per gating term
+        self.episode_s = 0.0
         bound = self.robot.action_bound
         self.action_space = spaces.Box(-bound, bound, shape=(self.n_joints,), dtype=np.float32)
         self.scanner = HeightScanner(model)
@@ -351,8 +355,46 @@ class LeggedVelocityEnv(MujocoEnv):
 
     def _sample_command(self) -> None:
         """Draw the next command and the time it is held."""
-        self.command, self.heading_target = self.commands.sample(self.np_random, self._base_yaw())
+        ranges = None if self.commands.curriculum is None else self.command_ranges
+        self.command, self.heading_target = self.commands.sample(self.np_random, self._base_yaw(), ranges)
         self.command_hold_s = self.commands.interval(self.np_random)
+
+    # ----- command curriculum (sgpo_envs.tasks.commands.CommandCurriculum) -----
+
+    def _curriculum_terms(self) -> list[str]:
+        curriculum = self.commands.curriculum
+        if curriculum is None:
+            return []
+        missing = sorted(set(curriculum.terms) - set(self.robot.rewards))
+        if missing:
+            raise ValueError(f"{self.robot.name}: the command curriculum is gated by reward terms it lacks: {missing}")
+        return sorted(set(curriculum.terms))
+
+    def _end_curriculum_episode(self) -> None:
+        """Promote the command ranges on the episode that just ended, then start the next one's sums."""
+        curriculum = self.commands.curriculum
+        if curriculum is None or self.episode_s <= 0.0:
+            return
+        steps = self.spec.max_episode_steps if self.spec is not None else None
+        time_limit_s = steps * self.dt if steps else self.episode_s
+        weights = {term: self.robot.rewards[term].weight for term in self.curriculum_earned}
+        limits = np.array(self.commands.ranges)
+        self.command_ranges = curriculum.promoted(self.command_ranges, limits, self.curriculum_earned, weights, time_limit_s)
+        self.curriculum_earned = dict.fromkeys(self.curriculum_earned, 0.0)
+        self.episode_s = 0.0
+
+    def curriculum_state(self) -> dict[str, Any] | None:
+        """What a resumed training needs to continue the curriculum (JSON data; None without a curriculum): the
+        current command ranges. ``sgpo train`` records it in each checkpoint's manifest."""
+        return None if self.commands.curriculum is None else {"command_ranges": self.command_ranges.tolist()}
+
+    def set_curriculum_state(self, state: dict[str, Any]) -> None:
+        """Continue the curriculum from ``curriculum_state()``'s record (ranges inside the full ones, else a ValueError)."""
+        ranges = np.array(state["command_ranges"], dtype=np.float64)
+        limits = np.array(self.commands.ranges)
+        if ranges.shape != (3, 2) or np.any(ranges[:, 0] < limits[:, 0]) or np.any(ranges[:, 1] > limits[:, 1]):
+            raise ValueError(f"{self.robot.name}: curriculum ranges {ranges.tolist()} outside {self.commands.ranges}")
+        self.command_ranges = ranges
 
     # ----- state -----
 
@@ -459,6 +501,9 @@ class LeggedVelocityEnv(MujocoEnv):
         state = self.step_state(action, terminated)
         self._update_air_time(state.contacts)  # before the terms: the air-time terms read this step's times
         weighted = {name: term.weight * term(state) * dt for name, term in self.robot.rewards.items()}
+        for term in self.curriculum_earned:
+            self.curriculum_earned[term] += weighted[term]
+        self.episode_s += dt
         self.last_action = action
         out_of_terrain = not self.scanner.contains(self._base_position[:2])
         info = {**self._info(weighted), "simulation_diverged": diverged, "out_of_terrain": out_of_terrain}
@@ -466,7 +511,7 @@ class LeggedVelocityEnv(MujocoEnv):
             self._sample_command()
             self.elapsed = 0.0
         elif self.heading_target is not None:  # a heading command: w_z follows the heading error each step
-            self.command[2] = self.commands.heading_rate(self.heading_target, self._base_yaw())
+            self.command[2] = self.commands.heading_rate(self.heading_target, self._base_yaw(), tuple(self.command_ranges[2]))
         if self.render_mode == "human":
             self.render()
         return self._get_obs(), float(sum(weighted.values())), terminated, out_of_terrain and not terminated, info
@@ -489,6 +534,7 @@ class LeggedVelocityEnv(MujocoEnv):
         self.phase, self.elapsed = 0.0, 0.0
         self._reset_air_time()
         self.heading_target = None
+        self._end_curriculum_episode()
         if self.resample_commands:
             self._sample_command()
         return self._get_obs()

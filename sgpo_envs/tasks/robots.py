@@ -6,7 +6,7 @@ from pathlib import Path
 
 from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.assets import PLAYGROUND_LOCOMOTION, asset_file, playground_humanoid_scene
-from sgpo_envs.tasks.commands import VelocityCommands
+from sgpo_envs.tasks.commands import CommandCurriculum, VelocityCommands
 from sgpo_envs.tasks.observations import ROUGH_VELOCITY_OBSERVATIONS, VELOCITY_OBSERVATIONS, ObservationTerm
 from sgpo_envs.tasks.rewards import RewardTerm
 from sgpo_envs.tasks.terrain import RoughTerrain
@@ -47,6 +47,14 @@ HUMANOID_COMMANDS = VelocityCommands(
     turn_in_place_share=0.2,
     heading_share=0.3,
     heading_stiffness=0.5,
+)
+
+# G1's: the same generator behind Unitree RL Lab's G1 command curriculum (its lin_vel_cmd_levels: ranges from
+# +/-0.1 m/s widened by 0.1 m/s at both ends after each episode that earns 80% of the tracking term's weight per
+# second); w_z starts at +/-0.2 rad/s, Unitree's G1 limit, and widens the same way (on track_ang_vel_z) up to the
+# +/-1 rad/s a path planner's corners need.
+G1_COMMANDS = replace(
+    HUMANOID_COMMANDS, curriculum=CommandCurriculum(start=((-0.1, 0.1), (-0.1, 0.1), (-0.2, 0.2)), step=(0.1, 0.1, 0.1))
 )
 
 
@@ -117,7 +125,7 @@ def g1_flat_spec() -> LeggedSpec:
             "right_hand_collision",
         ),
         gait_offsets=(0.0, 0.5),
-        commands=HUMANOID_COMMANDS,
+        commands=G1_COMMANDS,
         termination_height=0.4,
         rewards=dict(G1_REWARDS),
         # this project's: the model's gains do not hold the default pose on a = 0; DefaultPosePolicy adds these

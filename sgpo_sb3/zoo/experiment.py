@@ -22,6 +22,7 @@ from sgpo_sb3.common.normalization import NormalizerStatistics, statistics_npz
 from sgpo_sb3.zoo.configs import LITERAL_KEYS, check_hyperparameter_value
 from sgpo_sb3.zoo.literals import LiteralError, parse_literal
 from sgpo_sb3.zoo.runs import (
+    checkpoint_curriculum,
     checkpoint_manifest,
     checkpoint_vecnormalize,
     checkpoint_wall_s,
@@ -157,6 +158,15 @@ def last_monitor_time(path: Path) -> float:
         return 0.0
 
 
+def curriculum_states(env: VecEnv) -> list[Any] | None:
+    """Each env's ``curriculum_state()`` (an env whose task keeps a curriculum, such as the legged tasks' command
+    curriculum, defines it and ``set_curriculum_state``), or None where the envs keep none."""
+    if not env.has_attr("curriculum_state"):
+        return None
+    states = env.env_method("curriculum_state")
+    return None if all(state is None for state in states) else list(states)
+
+
 class AtomicCheckpointCallback(CheckpointCallback):
     """SB3's checkpoint (model zip + VecNormalize statistics), each file written to a temporary name and renamed,
     then a manifest of their sizes and SHA-256 written last: a kill at any moment leaves either a complete
@@ -183,7 +193,8 @@ class AtomicCheckpointCallback(CheckpointCallback):
             written.append(atomic_write(statistics_path, pickle.dumps(normalizer)))  # SB3's format, for rl-zoo3's tools
             written.append(NormalizerStatistics.of(normalizer).save(statistics_npz(statistics_path)))  # what sgpo reads
         wall_s = self.wall_offset + time.monotonic() - self._started
-        write_manifest(checkpoint_manifest(Path(self.save_path), self.num_timesteps), written, wall_s)
+        manifest = checkpoint_manifest(Path(self.save_path), self.num_timesteps)
+        write_manifest(manifest, written, wall_s, curriculum_states(self.training_env))
         if self.verbose >= 2:
             print(f"Saved checkpoint {model_path}")
         return True
@@ -361,6 +372,11 @@ class SgpoExperimentManager(ExperimentManager):
             env = super().create_envs(n_envs, eval_env, no_log)
         finally:
             self.seed = seed
+        if resuming and self._resume_from is not None:  # a curriculum continues at the checkpoint's levels
+            states = checkpoint_curriculum(Path(self.save_path), self._resume_from[1])
+            for index, state in enumerate(states or []):
+                if state is not None and index < n_envs:
+                    env.env_method("set_curriculum_state", state, indices=[index])
         if resuming and not no_log:  # the monitor clocks continue where the files end (learning curves by time stay ordered)
             now = time.time()
             for index in range(n_envs):

@@ -69,12 +69,17 @@ def file_digest(path: Path) -> dict[str, Any]:
     return {"size": path.stat().st_size, "sha256": digest.hexdigest()}
 
 
-def write_manifest(manifest: Path, files: list[Path], wall_s: float | None = None) -> None:
-    """Size and SHA-256 of each file, written to a temporary name and renamed (the checkpoint's last write), and the
-    run's training wall time up to the checkpoint (seconds, before any resume included) where given."""
+def write_manifest(
+    manifest: Path, files: list[Path], wall_s: float | None = None, curriculum: list[Any] | None = None
+) -> None:
+    """Size and SHA-256 of each file, written to a temporary name and renamed (the checkpoint's last write), the
+    run's training wall time up to the checkpoint (seconds, before any resume included) and each training env's
+    curriculum state (``curriculum_state()``, JSON data) where given."""
     record: dict[str, Any] = {"files": {file.name: file_digest(file) for file in files}}
     if wall_s is not None:
         record["wall_s"] = round(wall_s, 2)
+    if curriculum is not None:
+        record["curriculum"] = curriculum
     atomic_write(manifest, json.dumps(record, indent=1) + "\n")
 
 
@@ -86,6 +91,15 @@ def checkpoint_wall_s(run_dir: Path, steps: int) -> float | None:
     except (OSError, ValueError, AttributeError):
         return None
     return float(value) if isinstance(value, (int, float)) else None
+
+
+def checkpoint_curriculum(run_dir: Path, steps: int) -> list[Any] | None:
+    """The training envs' curriculum states its manifest records for the checkpoint of ``steps`` steps, or None."""
+    try:
+        value = json.loads(checkpoint_manifest(run_dir, steps).read_text()).get("curriculum")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return value if isinstance(value, list) else None
 
 
 def _manifest_matches(manifest: Path) -> bool:
