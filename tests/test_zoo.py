@@ -143,7 +143,7 @@ def test_resume_continues_killed_run(tmp_path):
 
 
 @pytest.mark.e2e
-def test_a_resumed_run_continues_its_command_curriculum(tmp_path):
+def test_a_resumed_run_continues_its_command_curriculum(tmp_path, capsys):
     """G1's command curriculum: each checkpoint's manifest records every training env's ranges, and a resume sets
     them back (here ranges written into the manifest, which a random policy's falls never widen further)."""
     import json
@@ -152,6 +152,8 @@ def test_a_resumed_run_continues_its_command_curriculum(tmp_path):
     train = ["train", "--algo", "ppo", "--env", "sgpo_envs/Velocity-Flat-G1-Legs-v0", "-f", str(logs), "-n", "1024"]
     train += ["--save-freq", "256", "--seed", "0", "--eval-freq", "-1", "--no-progress", "-params", "n_envs:2", "n_steps:256"]
     assert main(train) == 0
+    out = capsys.readouterr().out  # logged after each rollout, as curriculum/v_x_high etc.
+    assert "curriculum/" in out and "v_x_high" in out
     run = logs / "ppo" / "sgpo_envs-Velocity-Flat-G1-Legs-v0_1"
     manifest = run / "rl_model_512_steps.manifest.json"
     record = json.loads(manifest.read_text())

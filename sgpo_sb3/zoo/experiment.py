@@ -11,9 +11,10 @@ from pprint import pprint
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
 from stable_baselines3.common.monitor import ResultsWriter
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
@@ -165,6 +166,23 @@ def curriculum_states(env: VecEnv) -> list[Any] | None:
         return None
     states = env.env_method("curriculum_state")
     return None if all(state is None for state in states) else list(states)
+
+
+class CurriculumLogger(BaseCallback):
+    """Logs the training envs' command curriculum after each rollout (nothing for envs without one):
+    ``curriculum/<component>_low`` and ``_high``, the mean over the envs of each command range."""
+
+    def _on_rollout_end(self) -> None:
+        states = curriculum_states(self.training_env)
+        ranges = [state["command_ranges"] for state in states or [] if isinstance(state, dict) and "command_ranges" in state]
+        if ranges:
+            mean = np.mean(np.array(ranges, dtype=np.float64), axis=0)  # (3, 2)
+            for component, (low, high) in zip(("v_x", "v_y", "w_z"), mean):
+                self.logger.record(f"curriculum/{component}_low", float(low))
+                self.logger.record(f"curriculum/{component}_high", float(high))
+
+    def _on_step(self) -> bool:
+        return True
 
 
 class AtomicCheckpointCallback(CheckpointCallback):
@@ -340,6 +358,7 @@ class SgpoExperimentManager(ExperimentManager):
             if self._resume_from is not None:  # the clock continues from the resumed checkpoint's
                 checkpoints.wall_offset = checkpoint_wall_s(Path(self.save_path), self._resume_from[1]) or 0.0
             self.callbacks.append(checkpoints)
+        self.callbacks.append(CurriculumLogger())
 
     def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
         if self._resume_from is None:
