@@ -10,6 +10,7 @@ on the interval of their difference (:func:`claims`).
 """
 
 import json
+import textwrap
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -550,21 +551,31 @@ def plot_learning_curves(cells: list[dict[str, Any]], tasks: list[str], path: Pa
     import matplotlib.pyplot as plt
 
     groups = _curve_groups(cells)
-    figure, axes = plt.subplots(2, len(tasks), figsize=(4.5 * len(tasks), 6.5), squeeze=False)
+    labels = sorted({label for per_task in groups.values() for label in per_task})
+    colours = {label: f"C{index % 10}" for index, label in enumerate(labels)}  # one colour per method in every panel
+    legend_rows = sum(len(textwrap.wrap(label, 90)) for label in labels)
+    legend_in = 0.3 + 0.17 * legend_rows
+    figure, axes = plt.subplots(2, len(tasks), figsize=(4.2 * len(tasks), 6.2 + legend_in), squeeze=False)
     for column, task in enumerate(tasks):
         for label, curves in groups.get(task, {}).items():
             for row, x_key in enumerate(("env_steps", "wall_s")):
                 grid, mean, low, high = _curve_band(curves, x_key)
-                line = axes[row, column].plot(grid, mean, label=f"{label} (n={len(curves)})")[0]
-                axes[row, column].fill_between(grid, low, high, color=line.get_color(), alpha=0.2)
+                axes[row, column].plot(grid, mean, color=colours[label])
+                axes[row, column].fill_between(grid, low, high, color=colours[label], alpha=0.2)
+        if not groups.get(task):
+            for axis in axes[:, column]:
+                axis.text(0.5, 0.5, "no cells yet", ha="center", va="center", transform=axis.transAxes)
         axes[0, column].set_title(task)
         axes[0, column].set_xlabel("env steps")
         axes[1, column].set_xlabel("wall time (s, one thread)")
         for row in range(2):
             axes[row, column].set_ylabel("training episode return")
             axes[row, column].grid(alpha=0.3)
-        axes[0, column].legend(fontsize=7)
-    figure.tight_layout()
+    seeds = {label: [len(groups.get(task, {}).get(label, [])) or "–" for task in tasks] for label in labels}
+    texts = [textwrap.fill(f"{label}: seeds per column {', '.join(map(str, seeds[label]))}", 90) for label in labels]
+    handles = [plt.Line2D([], [], color=colours[label], linewidth=3) for label in labels]
+    figure.legend(handles, texts, loc="lower center", ncol=1, fontsize=8, frameon=False)
+    figure.tight_layout(rect=(0, legend_in / (6.2 + legend_in), 1, 1))
     figure.savefig(path, dpi=90)
     plt.close(figure)
     return path
@@ -599,8 +610,8 @@ def plot_latent_rules(summary: dict[str, Any], cells: list[dict[str, Any]], path
         axis.set_xticklabels(
             [v.replace("SteerGenPO ", "").replace(" ", "\n", 1).replace(", ", "\n") for v in variants], fontsize=7
         )
-        axis.set_title(task)
-        axis.set_ylabel("evaluation return (bars: mean over seeds, dots: seeds)")
+        axis.set_title(f"{task}: bars mean over seeds, dots seeds", fontsize=10)
+        axis.set_ylabel("evaluation return")
         axis.legend(fontsize=7)
         axis.grid(alpha=0.3, axis="y")
     figure.tight_layout()
