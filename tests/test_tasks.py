@@ -528,23 +528,25 @@ def test_a_heading_command_turns_w_z_towards_its_target_each_step():
     assert env.heading_target is None and env.command[2] == 0.2
 
 
-def test_command_curriculum_widens_the_components_whose_tracking_earned_the_share():
-    curriculum = CommandCurriculum(start=((-0.1, 0.1), (-0.1, 0.1), (-0.2, 0.2)), step=(0.1, 0.1, 0.2))
+def test_command_curriculum_widens_a_component_when_its_recent_episodes_averaged_the_share():
+    curriculum = CommandCurriculum(start=((-0.1, 0.1), (-0.1, 0.1), (-0.2, 0.2)), step=(0.1, 0.1, 0.2), window=3)
     limits = np.array(((-1.0, 0.25), (-0.5, 0.5), (-1.0, 1.0)))
     ranges = np.array(curriculum.start)
-    weights = {"track_lin_vel_xy": 1.0, "track_ang_vel_z": 0.5}
-    # 20 s episode: the linear term earned 17 of 20 (85% > 80%), the angular 7 of 10 (70%)
-    promoted = curriculum.promoted(ranges, limits, {"track_lin_vel_xy": 17.0, "track_ang_vel_z": 7.0}, weights, 20.0)
-    np.testing.assert_allclose(promoted, [(-0.2, 0.2), (-0.2, 0.2), (-0.2, 0.2)])
-    promoted = curriculum.promoted(promoted, limits, {"track_lin_vel_xy": 17.0, "track_ang_vel_z": 9.0}, weights, 20.0)
-    np.testing.assert_allclose(promoted, [(-0.3, 0.25), (-0.3, 0.3), (-0.4, 0.4)])  # v_x clipped at its limit
-    # the same sums over an episode that fell at 5 s, judged on the 20 s time limit: nothing widens
-    short = curriculum.promoted(ranges, limits, {"track_lin_vel_xy": 4.5, "track_ang_vel_z": 2.4}, weights, 20.0)
-    np.testing.assert_array_equal(short, ranges)
+    # two episodes are not yet a window; a lucky episode among poor ones does not lift the average over 0.8
+    for scores in ({"track_lin_vel_xy": [0.95, 0.95]}, {"track_lin_vel_xy": [0.95, 0.5, 0.9]}):
+        widened, promoted = curriculum.promoted(ranges, limits, scores)
+        np.testing.assert_array_equal(widened, ranges)
+        assert not promoted
+    scores = {"track_lin_vel_xy": [0.3, 0.85, 0.85, 0.9], "track_ang_vel_z": [0.9, 0.7, 0.7]}  # the last 3 of each
+    widened, promoted = curriculum.promoted(ranges, limits, scores)
+    np.testing.assert_allclose(widened, [(-0.2, 0.2), (-0.2, 0.2), (-0.2, 0.2)])  # v_x and v_y on the linear term
+    assert promoted == {"track_lin_vel_xy"}
+    widened, _ = curriculum.promoted(widened, limits, {"track_lin_vel_xy": [0.9] * 3, "track_ang_vel_z": [0.9] * 3})
+    np.testing.assert_allclose(widened, [(-0.3, 0.25), (-0.3, 0.3), (-0.4, 0.4)])  # v_x clipped at its limit
 
 
 def test_a_curriculum_task_samples_within_its_level_and_carries_it_through_a_resume():
-    eager = CommandCurriculum(start=((0.0, 0.1), (0.0, 0.0), (-0.2, 0.2)), promote_at=1e-9)  # every episode promotes
+    eager = CommandCurriculum(start=((0.0, 0.1), (0.0, 0.0), (-0.2, 0.2)), promote_at=1e-9, window=1)  # every episode
     ranges = ((0.0, 1.0), (0.0, 0.0), (-1.0, 1.0))
     spec = replace(g1_legs_flat_spec(), commands=replace(HUMANOID_COMMANDS, ranges=ranges, curriculum=eager))
     env = LeggedVelocityEnv(robot=spec)
@@ -552,16 +554,28 @@ def test_a_curriculum_task_samples_within_its_level_and_carries_it_through_a_res
     for _ in range(300):
         env._sample_command()
         assert np.all(env.command >= env.command_ranges[:, 0]) and np.all(env.command <= env.command_ranges[:, 1])
-    assert env.curriculum_state() == {"command_ranges": [[0.0, 0.1], [0.0, 0.0], [-0.2, 0.2]]}
+    assert env.curriculum_state() == {
+        "command_ranges": [[0.0, 0.1], [0.0, 0.0], [-0.2, 0.2]],
+        "scores": {"track_ang_vel_z": [], "track_lin_vel_xy": []},
+    }
     env.set_command(1.0, 0.0, -1.0)  # a planner's commands: the full ranges at any level
     for _episode in range(3):
         for _ in range(5):
             env.step(np.zeros(env.action_space.shape, dtype=np.float32))
         env.reset()
     np.testing.assert_allclose(env.command_ranges, [(0.0, 0.4), (0.0, 0.0), (-0.5, 0.5)])  # v_x low clipped at 0
-    fresh = LeggedVelocityEnv(robot=spec)
-    fresh.set_curriculum_state(env.curriculum_state())
-    np.testing.assert_array_equal(fresh.command_ranges, env.command_ranges)
+    patient = LeggedVelocityEnv(robot=replace(spec, commands=replace(spec.commands, curriculum=replace(eager, window=4))))
+    patient.reset(seed=0)
+    for _episode in range(3):
+        patient.step(np.zeros(patient.action_space.shape, dtype=np.float32))
+        patient.reset()
+    assert [len(v) for v in patient.curriculum_state()["scores"].values()] == [3, 3]  # a window of 4: no promotion yet
+    fresh = LeggedVelocityEnv(robot=patient.robot)
+    fresh.set_curriculum_state(patient.curriculum_state())
+    assert fresh.curriculum_state() == patient.curriculum_state()
+    fresh.step(np.zeros(fresh.action_space.shape, dtype=np.float32))
+    fresh.reset()  # the fourth episode completes the restored window
+    np.testing.assert_allclose(fresh.command_ranges, [(0.0, 0.2), (0.0, 0.0), (-0.3, 0.3)])
     with pytest.raises(ValueError, match="outside"):
         fresh.set_curriculum_state({"command_ranges": [[-2.0, 0.4], [0.0, 0.0], [-0.5, 0.5]]})
     assert LeggedVelocityEnv(robot="H1").curriculum_state() is None  # no curriculum: nothing to carry

@@ -157,10 +157,11 @@ def test_a_resumed_run_continues_its_command_curriculum(tmp_path, capsys):
     run = logs / "ppo" / "sgpo_envs-Velocity-Flat-G1-Legs-v0_1"
     manifest = run / "rl_model_512_steps.manifest.json"
     record = json.loads(manifest.read_text())
-    assert record["curriculum"] == [{"command_ranges": [[-0.1, 0.1], [-0.1, 0.1], [-0.2, 0.2]]}] * 2
+    assert [state["command_ranges"] for state in record["curriculum"]] == [[[-0.1, 0.1], [-0.1, 0.1], [-0.2, 0.2]]] * 2
+    no_scores = {"track_ang_vel_z": [], "track_lin_vel_xy": []}
     wider = [
-        {"command_ranges": [[-0.7, 0.7], [-0.4, 0.4], [-0.9, 0.9]]},
-        {"command_ranges": [[-0.3, 0.3], [-0.2, 0.2], [-0.5, 0.5]]},
+        {"command_ranges": [[-0.7, 0.7], [-0.4, 0.4], [-0.9, 0.9]], "scores": no_scores},
+        {"command_ranges": [[-0.3, 0.3], [-0.2, 0.2], [-0.5, 0.5]], "scores": no_scores},
     ]
     manifest.write_text(json.dumps({**record, "curriculum": wider}))
     (run / "sgpo_envs-Velocity-Flat-G1-Legs-v0.zip").unlink()
@@ -171,7 +172,8 @@ def test_a_resumed_run_continues_its_command_curriculum(tmp_path, capsys):
         main(["train", "--algo", "ppo", "--env", "sgpo_envs/Velocity-Flat-G1-Legs-v0", "--resume", str(run), "-f", str(logs)])
         == 0
     )
-    assert json.loads((run / "rl_model_1024_steps.manifest.json").read_text())["curriculum"] == wider
+    resumed = json.loads((run / "rl_model_1024_steps.manifest.json").read_text())["curriculum"]
+    assert [state["command_ranges"] for state in resumed] == [state["command_ranges"] for state in wider]
 
 
 def test_resume_skips_checkpoints_written_only_in_part(tmp_path):

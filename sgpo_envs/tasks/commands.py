@@ -40,21 +40,27 @@ class CommandCurriculum:
     ``ang_vel_cmd_levels``, kept by each env over its own episodes.
 
         ranges_0 = start
-        at the end of an episode, for each component c of (v_x, v_y, w_z) and its tracking term k(c):
-            if  S_k / T  >  promote_at * w_k :   ranges[c] = clip(ranges[c] + (-step_c, +step_c), the generator's ranges[c])
+        after each episode, for each tracking term k:   score_k = S_k / (T * w_k)
+        for each component c of (v_x, v_y, w_z) gated by term k(c):
+            if the last ``window`` scores of k since its last promotion average above ``promote_at``:
+                ranges[c] = clip(ranges[c] + (-step_c, +step_c), the generator's ranges[c]), and k's scores start anew
 
     S_k is the episode's sum of the term's weighted reward (weight x value x dt), w_k its weight and T the episode's
-    time limit in seconds (its own length where the env has none): an episode cut short by a fall widens nothing.
-    v_x and v_y are gated by ``linear_term``, w_z by ``angular_term``.
+    time limit in seconds (its own length where the env has none): an episode cut short by a fall scores low.
+    v_x and v_y are gated by ``linear_term``, w_z by ``angular_term``. Unitree RL Lab averages over the thousands of
+    envs that reset together; one env's episode is a handful of commands, and a robot that stands scores above the
+    threshold on episodes that happen to draw small ones, so each env averages over its own last ``window`` episodes.
 
     :param start: (low, high) of v_x, v_y, w_z at level 0, inside the generator's ranges
     :param step: widening of each component's range at each end, per promotion
-    :param promote_at: the share of the term's full reward an episode must earn per second
+    :param promote_at: the share of the term's full reward the episodes must earn per second
+    :param window: episodes averaged for a promotion
     """
 
     start: Ranges
     step: tuple[float, float, float] = (0.1, 0.1, 0.1)
     promote_at: float = 0.8
+    window: int = 5
     linear_term: str = "track_lin_vel_xy"
     angular_term: str = "track_ang_vel_z"
 
@@ -63,22 +69,28 @@ class CommandCurriculum:
             raise ValueError(f"curriculum step must be three finite values >= 0, got {self.step}")
         if not (math.isfinite(self.promote_at) and 0 < self.promote_at <= 1):
             raise ValueError(f"curriculum promote_at must be in (0, 1], got {self.promote_at}")
+        if not (isinstance(self.window, int) and self.window >= 1):
+            raise ValueError(f"curriculum window must be a whole number of episodes >= 1, got {self.window}")
 
     @property
     def terms(self) -> tuple[str, str, str]:
         """The tracking term that gates each component."""
         return (self.linear_term, self.linear_term, self.angular_term)
 
-    def promoted(
-        self, ranges: np.ndarray, limits: np.ndarray, earned: dict[str, float], weights: dict[str, float], time_limit_s: float
-    ) -> np.ndarray:
-        """The (3, 2) ranges after an episode that earned ``earned[term]`` (S_k) of each gating term."""
+    def promoted(self, ranges: np.ndarray, limits: np.ndarray, scores: dict[str, list[float]]) -> tuple[np.ndarray, set[str]]:
+        """The (3, 2) ranges after an episode, given each gating term's scores since its last promotion (the newest
+        last), and the terms promoted (whose scores start anew)."""
+        passed = {
+            term
+            for term, recent in scores.items()
+            if len(recent) >= self.window and sum(recent[-self.window :]) / self.window > self.promote_at
+        }
         widened = ranges.copy()
         for component, term in enumerate(self.terms):
-            if earned[term] / time_limit_s > self.promote_at * weights[term]:
+            if term in passed:
                 step = self.step[component]
                 widened[component] = np.clip(ranges[component] + (-step, step), *limits[component])
-        return widened
+        return widened, passed
 
 
 @dataclass(frozen=True, kw_only=True)

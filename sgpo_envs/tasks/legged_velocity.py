@@ -251,6 +251,7 @@ class LeggedVelocityEnv(MujocoEnv):
         # (3, 2) low and high of (v_x, v_y, w_z) the generator samples within: a curriculum widens them
         self.command_ranges = np.array(self.commands.start_ranges, dtype=np.float64)
         self.curriculum_earned = {term: 0.0 for term in self._curriculum_terms()}  # this episode's S_k per gating term
+        self.curriculum_scores: dict[str, list[float]] = {term: [] for term in self.curriculum_earned}  # since promoted
         self.episode_s = 0.0
         bound = self.robot.action_bound
         self.action_space = spaces.Box(-bound, bound, shape=(self.n_joints,), dtype=np.float32)
@@ -377,24 +378,40 @@ class LeggedVelocityEnv(MujocoEnv):
             return
         steps = self.spec.max_episode_steps if self.spec is not None else None
         time_limit_s = steps * self.dt if steps else self.episode_s
-        weights = {term: self.robot.rewards[term].weight for term in self.curriculum_earned}
+        for term, earned in self.curriculum_earned.items():
+            recent = self.curriculum_scores[term]
+            recent.append(earned / (time_limit_s * self.robot.rewards[term].weight))
+            del recent[: -curriculum.window]
         limits = np.array(self.commands.ranges)
-        self.command_ranges = curriculum.promoted(self.command_ranges, limits, self.curriculum_earned, weights, time_limit_s)
+        self.command_ranges, promoted = curriculum.promoted(self.command_ranges, limits, self.curriculum_scores)
+        for term in promoted:
+            self.curriculum_scores[term] = []
         self.curriculum_earned = dict.fromkeys(self.curriculum_earned, 0.0)
         self.episode_s = 0.0
 
     def curriculum_state(self) -> dict[str, Any] | None:
         """What a resumed training needs to continue the curriculum (JSON data; None without a curriculum): the
-        current command ranges. ``sgpo train`` records it in each checkpoint's manifest."""
-        return None if self.commands.curriculum is None else {"command_ranges": self.command_ranges.tolist()}
+        current command ranges and each gating term's episode scores since its last promotion. ``sgpo train`` records
+        it in each checkpoint's manifest."""
+        if self.commands.curriculum is None:
+            return None
+        return {
+            "command_ranges": self.command_ranges.tolist(),
+            "scores": {k: list(v) for k, v in self.curriculum_scores.items()},
+        }
 
     def set_curriculum_state(self, state: dict[str, Any]) -> None:
-        """Continue the curriculum from ``curriculum_state()``'s record (ranges inside the full ones, else a ValueError)."""
+        """Continue the curriculum from ``curriculum_state()``'s record (ranges inside the full ones and scores of
+        this task's gating terms, else a ValueError)."""
         ranges = np.array(state["command_ranges"], dtype=np.float64)
         limits = np.array(self.commands.ranges)
         if ranges.shape != (3, 2) or np.any(ranges[:, 0] < limits[:, 0]) or np.any(ranges[:, 1] > limits[:, 1]):
             raise ValueError(f"{self.robot.name}: curriculum ranges {ranges.tolist()} outside {self.commands.ranges}")
+        scores = state.get("scores", {})
+        if set(scores) - set(self.curriculum_scores):
+            raise ValueError(f"{self.robot.name}: curriculum scores for terms it is not gated by: {sorted(scores)}")
         self.command_ranges = ranges
+        self.curriculum_scores = {term: [float(v) for v in scores.get(term, [])] for term in self.curriculum_scores}
 
     # ----- state -----
 
