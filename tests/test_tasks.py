@@ -579,6 +579,8 @@ def test_a_curriculum_task_samples_within_its_level_and_carries_it_through_a_res
     with pytest.raises(ValueError, match="outside"):
         fresh.set_curriculum_state({"command_ranges": [[-2.0, 0.4], [0.0, 0.0], [-0.5, 0.5]]})
     assert LeggedVelocityEnv(robot="H1").curriculum_state() is None  # no curriculum: nothing to carry
+    full = LeggedVelocityEnv(robot=spec, command_curriculum=False)  # stage 2 and evaluation: the full ranges
+    assert full.curriculum_state() is None and np.array_equal(full.command_ranges, np.array(ranges))
     h1_with_g1_terms = replace(h1_flat_spec(), commands=replace(h1_flat_spec().commands, curriculum=eager))
     with pytest.raises(ValueError, match="lacks"):  # H1's tracking terms have other names
         LeggedVelocityEnv(robot=h1_with_g1_terms)

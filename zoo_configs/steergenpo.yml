@@ -177,6 +177,8 @@ sgpo_envs/Velocity-Flat-G1-v0: &g1_steergenpo  # paper table "Agent and training
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
   normalize: true
+  env_kwargs:
+    command_curriculum: false  # the generator ended its command curriculum at the full ranges: steer it on them
   vec_env_wrapper:
     - sgpo_envs.LatentSteerVecEnv:
         latent_penalty: 0.03  # G1's latent penalty scale
@@ -226,6 +228,8 @@ sgpo_envs/Velocity-Flat-H1-v0: &h1_steergenpo  # table column "Unitree-H1"
 
 sgpo_envs/Velocity-Flat-G1-Legs-v0:  # this project's G1 with the policy on the 12 leg joints (waist and arms held)
   <<: *h1_steergenpo  # H1's CPU adaptations, with which H1 learnt to walk
+  env_kwargs:
+    command_curriculum: false  # the generator ended its command curriculum at the full ranges: steer it on them
   # the generator trains with mirror images (genpo.yml), so the latent actor does too (the latent mirrored half by half)
   callback:
     - sgpo_sb3.LatentWarmStart

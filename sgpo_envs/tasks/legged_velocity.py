@@ -36,6 +36,7 @@ change a task's reward, ``replace`` its spec's ``rewards``.
 """
 
 import math
+from dataclasses import replace
 from functools import cached_property
 from typing import Any
 
@@ -161,6 +162,8 @@ class LeggedVelocityEnv(MujocoEnv):
 
     :param robot: a name in ``ROBOTS`` ("G1", "H1", "H1-rough", "Spot", "Go1-rough") or a :class:`LeggedSpec`
     :param resample_commands: draw commands from the spec's generator; False holds them
+    :param command_curriculum: follow the generator's ``CommandCurriculum`` (if it has one); False samples its full
+        ranges from the start
         fixed (set them with ``set_command`` or ``reset(options={"command": (vx, vy, wz)})``)
     :param render_mode: ``"rgb_array"`` works headless with ``MUJOCO_GL=egl``
     """
@@ -171,11 +174,18 @@ class LeggedVelocityEnv(MujocoEnv):
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}  # noqa: RUF012  (Gymnasium declares it an instance attribute)
 
     def __init__(
-        self, robot: "str | LeggedSpec" = "G1", resample_commands: bool = True, render_mode: str | None = None, **kwargs: Any
+        self,
+        robot: "str | LeggedSpec" = "G1",
+        resample_commands: bool = True,
+        command_curriculum: bool = True,
+        render_mode: str | None = None,
+        **kwargs: Any,
     ):
         if isinstance(robot, str) and robot not in ROBOTS:
             raise ValueError(f"unknown robot {robot!r}; choose one of {sorted(ROBOTS)} or pass a LeggedSpec")
         self.robot = ROBOTS[robot]() if isinstance(robot, str) else robot
+        if not command_curriculum:  # the full ranges from the start (stage 2 on a generator trained to them, evaluation)
+            self.robot = replace(self.robot, commands=replace(self.robot.commands, curriculum=None))
         self.resample_commands = resample_commands
         self._policy_dt = self.robot.physics_dt * self.robot.frame_skip  # MujocoEnv.dt reads model.opt at each call
         super().__init__(
