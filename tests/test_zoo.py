@@ -384,6 +384,25 @@ def test_resume_trains_on_with_the_runs_own_settings(checkpointed_run, tmp_path,
     assert sorted(steps for steps, _ in checkpoints(run)) == [1024, 2048]
 
 
+@pytest.mark.e2e
+def test_a_steer_run_resumes_on_the_base_it_steers_only(tmp_path, capsys):
+    logs, flags = tmp_path / "logs", ["--seed", "0", "--no-progress", "--eval-freq", "-1"]
+    for seed in ("0", "1"):
+        train = ["train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(logs), "-n", "1024", "--seed", seed]
+        assert main([*train, "--no-progress"]) == 0
+    steered, other = logs / "genpo" / "Pendulum-v1_1", logs / "genpo" / "Pendulum-v1_2"
+    steer = ["steer", "--env", "Pendulum-v1", "-f", str(logs)]
+    assert main([*steer, "--base", str(steered), "-n", "4096", "--save-freq", "2048", *flags]) == 0
+    run = logs / "steergenpo" / "Pendulum-v1_1"
+    for leftover in [run / "Pendulum-v1.zip", *run.glob("rl_model*_4096_steps*")]:
+        leftover.unlink()
+    capsys.readouterr()
+    assert main([*steer, "--base", str(other), "--resume", str(run)]) == 2
+    assert "it steers" in capsys.readouterr().err and not (run / "Pendulum-v1.zip").exists()
+    assert main([*steer, "--base", str(steered), "--resume", str(run), "--no-progress"]) == 0
+    assert (run / "Pendulum-v1.zip").is_file()
+
+
 @pytest.mark.parametrize(
     "algo, env_id, message", [("ppo", "HalfCheetah-v5", "'genpo' run"), ("genpo", "Hopper-v5", "made for HalfCheetah-v5")]
 )

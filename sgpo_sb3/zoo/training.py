@@ -11,7 +11,7 @@ from sgpo_sb3.steer.frozen import load_frozen_genpo
 from sgpo_sb3.zoo.configs import MAX_TIMESTEPS, check_params, config_path, env_config, register_algorithms
 from sgpo_sb3.zoo.literals import LiteralError, parse_literal, render_literal
 from sgpo_sb3.zoo.runs import env_name, run_model, run_vecnormalize
-from sgpo_sb3.zoo.steering import latent_wrapper_with, wrappers_with_base
+from sgpo_sb3.zoo.steering import latent_wrapper_with, saved_latent_wrapper, wrappers_with_base
 
 
 @contextmanager
@@ -161,6 +161,10 @@ def steer(
     """
     base_model = run_model(Path(base_run), env_id).resolve()
     load_frozen_genpo(base_model, "cpu")  # a run of another algorithm is refused here, before a run folder exists
+    if resume is not None and Path(resume).is_dir():
+        steered = saved_latent_wrapper(Path(resume), env_id).get("base")
+        if steered is not None and (Path(resume) / steered).resolve() != base_model:  # shipped runs record it relative
+            raise ValueError(f"cannot resume {resume} with --base {base_run}: it steers {steered}")
     statistics = run_vecnormalize(Path(base_run), env_id, base_model)
     wrappers = latent_wrapper_with(env_config("steergenpo", env_id).get("vec_env_wrapper"), wrapper_settings or {})
     wrappers = wrappers_with_base(wrappers, base_model, statistics and statistics.resolve())
