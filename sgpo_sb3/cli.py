@@ -26,7 +26,7 @@ from sgpo_sb3.common.extras import MissingExtraError, require
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES
 from sgpo_sb3.zoo.configs import ALGORITHMS, RL_ZOO3_TUNED, register_algorithms
 from sgpo_sb3.zoo.evaluation import controller_from_run, format_table, run_episodes, verdict, write_results
-from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
+from sgpo_sb3.zoo.runs import run_algo, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import TRUST_FLAG, controller_from_steer_run
 from sgpo_sb3.zoo.training import command_line, steer, zoo_train
 from sgpo_sb3.zoo.velocity import format_grid, format_tracking, track_command, track_grid, write_tracking
@@ -67,8 +67,8 @@ def evaluate(
 
     ``loaded``: the (controller, wrapper arguments) of ``controller_from_steer_run``, if already loaded.
     """
-    if ppo_run is not None and Path(ppo_run).parent.name != "ppo":
-        raise ValueError(f"--ppo-run {ppo_run} is not a PPO run (it is inside {Path(ppo_run).parent.name!r}, not <log>/ppo/)")
+    if ppo_run is not None and run_algo(Path(ppo_run)) != "ppo":
+        raise ValueError(f"--ppo-run {ppo_run} is not a PPO run (it is a {run_algo(Path(ppo_run))!r} run)")
     controller, wrapper = loaded if loaded is not None else controller_from_steer_run(steer_run, env_id, trust)
     results = {}
     with _one_thread():
@@ -93,7 +93,7 @@ def track(
     """Hold ``command`` (None: every command of the grid) on a velocity task and measure the run's base velocity;
     printed and written to the run."""
     run = Path(run)
-    algo = run.parent.name  # rl-zoo3 runs live in <log>/<algo>/<ENV>_<id>
+    algo = run_algo(run)
     if algo == "steergenpo":
         steered = controller_from_steer_run(run, env_id, trust)[0]
         controller = lambda obs: steered.predict(obs, deterministic=True)[0]  # noqa: E731
@@ -184,7 +184,7 @@ def export_command(args: argparse.Namespace) -> Path:
     if source.is_dir():
         if args.env is None:
             raise ValueError(f"{source} is a run folder: give its --env")
-        algo = source.parent.name
+        algo = run_algo(source)
         if algo == "steergenpo":
             return controller_from_steer_run(source, args.env, args.trust_pickles)[0].export(args.output, args.format)
         if algo != "genpo":

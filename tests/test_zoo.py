@@ -297,6 +297,14 @@ def test_episode_counts_below_one_are_refused(command, capsys):
     assert stop.value.code == 2 and "must be >= 1" in capsys.readouterr().err
 
 
+def test_a_run_folder_moved_out_of_the_zoo_layout_is_known_by_its_args(checkpointed_run, tmp_path):
+    from sgpo_sb3.zoo.runs import run_algo
+
+    moved = tmp_path / "ppo" / "my_genpo_run"  # even inside a folder named for another algorithm
+    shutil.copytree(checkpointed_run, moved)
+    assert run_algo(moved) == "genpo" and run_algo(tmp_path / "steergenpo" / "Pendulum-v1_1") == "steergenpo"
+
+
 def test_eval_refuses_a_ppo_run_that_is_not_one(tmp_path, capsys):
     genpo_run = tmp_path / "genpo" / "Pendulum-v1_1"
     genpo_run.mkdir(parents=True)

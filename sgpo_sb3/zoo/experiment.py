@@ -28,6 +28,7 @@ from sgpo_sb3.zoo.runs import (
     checkpoint_vecnormalize,
     checkpoint_wall_s,
     latest_complete_checkpoint,
+    recorded_run,
     write_manifest,
 )
 
@@ -91,18 +92,6 @@ def _recorded_args(run_dir: Path) -> dict[str, Any]:
     """``algo`` and ``env`` from the run's ``args.yml`` (read without running anything), or {} if it has none."""
     args = recorded_run(run_dir)[0]
     return {key: args[key] for key in ("algo", "env") if isinstance(args.get(key), str)}
-
-
-def recorded_run(run_dir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The ``args.yml`` (the command's flags) and ``config.yml`` (the hyper-parameters, ``-params`` applied) a run
-    was started with, read without running anything; {} for a file the run lacks."""
-    from sgpo_sb3.zoo.steering import read_run_config
-
-    def read(name: str) -> dict[str, Any]:
-        found = sorted(Path(run_dir).glob(f"*/{name}"))
-        return read_run_config(found[0]) if found else {}
-
-    return read("args.yml"), read("config.yml")
 
 
 def finished_model(run_dir: Path, env_name: str) -> Path | None:

@@ -26,7 +26,7 @@ import sgpo_envs  # noqa: F401  (registers the project's tasks)
 from sgpo_envs.planning import PathPlanner, PlannerParams, ReferencePath
 from sgpo_sb3.common.extras import require
 from sgpo_sb3.zoo.evaluation import Controller, controller_from_model, unique_path
-from sgpo_sb3.zoo.runs import env_name, run_model, run_vecnormalize
+from sgpo_sb3.zoo.runs import env_name, run_algo, run_model, run_vecnormalize
 from sgpo_sb3.zoo.velocity import velocity_task, velocity_task_env
 
 HIGH_FREQUENCY_HZ = 5.0
@@ -45,14 +45,14 @@ def run_controllers(run: Path, env_id: str, trust: bool = False) -> dict[str, Co
     recorded = [p.name for p in run.iterdir() if p.is_dir() and (p / "config.yml").is_file()]
     if recorded and env_name(env_id) not in recorded:
         raise ValueError(f"run {run} was made for another env ({', '.join(recorded)}), not {env_id}")
-    algo = run.parent.name  # rl-zoo3 runs live in <log>/<algo>/<ENV>_<id>
+    algo = run_algo(run)
     if algo == "steergenpo":
         from sgpo_sb3.zoo.steering import controller_from_steer_run
 
         steered = controller_from_steer_run(run, env_id, trust)[0]
         return {"steergenpo": lambda obs: steered.predict(obs, deterministic=True)[0]}
     if algo not in ("ppo", "genpo"):
-        raise ValueError(f"{run} is not inside a ppo, genpo or steergenpo folder of an rl-zoo3 log (<log>/<algo>/<ENV>_<id>)")
+        raise ValueError(f"{run} is a {algo!r} run (its args.yml, or the folder it lies in): not ppo, genpo or steergenpo")
     model = run_model(run, env_id)
     statistics = run_vecnormalize(run, env_id, model)
     if algo == "ppo":

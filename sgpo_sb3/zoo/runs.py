@@ -170,6 +170,25 @@ def run_vecnormalize(run_dir: Path, env_id: str, model_path: Path) -> Path | Non
     return None
 
 
+def recorded_run(run_dir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ``args.yml`` (the command's flags) and ``config.yml`` (the hyper-parameters, ``-params`` applied) a run
+    was started with, read without running anything; {} for a file the run lacks."""
+    from sgpo_sb3.zoo.steering import read_run_config
+
+    def read(name: str) -> dict[str, Any]:
+        found = sorted(Path(run_dir).glob(f"*/{name}"))
+        return read_run_config(found[0]) if found else {}
+
+    return read("args.yml"), read("config.yml")
+
+
+def run_algo(run_dir: Path) -> str:
+    """The algorithm of a run folder: what its ``args.yml`` records, else the folder it lies in (rl-zoo3's
+    ``<log>/<algo>/<ENV>_<id>``), so a run folder moved elsewhere is still recognised."""
+    algo = recorded_run(run_dir)[0].get("algo")
+    return algo if isinstance(algo, str) else Path(run_dir).parent.name
+
+
 def latest_run(log_folder: Path, algo: str, env_id: str) -> Path | None:
     """The run folder with the highest id for (algo, env), or None."""
     pattern = re.compile(rf"^{re.escape(env_name(env_id))}_(\d+)$")

@@ -123,13 +123,13 @@ def controller_from_steer_run(steer_run: Path, env_id: str, trust: bool = False)
     if not isinstance(wrapper.get("base"), str):
         raise ValueError(f"{steer_run}: its config.yml names no base model of the latent wrapper")
     check_trusted_base(steer_run, wrapper, trust)
-    latent_rulel = run_model(steer_run, env_id)
+    latent_model = run_model(steer_run, env_id)
     base = load_frozen_genpo(wrapper["base"], "cpu", wrapper.get("base_sha256"))
     controller = SteerGenPO(
         base=base,
-        latent=latent_rulel,
+        latent=latent_model,
         base_normalization=wrapper.get("base_normalization"),
-        latent_normalization=run_vecnormalize(steer_run, env_id, latent_rulel),
+        latent_normalization=run_vecnormalize(steer_run, env_id, latent_model),
         latent_bound=wrapper.get("latent_bound"),
         device="cpu",
     )

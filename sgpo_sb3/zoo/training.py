@@ -10,7 +10,7 @@ from pathlib import Path
 from sgpo_sb3.steer.frozen import load_frozen_genpo
 from sgpo_sb3.zoo.configs import MAX_TIMESTEPS, check_params, config_path, env_config, register_algorithms
 from sgpo_sb3.zoo.literals import LiteralError, parse_literal, render_literal
-from sgpo_sb3.zoo.runs import env_name, run_model, run_vecnormalize
+from sgpo_sb3.zoo.runs import env_name, recorded_run, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import latent_wrapper_with, saved_latent_wrapper, wrappers_with_base
 
 
@@ -55,8 +55,6 @@ def _resumed_flags(run: Path, flags: argparse.Namespace, params: Sequence[str]) 
     started: its seed, env kwargs, checkpoint and evaluation frequencies and budget (``-n`` on the resume sets a new
     total budget). A seed, env kwargs or ``-params`` value other than the recorded one is refused: a resumed run keeps
     its ``config.yml`` (start a new run with ``-i`` to change them)."""
-    from sgpo_sb3.zoo.experiment import recorded_run
-
     args, config = recorded_run(run)
     if flags.seed is not None and args.get("seed") is not None and flags.seed != args["seed"]:
         raise ValueError(f"cannot resume {run} with --seed {flags.seed}: it was started with --seed {args['seed']}")
