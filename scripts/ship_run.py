@@ -1,6 +1,6 @@
 """Copy a run folder into pretrained/ as a small, self-contained controller.
 
-    python scripts/ship_run.py RUN_DIR pretrained/<algo>/ [--env ENV]
+    python scripts/ship_run.py RUN_DIR pretrained/<algo>/ --env ENV [--name <ENV>_<id>]
 
 What is copied: the final model (an unfinished run's newest complete checkpoint, with the statistics saved beside it:
 a training longer than one machine's session continues from it with ``sgpo train ... -i MODEL.zip``), its config /
@@ -22,16 +22,17 @@ from pathlib import Path
 KEPT = ("*.monitor.csv", "command_tracking*.json", "command_grid*.json", "latent_rules*.json", "latent_rules*.csv")
 
 
-def ship(run: Path, destination_root: Path, env_id: str) -> Path:
+def ship(run: Path, destination_root: Path, env_id: str, folder_name: str | None = None) -> Path:
+    """Ship ``run`` as ``destination_root/<folder_name>`` (default: the run folder's own name)."""
     from rl_zoo3.utils import ALGOS
 
     from sgpo_sb3.zoo.configs import register_algorithms
     from sgpo_sb3.zoo.experiment import truncate_monitor
-    from sgpo_sb3.zoo.runs import CHECKPOINT_PATTERN, env_name, run_model, run_vecnormalize
+    from sgpo_sb3.zoo.runs import CHECKPOINT_PATTERN, env_name, run_algo, run_model, run_vecnormalize
 
     register_algorithms()
-    algo, name = run.parent.name, env_name(env_id)
-    target = destination_root / run.name
+    algo, name = run_algo(run), env_name(env_id)
+    target = destination_root / (folder_name or run.name)
     if target.exists():
         raise FileExistsError(f"{target} exists; nothing is overwritten")
     model_path = run_model(run, env_id)
@@ -106,9 +107,10 @@ def main() -> None:
     parser.add_argument("run", type=Path)
     parser.add_argument("destination", type=Path, help="pretrained/<algo>/")
     parser.add_argument("--env", required=True)
+    parser.add_argument("--name", help="the shipped folder's name (default: the run folder's), e.g. <ENV>_2")
     args = parser.parse_args()
     try:
-        target = ship(args.run, args.destination, args.env)
+        target = ship(args.run, args.destination, args.env, args.name)
     except (FileExistsError, FileNotFoundError, ValueError) as error:
         raise SystemExit(f"ship_run: error: {error}") from None
     print(f"shipped {target}")

@@ -640,8 +640,9 @@ def test_an_unfinished_run_ships_its_newest_checkpoint_with_that_checkpoint_s_st
     shutil.copytree(checkpointed_run, run)
     for unfinished in [run / "HalfCheetah-v5.zip", *run.glob("HalfCheetah-v5/vecnormalize.*"), *run.glob("rl_model*2048*")]:
         unfinished.unlink()
-    target = ship_run.ship(run, tmp_path / "pretrained" / "genpo", "HalfCheetah-v5")
+    target = ship_run.ship(run, tmp_path / "pretrained" / "genpo", "HalfCheetah-v5", "HalfCheetah-v5_7")
 
+    assert target == tmp_path / "pretrained" / "genpo" / "HalfCheetah-v5_7"
     shipped = target / "HalfCheetah-v5"
     assert (shipped / "vecnormalize.npz").read_bytes() == (run / "rl_model_vecnormalize_1024_steps.npz").read_bytes()
     assert (shipped / "vecnormalize.pkl").read_bytes() == (run / "rl_model_vecnormalize_1024_steps.pkl").read_bytes()
