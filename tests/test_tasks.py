@@ -528,21 +528,41 @@ def test_a_heading_command_turns_w_z_towards_its_target_each_step():
     assert env.heading_target is None and env.command[2] == 0.2
 
 
-def test_command_curriculum_widens_a_component_when_its_recent_episodes_averaged_the_share():
+def test_command_curriculum_judges_each_window_of_episodes_once():
     curriculum = CommandCurriculum(start=((-0.1, 0.1), (-0.1, 0.1), (-0.2, 0.2)), step=(0.1, 0.1, 0.2), window=3)
     limits = np.array(((-1.0, 0.25), (-0.5, 0.5), (-1.0, 1.0)))
     ranges = np.array(curriculum.start)
-    # two episodes are not yet a window; a lucky episode among poor ones does not lift the average over 0.8
-    for scores in ({"track_lin_vel_xy": [0.95, 0.95]}, {"track_lin_vel_xy": [0.95, 0.5, 0.9]}):
-        widened, promoted = curriculum.promoted(ranges, limits, scores)
-        np.testing.assert_array_equal(widened, ranges)
-        assert not promoted
-    scores = {"track_lin_vel_xy": [0.3, 0.85, 0.85, 0.9], "track_ang_vel_z": [0.9, 0.7, 0.7]}  # the last 3 of each
-    widened, promoted = curriculum.promoted(ranges, limits, scores)
+    widened, judged = curriculum.promoted(ranges, limits, {"track_lin_vel_xy": [0.95, 0.95]})  # not yet a window
+    np.testing.assert_array_equal(widened, ranges)
+    assert not judged
+    # a full window whose mean (0.78) misses 0.8: judged, so its scores start anew, and nothing widens
+    widened, judged = curriculum.promoted(ranges, limits, {"track_lin_vel_xy": [0.95, 0.5, 0.9], "track_ang_vel_z": [0.9]})
+    np.testing.assert_array_equal(widened, ranges)
+    assert judged == {"track_lin_vel_xy"}
+    widened, judged = curriculum.promoted(
+        ranges, limits, {"track_lin_vel_xy": [0.85, 0.85, 0.9], "track_ang_vel_z": [0.9] * 2}
+    )
     np.testing.assert_allclose(widened, [(-0.2, 0.2), (-0.2, 0.2), (-0.2, 0.2)])  # v_x and v_y on the linear term
-    assert promoted == {"track_lin_vel_xy"}
+    assert judged == {"track_lin_vel_xy"}
     widened, _ = curriculum.promoted(widened, limits, {"track_lin_vel_xy": [0.9] * 3, "track_ang_vel_z": [0.9] * 3})
     np.testing.assert_allclose(widened, [(-0.3, 0.25), (-0.3, 0.3), (-0.4, 0.4)])  # v_x clipped at its limit
+
+
+def test_a_standing_robot_s_lucky_episodes_rarely_pass_a_window_of_ten():
+    """Episode scores of mean 0.72 and spread 0.2 (what a standing G1 scored, docs/experiments.md "G1"): judged one
+    episode at a time they pass 0.8 about a third of the time; the mean of a window of 10 rarely does."""
+    limits = np.array(((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0)))
+    reached = {}
+    for window in (1, 10):
+        rng = np.random.default_rng(0)
+        curriculum = CommandCurriculum(start=((-0.1, 0.1), (-0.1, 0.1), (-0.2, 0.2)), window=window)
+        ranges, recent = np.array(curriculum.start), []
+        for _episode in range(200):  # 20 windows of 10
+            recent.append(float(np.clip(rng.normal(0.72, 0.2), 0.0, 1.0)))
+            ranges, judged = curriculum.promoted(ranges, limits, {"track_lin_vel_xy": recent})
+            recent = [] if judged else recent
+        reached[window] = ranges[0, 1]
+    assert reached[1] == 1.0 and reached[10] <= 0.3, reached  # one at a time: the full range; by windows: at most 2 steps
 
 
 def test_a_curriculum_task_samples_within_its_level_and_carries_it_through_a_resume():

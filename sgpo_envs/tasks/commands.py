@@ -41,26 +41,29 @@ class CommandCurriculum:
 
         ranges_0 = start
         after each episode, for each tracking term k:   score_k = S_k / (T * w_k)
-        for each component c of (v_x, v_y, w_z) gated by term k(c):
-            if the last ``window`` scores of k since its last promotion average above ``promote_at``:
-                ranges[c] = clip(ranges[c] + (-step_c, +step_c), the generator's ranges[c]), and k's scores start anew
+        every ``window`` episodes, for each component c of (v_x, v_y, w_z) gated by term k(c):
+            if the mean of those ``window`` scores of k exceeds ``promote_at``:
+                ranges[c] = clip(ranges[c] + (-step_c, +step_c), the generator's ranges[c])
+            and k's scores start anew (windows do not overlap)
 
     S_k is the episode's sum of the term's weighted reward (weight x value x dt), w_k its weight and T the episode's
     time limit in seconds (its own length where the env has none): an episode cut short by a fall scores low.
     v_x and v_y are gated by ``linear_term``, w_z by ``angular_term``. Unitree RL Lab averages over the thousands of
-    envs that reset together; one env's episode is a handful of commands, and a robot that stands scores above the
-    threshold on episodes that happen to draw small ones, so each env averages over its own last ``window`` episodes.
+    envs that reset together and judges once per episode length; one env's episode is a handful of commands whose
+    score varies widely, so each env judges the mean of ``window`` episodes, once per window: judged after every
+    episode, or on a few episodes, a robot that stands is promoted by the luck of its draws
+    (docs/experiments.md, "G1").
 
     :param start: (low, high) of v_x, v_y, w_z at level 0, inside the generator's ranges
     :param step: widening of each component's range at each end, per promotion
-    :param promote_at: the share of the term's full reward the episodes must earn per second
-    :param window: episodes averaged for a promotion
+    :param promote_at: the share of the term's full reward the episodes must earn per second, on average
+    :param window: episodes per judgement
     """
 
     start: Ranges
     step: tuple[float, float, float] = (0.1, 0.1, 0.1)
     promote_at: float = 0.8
-    window: int = 5
+    window: int = 10
     linear_term: str = "track_lin_vel_xy"
     angular_term: str = "track_ang_vel_z"
 
@@ -78,19 +81,16 @@ class CommandCurriculum:
         return (self.linear_term, self.linear_term, self.angular_term)
 
     def promoted(self, ranges: np.ndarray, limits: np.ndarray, scores: dict[str, list[float]]) -> tuple[np.ndarray, set[str]]:
-        """The (3, 2) ranges after an episode, given each gating term's scores since its last promotion (the newest
-        last), and the terms promoted (whose scores start anew)."""
-        passed = {
-            term
-            for term, recent in scores.items()
-            if len(recent) >= self.window and sum(recent[-self.window :]) / self.window > self.promote_at
-        }
+        """The (3, 2) ranges after an episode, given each gating term's scores since it was last judged (the newest
+        last), and the terms judged now (those with a full window: their scores start anew)."""
+        judged = {term for term, recent in scores.items() if len(recent) >= self.window}
+        passed = {term for term in judged if sum(scores[term][-self.window :]) / self.window > self.promote_at}
         widened = ranges.copy()
         for component, term in enumerate(self.terms):
             if term in passed:
                 step = self.step[component]
                 widened[component] = np.clip(ranges[component] + (-step, step), *limits[component])
-        return widened, passed
+        return widened, judged
 
 
 @dataclass(frozen=True, kw_only=True)

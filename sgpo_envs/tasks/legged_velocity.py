@@ -261,7 +261,7 @@ class LeggedVelocityEnv(MujocoEnv):
         # (3, 2) low and high of (v_x, v_y, w_z) the generator samples within: a curriculum widens them
         self.command_ranges = np.array(self.commands.start_ranges, dtype=np.float64)
         self.curriculum_earned = {term: 0.0 for term in self._curriculum_terms()}  # this episode's S_k per gating term
-        self.curriculum_scores: dict[str, list[float]] = {term: [] for term in self.curriculum_earned}  # since promoted
+        self.curriculum_scores: dict[str, list[float]] = {term: [] for term in self.curriculum_earned}  # since judged
         self.episode_s = 0.0
         bound = self.robot.action_bound
         self.action_space = spaces.Box(-bound, bound, shape=(self.n_joints,), dtype=np.float32)
@@ -393,15 +393,15 @@ class LeggedVelocityEnv(MujocoEnv):
             recent.append(earned / (time_limit_s * self.robot.rewards[term].weight))
             del recent[: -curriculum.window]
         limits = np.array(self.commands.ranges)
-        self.command_ranges, promoted = curriculum.promoted(self.command_ranges, limits, self.curriculum_scores)
-        for term in promoted:
+        self.command_ranges, judged = curriculum.promoted(self.command_ranges, limits, self.curriculum_scores)
+        for term in judged:
             self.curriculum_scores[term] = []
         self.curriculum_earned = dict.fromkeys(self.curriculum_earned, 0.0)
         self.episode_s = 0.0
 
     def curriculum_state(self) -> dict[str, Any] | None:
         """What a resumed training needs to continue the curriculum (JSON data; None without a curriculum): the
-        current command ranges and each gating term's episode scores since its last promotion. ``sgpo train`` records
+        current command ranges and each gating term's episode scores since it was last judged. ``sgpo train`` records
         it in each checkpoint's manifest."""
         if self.commands.curriculum is None:
             return None
