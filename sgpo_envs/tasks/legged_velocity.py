@@ -162,9 +162,9 @@ class LeggedVelocityEnv(MujocoEnv):
 
     :param robot: a name in ``ROBOTS`` ("G1", "H1", "H1-rough", "Spot", "Go1-rough") or a :class:`LeggedSpec`
     :param resample_commands: draw commands from the spec's generator; False holds them
+        fixed (set them with ``set_command`` or ``reset(options={"command": (vx, vy, wz)})``)
     :param command_curriculum: follow the generator's ``CommandCurriculum`` (if it has one); False samples its full
         ranges from the start
-        fixed (set them with ``set_command`` or ``reset(options={"command": (vx, vy, wz)})``)
     :param render_mode: ``"rgb_array"`` works headless with ``MUJOCO_GL=egl``
     """
 
@@ -382,7 +382,8 @@ class LeggedVelocityEnv(MujocoEnv):
         return sorted(set(curriculum.terms))
 
     def _end_curriculum_episode(self) -> None:
-        """Promote the command ranges on the episode that just ended, then start the next one's sums."""
+        """Score the episode that just ended, judge each full window (widening the ranges it earns), start the next
+        episode's sums."""
         curriculum = self.commands.curriculum
         if curriculum is None or self.episode_s <= 0.0:
             return
