@@ -83,22 +83,24 @@ def write_manifest(
     atomic_write(manifest, json.dumps(record, indent=1) + "\n")
 
 
+def _manifest_entry(run_dir: Path, steps: int, key: str) -> Any:
+    """One entry of the checkpoint's manifest, or None (no manifest, an unreadable one, or no such entry)."""
+    try:
+        return json.loads(checkpoint_manifest(run_dir, steps).read_text()).get(key)
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def checkpoint_wall_s(run_dir: Path, steps: int) -> float | None:
     """The training wall time its manifest records for the checkpoint of ``steps`` steps, or None (no manifest, or
     one written before manifests recorded it)."""
-    try:
-        value = json.loads(checkpoint_manifest(run_dir, steps).read_text()).get("wall_s")
-    except (OSError, ValueError, AttributeError):
-        return None
+    value = _manifest_entry(run_dir, steps, "wall_s")
     return float(value) if isinstance(value, (int, float)) else None
 
 
 def checkpoint_curriculum(run_dir: Path, steps: int) -> list[Any] | None:
     """The training envs' curriculum states its manifest records for the checkpoint of ``steps`` steps, or None."""
-    try:
-        value = json.loads(checkpoint_manifest(run_dir, steps).read_text()).get("curriculum")
-    except (OSError, ValueError, AttributeError):
-        return None
+    value = _manifest_entry(run_dir, steps, "curriculum")
     return value if isinstance(value, list) else None
 
 
