@@ -143,10 +143,12 @@ def study_command(args: argparse.Namespace) -> int:
 
     if args.report and args.cells:
         raise ValueError("--cells selects cells to run; --report aggregates every finished cell")
+    if args.beside and not args.report:
+        raise ValueError("--beside applies to --report")
     if args.report:
         from sgpo_sb3.zoo.study_report import write_report
 
-        for path in write_report(args.study_file, args.results_folder):
+        for path in write_report(args.study_file, args.results_folder, args.beside):
             print(f"wrote {path}")
         return 0
     options = {}
@@ -449,6 +451,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     study.add_argument(
         "--report", action="store_true", help="aggregate the finished cells into summary.json, summary.md and figures"
+    )
+    study.add_argument(
+        "--beside",
+        action="append",
+        type=Path,
+        default=[],
+        metavar="STUDY_FILE",
+        help="--report: judge the same orderings on another study's finished cells (docs/results/<study>) and write "
+        "them beside this study's in claims.md (repeatable)",
     )
     study.add_argument("--runs-folder", type=Path, default=None, help="checkpoints and logs (default: runs/<study>)")
     study.add_argument(

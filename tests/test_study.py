@@ -388,3 +388,27 @@ def test_claims_are_judged_by_one_rule_at_equal_budgets():
     assert by_claim["SteerGenPO (1k+0.5k) > PPO (1.5k)"]["difference"] == pytest.approx(20 / 3 - 21.0)
     assert by_claim["GenPO-zero > PPO rl-zoo3 (1k)"]["verdict"] == "too few seeds"
     assert len(by_claim) == 6
+
+
+def test_claims_of_two_studies_at_other_budgets_meet_on_their_orderings():
+    """The held-out and the earlier study judge the same orderings at their own budgets: one row per (ordering, task),
+    each study's verdict in its column, a dash where a study has no such cells (the earlier one ran no rl-zoo3 PPO)."""
+    from sgpo_sb3.zoo.study_report import claims, claims_side_by_side
+
+    def study(budget, zero_gain, with_zoo):
+        cells = []
+        for seed in range(3):
+            cells.append(_cell("genpo", seed, budget, {"random": 1.0, "zero": 1.0 + zero_gain + seed}))
+            cells.append(_cell("ppo", seed, budget, {"deterministic": 5.0}))
+            if with_zoo:
+                cells.append(_cell("ppo_zoo", seed, budget, {"deterministic": 50.0}))
+        return claims(cells)
+
+    held_out, earlier = study(1_000_000, 2.0, True), study(100_000, -9.0, False)
+    assert {e["ordering"] for e in held_out} == {"zero > random", "GenPO-zero > PPO", "GenPO-zero > PPO rl-zoo3"}
+    rows = [line.split(" | ") for line in claims_side_by_side([("heldout", held_out), ("earlier", earlier)]).splitlines()]
+    table = {(row[0].lstrip("| "), row[1]): row[2:] for row in rows if len(row) == 4 and row[1] == "T"}
+    assert table["zero > random", "T"][0].endswith("3/3: **holds**")
+    assert table["zero > random", "T"][1].endswith("0/3: **reversed** |")
+    assert table["GenPO-zero > PPO", "T"][0].startswith("-1.000 [")  # zero 3, 4, 5 against 5.0
+    assert table["GenPO-zero > PPO rl-zoo3", "T"][1] == "– |"

@@ -27,6 +27,9 @@ BOOTSTRAP_REPS = 2000
 BOOTSTRAP_SEED = 0  # each interval drawn from its own generator with this seed: a report recomputes to the same digits
 
 
+PPO_NAMES = {"ppo": "PPO", "ppo_zoo": "PPO rl-zoo3"}  # the two PPO baselines, as the tables name them
+
+
 def _steps(n: int) -> str:
     return f"{n / 1e6:g}M" if n >= 1_000_000 else f"{n / 1e3:g}k"
 
@@ -42,10 +45,8 @@ def method_label(cell: dict[str, Any], rule: str, steps: int | None = None) -> s
     """
     settings = f" {_settings_text(cell['settings'])}" if cell["settings"] else ""
     budget = int(cell["config"]["n_timesteps"])
-    if cell["method"] == "ppo":
-        return f"PPO ({_steps(steps or budget)}){settings}"
-    if cell["method"] == "ppo_zoo":
-        return f"PPO rl-zoo3 ({_steps(steps or budget)}){settings}"
+    if cell["method"] in PPO_NAMES:
+        return f"{PPO_NAMES[cell['method']]} ({_steps(steps or budget)}){settings}"
     if cell["method"] == "genpo":
         return f"GenPO-{rule} ({_steps(budget)}){settings}"
     base_budget = int(cell.get("base_n_timesteps") or cell["total_env_steps"] - cell["env_steps"])
@@ -68,7 +69,7 @@ def _final_scores(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[int, 
     """label -> task -> seed -> score, the headline comparison: PPO at each budget, GenPO-zero, SteerGenPO's steer."""
     scores: dict[str, dict[str, dict[int, float]]] = defaultdict(lambda: defaultdict(dict))
     for cell in cells:
-        if cell["method"] in ("ppo", "ppo_zoo"):
+        if cell["method"] in PPO_NAMES:
             scores[method_label(cell, "deterministic")][cell["task"]][cell["seed"]] = cell["eval"]["deterministic"]["mean"]
             for steps, figures in cell["eval_at"].items():
                 scores[method_label(cell, "deterministic", int(steps))][cell["task"]][cell["seed"]] = figures["deterministic"][
@@ -171,7 +172,7 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """
     found: list[dict[str, Any]] = []
 
-    def add(task: str, claim: str, better: dict[int, float], worse: dict[int, float], paired: bool) -> None:
+    def add(task: str, claim: str, ordering: str, better: dict[int, float], worse: dict[int, float], paired: bool) -> None:
         if paired:
             seeds = sorted(set(better) & set(worse))
             gains = [better[seed] - worse[seed] for seed in seeds]
@@ -184,7 +185,7 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
             entry = {"seeds": [len(a), len(b)], "difference": float(np.mean(a) - np.mean(b))}
             entry["probability_of_improvement"] = probability_of_improvement(a, b)
         found.append(
-            {"task": task, "claim": claim, "paired": paired, **entry}
+            {"task": task, "claim": claim, "ordering": ordering, "paired": paired, **entry}
             | {"ci95": None if interval is None else list(interval), "verdict": verdict(interval)}
         )
 
@@ -195,14 +196,28 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
         genpo = methods.get("genpo", [])
         zero = {c["seed"]: c["eval"]["zero"]["mean"] for c in genpo}
         if genpo:
-            add(task, "GenPO: zero > random", zero, {c["seed"]: c["eval"]["random"]["mean"] for c in genpo}, True)
+            add(
+                task,
+                "GenPO: zero > random",
+                "zero > random",
+                zero,
+                {c["seed"]: c["eval"]["random"]["mean"] for c in genpo},
+                True,
+            )
         variants: dict[str, list[dict[str, Any]]] = defaultdict(list)
         for cell in methods.get("steergenpo", []):
             variants[method_label(cell, "steer")].append(cell)
         steered = {label: {c["seed"]: c["eval"]["steer"]["mean"] for c in members} for label, members in variants.items()}
         for label, members in variants.items():
-            add(task, f"{label}: steer > zero", steered[label], {c["seed"]: c["eval"]["zero"]["mean"] for c in members}, True)
-        for ppo_method in ("ppo", "ppo_zoo"):
+            add(
+                task,
+                f"{label}: steer > zero",
+                "steer > zero",
+                steered[label],
+                {c["seed"]: c["eval"]["zero"]["mean"] for c in members},
+                True,
+            )
+        for ppo_method, ppo_name in PPO_NAMES.items():
             ppo = methods.get(ppo_method, [])
             if not ppo:
                 continue
@@ -210,12 +225,20 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 steps = int(genpo[0]["config"]["n_timesteps"])
                 at = _scores_at(ppo, steps)
                 if at:
-                    add(task, f"GenPO-zero > {method_label(ppo[0], 'deterministic', steps)}", zero, at, False)
+                    add(
+                        task,
+                        f"GenPO-zero > {method_label(ppo[0], 'deterministic', steps)}",
+                        f"GenPO-zero > {ppo_name}",
+                        zero,
+                        at,
+                        False,
+                    )
             for label, members in variants.items():
                 steps = int(members[0]["config"]["n_timesteps"]) + int(members[0]["base_n_timesteps"])  # planned budgets
                 at = _scores_at(ppo, steps)
                 if at:
-                    add(task, f"{label} > {method_label(ppo[0], 'deterministic', steps)}", steered[label], at, False)
+                    ordering = f"SteerGenPO > {ppo_name}"
+                    add(task, f"{label} > {method_label(ppo[0], 'deterministic', steps)}", ordering, steered[label], at, False)
     return found
 
 
@@ -403,17 +426,57 @@ def _claim_lines(entries: list[dict[str, Any]]) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
     for entry in entries:
-        d = _decimals(entry["difference"])
-        interval = "" if entry["ci95"] is None else " [{:+.{d}f}, {:+.{d}f}]".format(*entry["ci95"], d=d)
-        if entry["paired"]:
-            seeds, record = str(entry["seeds"]), f"{entry['wins']}/{entry['seeds']}"
-        else:
-            seeds, record = " vs ".join(map(str, entry["seeds"])), f"P = {entry['probability_of_improvement']:.2f}"
-        lines.append(
-            f"| {entry['task']} | {entry['claim']} | {entry['difference']:+.{d}f}{interval} | {seeds} | {record} | "
-            f"{entry['verdict']} |"
-        )
+        difference, seeds, record = _claim_figures(entry)
+        lines.append(f"| {entry['task']} | {entry['claim']} | {difference} | {seeds} | {record} | {entry['verdict']} |")
     return lines
+
+
+def _claim_figures(entry: dict[str, Any]) -> tuple[str, str, str]:
+    """A judged claim's ``difference [95% interval]``, its seeds (``3`` paired, ``3 vs 2`` independent) and its record
+    (``2/3`` wins paired, ``P = 0.67`` independent)."""
+    d = _decimals(entry["difference"])
+    interval = "" if entry["ci95"] is None else " [{:+.{d}f}, {:+.{d}f}]".format(*entry["ci95"], d=d)
+    if entry["paired"]:
+        return f"{entry['difference']:+.{d}f}{interval}", str(entry["seeds"]), f"{entry['wins']}/{entry['seeds']}"
+    seeds = " vs ".join(map(str, entry["seeds"]))
+    return f"{entry['difference']:+.{d}f}{interval}", seeds, f"P = {entry['probability_of_improvement']:.2f}"
+
+
+def claims_side_by_side(studies: list[tuple[str, list[dict[str, Any]]]]) -> str:
+    """claims.md: each paper ordering per task, judged on each study's cells (:func:`claims`), one column per study.
+
+    ``studies`` is ``[(name, claims), ...]``; rows are every (ordering, task) any study judged, the first study's
+    first; a study with several stage-2 variants judges ``steer > zero`` once per variant, each on its own line.
+    """
+    by_key: list[dict[tuple[str, str], list[dict[str, Any]]]] = []
+    for _, entries in studies:
+        keyed: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+        for entry in entries:
+            keyed[entry["ordering"], entry["task"]].append(entry)
+        by_key.append(keyed)
+    names = [name for name, _ in studies]
+    lines = [
+        f"# The paper's orderings: {' beside '.join(f'`{name}`' for name in names)}",
+        "",
+        "Each cell: claimed better − worse, its 95% bootstrap interval, seeds and wins (paired) or the probability of "
+        "improvement (independent runs at equal env steps), and the verdict by the one rule of the study reports "
+        "(holds where the interval lies above 0, reversed below, not shown where it holds 0, too few seeds below 3 a "
+        "side). Budgets differ between studies: each study's summary.md gives its own.",
+        "",
+        f"| ordering | task | {' | '.join(names)} |",
+        f"|---|---|{'---|' * len(names)}",
+    ]
+    for key in dict.fromkeys(key for keyed in by_key for key in keyed):
+        cells = []
+        for keyed in by_key:
+            texts = []
+            for entry in keyed.get(key, []):
+                difference, seeds, record = _claim_figures(entry)
+                variant = f" ({entry['claim'].split(':')[0]})" if len(keyed[key]) > 1 else ""
+                texts.append(f"{difference}, {seeds} seeds, {record}: **{entry['verdict']}**{variant}")
+            cells.append("<br>".join(texts) or "–")
+        lines.append(f"| {key[0]} | {key[1]} | {' | '.join(cells)} |")
+    return "\n".join(lines) + "\n"
 
 
 def markdown(summary: dict[str, Any]) -> str:
@@ -620,8 +683,9 @@ def plot_latent_rules(summary: dict[str, Any], cells: list[dict[str, Any]], path
     return path
 
 
-def write_report(study_path: Path, results_folder: Path | None = None) -> list[Path]:
-    """summary.json, summary.md and the PNG figures in the study's results folder; returns their paths."""
+def _finished_cells(study_path: Path, results_folder: Path | None) -> tuple[Study, Path, list[dict[str, Any]]]:
+    """The study, its results folder (default ``docs/results/<study>``) and its finished cells; refuses a folder that
+    holds another study's results or none yet."""
     study = load_study(study_path)
     results_folder = Path(results_folder or Path("docs") / "results" / study.name)
     marker = results_folder / "study.json"
@@ -630,6 +694,17 @@ def write_report(study_path: Path, results_folder: Path | None = None) -> list[P
     cells = load_cells(study, results_folder)
     if not cells:
         raise ValueError(f"{results_folder}: no finished cells to report yet")
+    return study, results_folder, cells
+
+
+def write_report(study_path: Path, results_folder: Path | None = None, beside: list[Path] | None = None) -> list[Path]:
+    """summary.json, summary.md and the PNG figures in the study's results folder; returns their paths.
+
+    ``beside``: other study files (their results in ``docs/results/<study>``) whose cells judge the same orderings,
+    written beside this study's in ``claims.md``.
+    """
+    study, results_folder, cells = _finished_cells(study_path, results_folder)
+    others = [_finished_cells(path, None) for path in beside or []]
     summary = summarize(study, cells)
     written = [results_folder / "summary.json", results_folder / "summary.md"]
     written[0].write_text(json.dumps(summary, indent=1) + "\n")
@@ -637,4 +712,8 @@ def write_report(study_path: Path, results_folder: Path | None = None) -> list[P
     written.append(plot_learning_curves(cells, study.spec["tasks"], results_folder / "learning_curves.png"))
     if summary["latent_rules"]:
         written.append(plot_latent_rules(summary, cells, results_folder / "latent_rules.png"))
+    if others:
+        judged = [(study.name, summary["claims"])] + [(other.name, claims(other_cells)) for other, _, other_cells in others]
+        written.append(results_folder / "claims.md")
+        written[-1].write_text(claims_side_by_side(judged))
     return written
