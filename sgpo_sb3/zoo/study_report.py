@@ -462,11 +462,24 @@ def claims_side_by_side(studies: list[tuple[str, list[dict[str, Any]]]]) -> str:
         "improvement (independent runs at equal env steps), and the verdict by the one rule of the study reports "
         "(holds where the interval lies above 0, reversed below, not shown where it holds 0, too few seeds below 3 a "
         "side). Budgets differ between studies: each study's summary.md gives its own.",
-        "",
-        f"| ordering | task | {' | '.join(names)} |",
-        f"|---|---|{'---|' * len(names)}",
     ]
-    for key in dict.fromkeys(key for keyed in by_key for key in keyed):
+    keys = list(dict.fromkeys(key for keyed in by_key for key in keyed))
+    orderings, tasks = list(dict.fromkeys(k[0] for k in keys)), list(dict.fromkeys(k[1] for k in keys))
+    lines += [
+        "",
+        f"## Verdicts ({' / '.join(names)})",
+        "",
+        f"| ordering | {' | '.join(tasks)} |",
+        f"|---|{'---|' * len(tasks)}",
+    ]
+    for ordering in orderings:
+        verdicts = [
+            " / ".join(", ".join(e["verdict"] for e in keyed.get((ordering, task), [])) or "–" for keyed in by_key)
+            for task in tasks
+        ]
+        lines.append(f"| {ordering} | {' | '.join(verdicts)} |")
+    lines += ["", "## Differences", "", f"| ordering | task | {' | '.join(names)} |", f"|---|---|{'---|' * len(names)}"]
+    for key in keys:
         cells = []
         for keyed in by_key:
             texts = []
