@@ -412,3 +412,25 @@ def test_claims_of_two_studies_at_other_budgets_meet_on_their_orderings():
     assert table["zero > random", "T"][1].endswith("0/3: **reversed** |")
     assert table["GenPO-zero > PPO", "T"][0].startswith("-1.000 [")  # zero 3, 4, 5 against 5.0
     assert table["GenPO-zero > PPO rl-zoo3", "T"][1] == "– |"
+
+
+@pytest.mark.slow  # reports 21 cells and draws their figures (~20 s)
+def test_report_beside_another_study_writes_claims_md_and_refuses_a_study_without_results(tmp_path, capsys, monkeypatch):
+    """The committed held-out cells reported into a copy, beside the committed paper_tables cells; a study whose
+    results folder is missing is refused by name before any file of the report is rewritten."""
+    import shutil
+
+    root = SMOKE.parents[1]
+    monkeypatch.chdir(root)  # --beside finds the other study's results in docs/results/<study>
+    results = tmp_path / "heldout"
+    shutil.copytree(root / "docs" / "results" / "heldout", results, ignore=shutil.ignore_patterns("*.png", "claims.md"))
+    (results / "summary.md").write_text("untouched")
+    report = ["study", "studies/heldout.yml", "--report", "--results-folder", str(results)]
+    assert main([*report, "--beside", "studies/smoke.yml"]) == 2
+    assert "docs/results/smoke holds no results of studies/smoke.yml" in capsys.readouterr().err
+    assert (results / "summary.md").read_text() == "untouched" and not (results / "claims.md").exists()
+    assert main([*report, "--beside", "studies/paper_tables.yml"]) == 0
+    claims_md = (results / "claims.md").read_text()
+    assert "| steer > zero | Hopper-v5 |" in claims_md and "`heldout` beside `paper_tables`" in claims_md
+    assert main(["study", "studies/heldout.yml", "--beside", "studies/paper_tables.yml"]) == 2
+    assert "--beside applies to --report" in capsys.readouterr().err
