@@ -414,7 +414,7 @@ def test_claims_of_two_studies_at_other_budgets_meet_on_their_orderings():
     assert table["GenPO-zero > PPO rl-zoo3", "T"][1] == "– |"
 
 
-@pytest.mark.slow  # reports 21 cells and draws their figures (~20 s)
+@pytest.mark.slow  # reports the committed held-out cells and draws their figures
 def test_report_beside_another_study_writes_claims_md_and_refuses_a_study_without_results(tmp_path, capsys, monkeypatch):
     """The committed held-out cells reported into a copy, beside the committed paper_tables cells; a study whose
     results folder is missing is refused by name before any file of the report is rewritten."""
