@@ -434,3 +434,14 @@ def test_report_beside_another_study_writes_claims_md_and_refuses_a_study_withou
     assert "| steer > zero | Hopper-v5 |" in claims_md and "`heldout` beside `paper_tables`" in claims_md
     assert main(["study", "studies/heldout.yml", "--beside", "studies/paper_tables.yml"]) == 2
     assert "--beside applies to --report" in capsys.readouterr().err
+
+
+def test_a_curve_band_breaks_where_no_seed_s_range_reaches():
+    """Two seeds on disjoint wall-time ranges: the band follows each inside its range and is NaN between them, so the
+    plotted line does not join the first seed's end to the second's start."""
+    from sgpo_sb3.zoo.study_report import _curve_band
+
+    curves = [{"wall_s": [0.0, 10.0], "return": [0.0, 10.0]}, {"wall_s": [20.0, 30.0], "return": [5.0, 5.0]}]
+    grid, mean, low, high = _curve_band(curves, "wall_s", points=31)
+    assert np.allclose(mean[grid <= 10], grid[grid <= 10]) and np.allclose(mean[grid >= 20], 5.0)
+    assert np.isnan(mean[(grid > 10) & (grid < 20)]).all() and np.isnan(low[15]) and np.isnan(high[15])

@@ -373,7 +373,8 @@ def _first_reached(curve: dict[str, Any], target: float) -> float | None:
 
 def _curve_band(curves: list[dict[str, Any]], x_key: str, points: int = 60) -> tuple[np.ndarray, ...]:
     """The seeds' curves on one grid of ``x_key``, each seed inside its own range only (wall times differ between
-    seeds): (grid, mean, min, max over seeds)."""
+    seeds): (grid, mean, min, max over seeds), NaN where no seed's range reaches, so the plotted line breaks there
+    rather than joining the ranges of seeds that start late (stage-2 clocks begin where their bases ended)."""
     grid = np.linspace(min(c[x_key][0] for c in curves), max(c[x_key][-1] for c in curves), points)
     values = np.array(
         [
@@ -382,8 +383,10 @@ def _curve_band(curves: list[dict[str, Any]], x_key: str, points: int = 60) -> t
         ]
     )
     covered = np.isfinite(values).any(axis=0)
-    values = values[:, covered]
-    return grid[covered], np.nanmean(values, axis=0), np.nanmin(values, axis=0), np.nanmax(values, axis=0)
+    mean, low, high = np.full((3, grid.size), np.nan)
+    mean[covered] = np.nanmean(values[:, covered], axis=0)
+    low[covered], high[covered] = np.nanmin(values[:, covered], axis=0), np.nanmax(values[:, covered], axis=0)
+    return grid, mean, low, high
 
 
 def _decimals(magnitude: float) -> int:
