@@ -445,3 +445,18 @@ def test_a_curve_band_breaks_where_no_seed_s_range_reaches():
     grid, mean, low, high = _curve_band(curves, "wall_s", points=31)
     assert np.allclose(mean[grid <= 10], grid[grid <= 10]) and np.allclose(mean[grid >= 20], 5.0)
     assert np.isnan(mean[(grid > 10) & (grid < 20)]).all() and np.isnan(low[15]) and np.isnan(high[15])
+
+
+def test_latent_rules_pair_steer_with_zero_and_give_each_rule_s_episode_spread():
+    """steer - zero per seed on the same base; each rule's spread over one seed's episodes, averaged over seeds."""
+    from sgpo_sb3.zoo.study_report import latent_rule_pairs
+
+    cells = [
+        _cell("steergenpo", seed, 500, {"random": 0.0, "zero": zero, "steer": steer}, base_n_timesteps=1000)
+        for seed, (zero, steer) in enumerate([(10.0, 12.0), (20.0, 19.0)])
+    ]
+    for cell, (zero_std, steer_std) in zip(cells, [(8.0, 1.0), (4.0, 3.0)]):
+        cell["eval"]["zero"]["std"], cell["eval"]["steer"]["std"] = zero_std, steer_std
+    gain = latent_rule_pairs(cells)["SteerGenPO (1k+0.5k)"]["T"]["steer_minus_zero"]
+    assert gain["per_seed"] == {"0": 2.0, "1": -1.0} and gain["wins"] == 1
+    assert gain["zero_episode_std"] == 6.0 and gain["steer_episode_std"] == 2.0

@@ -264,13 +264,14 @@ def latent_rule_pairs(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[s
         for task, members in tasks.items():
             entry = {rule: _aggregate([c["eval"][rule]["mean"] for c in members]) for rule in LATENT_RULES}
             gains = [c["eval"]["steer"]["mean"] - c["eval"]["zero"]["mean"] for c in members]
-            zero_spread = float(np.mean([c["eval"]["zero"]["std"] for c in members]))
             entry["steer_minus_zero"] = {
                 **_aggregate(gains),
                 "per_seed": {str(c["seed"]): round(g, 4) for c, g in zip(members, gains)},
                 "wins": int(sum(g > 0 for g in gains)),
                 "probability_of_improvement": float(np.mean([(g > 0) + 0.5 * (g == 0) for g in gains])),
-                "zero_episode_std": zero_spread,
+                # the spread over one seed's evaluation episodes, mean over seeds: how steady each controller is
+                "zero_episode_std": float(np.mean([c["eval"]["zero"]["std"] for c in members])),
+                "steer_episode_std": float(np.mean([c["eval"]["steer"]["std"] for c in members])),
             }
             table[label][task] = entry
     return table
@@ -530,9 +531,10 @@ def markdown(summary: dict[str, Any]) -> str:
             "## Latent rules on each frozen GenPO",
             "",
             "random: z ~ N(0, sigma^2 I); zero: z = 0; steer: z = mu(s) of the stage-2 actor. steer − zero is paired "
-            "(same base, same episodes); wins = seeds where steer > zero; episode std = the zero rule's spread over episodes.",
+            "(same base, same episodes); wins = seeds where steer > zero; episode std = a rule's spread over one seed's "
+            "evaluation episodes, mean over seeds.",
             "",
-            "| stage 2 | task | random | zero | steer | steer − zero [95% interval] | wins | episode std (zero) |",
+            "| stage 2 | task | random | zero | steer | steer − zero [95% interval] | wins | episode std (zero / steer) |",
             "|---|---|---|---|---|---|---|---|",
         ]
         for label, per_task in summary["latent_rules"].items():
@@ -546,7 +548,7 @@ def markdown(summary: dict[str, Any]) -> str:
                     f"| {label} | {task} | {_figure_text(entry['random'])} | {_figure_text(entry['zero'])} | "
                     f"{_figure_text(entry['steer'])} "
                     f"| {_spread_text(gain, d, '+')}{interval} | {gain['wins']}/{gain['seeds']} | "
-                    f"{gain['zero_episode_std']:.{d}f} |"
+                    f"{gain['zero_episode_std']:.{d}f} / {gain['steer_episode_std']:.{d}f} |"
                 )
     if summary["probability_of_improvement"]:
         lines += [
