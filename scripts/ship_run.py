@@ -1,6 +1,6 @@
 """Copy a run folder into pretrained/ as a small, self-contained controller.
 
-    python scripts/ship_run.py RUN_DIR pretrained/<algo>/ --env ENV [--name <ENV>_<id>]
+    python scripts/ship_run.py RUN_DIR pretrained/<algo>/ --env ENV [--name <ENV>_<id>] [--base pretrained/genpo/<base>]
 
 What is copied: the final model (an unfinished run's newest complete checkpoint, with the statistics saved beside it:
 a training longer than one machine's session continues from it with ``sgpo train ... -i MODEL.zip``), its config /
@@ -8,22 +8,27 @@ args / command, the VecNormalize statistics (npz and SB3's pkl),
 the monitor files and any tracking results; not the checkpoints or TensorBoard logs. The model is saved again
 without its optimizer's moments (a fresh optimizer state: the policy and everything predict uses are as
 trained; training resumed from it restarts Adam's averages), which halves its size. A steer run's frozen base is
-recorded relative to the shipped folder with the shipped base's SHA-256, so the base must be shipped first (and is
-looked up under the same pretrained/ root). No path of the training machine is kept: ``config.yml`` and ``args.yml``
-name files relative to the shipped folder (the config file as ``zoo_configs/<algo>.yml``), and ``command.txt`` is
-the ``sgpo`` command line without the interpreter. Nothing in DEST is overwritten.
+recorded relative to the shipped folder with the shipped base's SHA-256, so the base must be shipped first: the
+folder ``--base`` names (default: the one under the same pretrained/ root named as the base's run folder), refused
+unless its policy parameters and statistics are the trained-on base's. No path of the training machine is kept:
+``config.yml`` and ``args.yml`` name files relative to the shipped folder (the config file as
+``zoo_configs/<algo>.yml``), and ``command.txt`` is the ``sgpo`` command line without the interpreter. Nothing in
+DEST is overwritten.
 """
 
 import argparse
+import io
 import os
 import shutil
+import zipfile
 from pathlib import Path
 
 KEPT = ("*.monitor.csv", "command_tracking*.json", "command_grid*.json", "latent_rules*.json", "latent_rules*.csv")
 
 
-def ship(run: Path, destination_root: Path, env_id: str, folder_name: str | None = None) -> Path:
-    """Ship ``run`` as ``destination_root/<folder_name>`` (default: the run folder's own name)."""
+def ship(run: Path, destination_root: Path, env_id: str, folder_name: str | None = None, base: Path | None = None) -> Path:
+    """Ship ``run`` as ``destination_root/<folder_name>`` (default: the run folder's own name); a steer run's frozen
+    base as the shipped GenPO folder ``base`` (default: the one named as the base's run folder)."""
     from rl_zoo3.utils import ALGOS
 
     from sgpo_sb3.zoo.configs import register_algorithms
@@ -38,36 +43,41 @@ def ship(run: Path, destination_root: Path, env_id: str, folder_name: str | None
     model_path = run_model(run, env_id)
     statistics = run_vecnormalize(run, env_id, model_path)
     target.mkdir(parents=True)
-    shutil.copytree(run / name, target / name)
-    for pattern in KEPT:
-        for file in run.glob(pattern):
-            shutil.copy2(file, target / file.name)
-    if checkpoint := CHECKPOINT_PATTERN.search(model_path.name):
-        # an unfinished run ships its newest checkpoint: with the statistics saved beside it (a finished run keeps its
-        # own in <ENV>/), and its monitor files cut to the episodes that ended within the checkpoint's steps
-        if statistics is not None:
-            for suffix in (".npz", ".pkl"):
-                if statistics.with_suffix(suffix).is_file():
-                    shutil.copy2(statistics.with_suffix(suffix), target / name / f"vecnormalize{suffix}")
-        monitors = sorted(target.glob("*.monitor.csv"))
-        for monitor in monitors:
-            truncate_monitor(monitor, int(checkpoint.group(1)) // len(monitors))
-    model = ALGOS[algo].load(model_path, device="cpu")
-    policy = model.policy
-    policy.optimizer = policy.optimizer_class(
-        policy.parameters(), lr=policy.optimizer.param_groups[0]["lr"], **policy.optimizer_kwargs
-    )
-    model.save(target / f"{name}.zip")
-    for file in ("config.yml", "args.yml"):
-        if (target / name / file).is_file():
-            _portable(target / name / file, destination_root.parent, target, algo)
-    _portable_command(target / name / "command.txt")
+    try:
+        shutil.copytree(run / name, target / name)
+        for pattern in KEPT:
+            for file in run.glob(pattern):
+                shutil.copy2(file, target / file.name)
+        if checkpoint := CHECKPOINT_PATTERN.search(model_path.name):
+            # an unfinished run ships its newest checkpoint: with the statistics saved beside it (a finished run keeps its
+            # own in <ENV>/), and its monitor files cut to the episodes that ended within the checkpoint's steps
+            if statistics is not None:
+                for suffix in (".npz", ".pkl"):
+                    if statistics.with_suffix(suffix).is_file():
+                        shutil.copy2(statistics.with_suffix(suffix), target / name / f"vecnormalize{suffix}")
+            monitors = sorted(target.glob("*.monitor.csv"))
+            for monitor in monitors:
+                truncate_monitor(monitor, int(checkpoint.group(1)) // len(monitors))
+        model = ALGOS[algo].load(model_path, device="cpu")
+        policy = model.policy
+        policy.optimizer = policy.optimizer_class(
+            policy.parameters(), lr=policy.optimizer.param_groups[0]["lr"], **policy.optimizer_kwargs
+        )
+        model.save(target / f"{name}.zip")
+        for file in ("config.yml", "args.yml"):
+            if (target / name / file).is_file():
+                _portable(target / name / file, destination_root.parent, target, algo, base)
+        _portable_command(target / name / "command.txt")
+    except BaseException:
+        shutil.rmtree(target)  # a refused or failed ship leaves nothing half-written behind
+        raise
     return target
 
 
-def _portable(config: Path, pretrained_root: Path, target: Path, algo: str) -> None:
-    """Rewrite a run file's machine paths: the latent wrapper's base (and its statistics) to the shipped base under the
-    same pretrained/ root, with that file's SHA-256; the config file to ``zoo_configs/<algo>.yml``."""
+def _portable(config: Path, pretrained_root: Path, target: Path, algo: str, base: Path | None) -> None:
+    """Rewrite a run file's machine paths: the latent wrapper's base (and its statistics) to the shipped base (``base``,
+    or the folder of the trained-on base's name under the same pretrained/ root), with that file's SHA-256, once its
+    contents are checked to be the trained-on base's; the config file to ``zoo_configs/<algo>.yml``."""
     from sgpo_sb3.steer.frozen import file_sha256
 
     lines = config.read_text().splitlines()
@@ -77,11 +87,13 @@ def _portable(config: Path, pretrained_root: Path, target: Path, algo: str) -> N
         for key in ("base:", "base_normalization:"):
             if stripped.startswith(key) and "/genpo/" in stripped:
                 absolute = stripped[len(key) :].strip()
-                shipped = pretrained_root / "genpo" / absolute.rsplit("/genpo/", 1)[1]
+                run_folder, inside = absolute.rsplit("/genpo/", 1)[1].split("/", 1)
+                shipped = (base or pretrained_root / "genpo" / run_folder) / inside
                 if not shipped.exists():
                     raise FileNotFoundError(
-                        f"the base {absolute} is not shipped under {pretrained_root / 'genpo'}; ship it first"
+                        f"the base {absolute} is not shipped as {shipped}; ship it first (or name it: --base)"
                     )
+                _same_contents(Path(absolute), shipped)
                 lines[index] = line.replace(absolute, os.path.relpath(shipped, target))
                 if key == "base:":
                     lines[index] += f"\n{indent}base_sha256: {file_sha256(shipped)}"
@@ -90,6 +102,25 @@ def _portable(config: Path, pretrained_root: Path, target: Path, algo: str) -> N
         if stripped.endswith(f"/{algo}.yml") and stripped.startswith("/"):
             lines[index] = line.replace(stripped, f"zoo_configs/{algo}.yml")
     config.write_text("\n".join(line for line in lines if line is not None) + "\n")
+
+
+def _same_contents(trained_on: Path, shipped: Path) -> None:
+    """Refuse a shipped base that is not the one the steer run was trained on: the model zips' policy parameters
+    (``policy.pth``, read as tensors only) or the statistics' arrays must be equal."""
+    import numpy as np
+    import torch as th
+
+    if not trained_on.is_file():
+        raise FileNotFoundError(f"the trained-on base {trained_on} is gone: its shipped copy cannot be checked")
+    if shipped.suffix == ".zip":
+        with zipfile.ZipFile(trained_on) as a, zipfile.ZipFile(shipped) as b:
+            ours, theirs = (th.load(io.BytesIO(z.read("policy.pth")), weights_only=True) for z in (a, b))
+        same = ours.keys() == theirs.keys() and all(th.equal(ours[key], theirs[key]) for key in ours)
+    else:
+        with np.load(trained_on) as a, np.load(shipped) as b:
+            same = set(a.files) == set(b.files) and all(np.array_equal(a[key], b[key]) for key in a.files)
+    if not same:
+        raise ValueError(f"{shipped} is not the base the run was trained on ({trained_on}): name its shipped copy with --base")
 
 
 def _portable_command(command: Path) -> None:
@@ -108,9 +139,10 @@ def main() -> None:
     parser.add_argument("destination", type=Path, help="pretrained/<algo>/")
     parser.add_argument("--env", required=True)
     parser.add_argument("--name", help="the shipped folder's name (default: the run folder's), e.g. <ENV>_2")
+    parser.add_argument("--base", type=Path, help="a steer run: the shipped folder of its GenPO base (pretrained/genpo/...)")
     args = parser.parse_args()
     try:
-        target = ship(args.run, args.destination, args.env, args.name)
+        target = ship(args.run, args.destination, args.env, args.name, args.base)
     except (FileExistsError, FileNotFoundError, ValueError) as error:
         raise SystemExit(f"ship_run: error: {error}") from None
     print(f"shipped {target}")

@@ -658,3 +658,36 @@ def test_an_unfinished_run_ships_its_newest_checkpoint_with_that_checkpoint_s_st
 def test_each_checkpoint_records_the_training_wall_time_up_to_it(checkpointed_run):
     walls = [checkpoint_wall_s(checkpointed_run, steps) for steps in (1024, 2048)]
     assert 0 < walls[0] < walls[1]
+
+
+@pytest.mark.e2e
+def test_a_steer_run_ships_only_onto_the_shipped_copy_of_its_own_base(tmp_path):
+    """scripts/ship_run.py: the base shipped under another name is found with --base; a folder named as the base's run
+    folder but holding other parameters is refused, so a steered controller never ships onto the wrong generator."""
+    import importlib.util
+
+    import torch as th
+
+    from sgpo_sb3.zoo.steering import controller_from_steer_run
+
+    spec = importlib.util.spec_from_file_location("ship_run", Path(__file__).parents[1] / "scripts" / "ship_run.py")
+    ship_run = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ship_run)
+    budgets = ["--n-timesteps", "512", "--steer-timesteps", "512", "--episodes", "1", "--no-progress"]
+    assert main(["pipeline", "--env", "Pendulum-v1", *budgets, "--log-folder", str(tmp_path / "logs")]) == 0
+    logs, pretrained = tmp_path / "logs", tmp_path / "pretrained"
+    base = ship_run.ship(logs / "genpo" / "Pendulum-v1_1", pretrained / "genpo", "Pendulum-v1", "Pendulum-v1_5")
+    decoy = ship_run.ship(logs / "genpo" / "Pendulum-v1_1", pretrained / "genpo", "Pendulum-v1")  # the run's own name
+    model = GenPO.load(decoy / "Pendulum-v1.zip", device="cpu")
+    with th.no_grad():
+        next(model.policy.parameters()).add_(1.0)
+    model.save(decoy / "Pendulum-v1.zip")
+    with pytest.raises(ValueError, match="is not the base the run was trained on"):
+        ship_run.ship(logs / "steergenpo" / "Pendulum-v1_1", pretrained / "steergenpo", "Pendulum-v1")
+    assert not (pretrained / "steergenpo" / "Pendulum-v1_1").exists()  # a refused ship leaves nothing behind
+    target = ship_run.ship(logs / "steergenpo" / "Pendulum-v1_1", pretrained / "steergenpo", "Pendulum-v1", "a", base)
+    config = (target / "Pendulum-v1" / "config.yml").read_text()
+    assert "../../genpo/Pendulum-v1_5/Pendulum-v1.zip" in config and "Pendulum-v1_1" not in config
+    controller, wrapper = controller_from_steer_run(target, "Pendulum-v1")
+    assert Path(wrapper["base"]).resolve() == (base / "Pendulum-v1.zip").resolve()
+    assert controller.predict(np.zeros(3))[0].shape == (1,)
