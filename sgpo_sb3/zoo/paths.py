@@ -331,7 +331,9 @@ def plot_paths(results: dict[str, Any], path: Path) -> Path:
             if entry:
                 s = entry["summary"]
                 figures = f"xtrack {s['cross_track_mean']['mean']:.2f} m, {s['progress_pct']['mean']:.0f}%, falls {s['falls']}"
-                axis.set_title(f"{label} / {path_name}\n{figures}", fontsize=8)
+                axis.set_title(f"{path_name}\n{figures}", fontsize=8)
+            if column == 0:  # one row per controller, named once at its left (long run names overlapped in titles)
+                axis.set_ylabel(label, fontsize=9)
             axis.set_aspect("equal", adjustable="datalim")
             axis.grid(alpha=0.3)
     figure.tight_layout()
