@@ -16,6 +16,7 @@ SYMMETRIC_TASKS = [
     ("sgpo_envs/Velocity-Flat-H1-v0", 0.15),
     ("sgpo_envs/Velocity-Flat-G1-v0", 1e-4),
     ("sgpo_envs/Velocity-Flat-G1-Legs-v0", 1e-4),
+    ("sgpo_envs/Velocity-Flat-G1-Legs-v1", 1e-4),
     ("sgpo_envs/Velocity-Flat-Spot-v0", 1e-4),
 ]
 

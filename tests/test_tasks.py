@@ -29,6 +29,7 @@ from sgpo_envs.tasks.rewards import RewardTerm
 from sgpo_envs.tasks.robots import (
     G1_REWARDS,
     HUMANOID_COMMANDS,
+    ISAAC_LAB_G1_REWARDS,
     ISAAC_LAB_H1_REWARDS,
     ISAAC_LAB_QUADRUPED_REWARDS,
     g1_legs_flat_spec,
@@ -167,6 +168,22 @@ def test_h1_uses_isaac_lab_h1_terms():
     np.testing.assert_allclose(env._yaw_frame_velocity_xy(), [0.5, 0.0], atol=1e-9)
     assert env._world_yaw_rate() == pytest.approx(0.3)
     assert env.reward_terms(np.zeros(19))["track_lin_vel_xy_yaw_frame"] == pytest.approx(1.0)
+
+
+def test_legs_only_g1_on_isaac_lab_terms():
+    """Velocity-Flat-G1-Legs-v1: the legs-only G1 (12 actuated joints, the rest held) on Isaac Lab's G1 terms, with
+    H1's commands (v_y = 0) and no command curriculum; its hip and ankle groups name those joints."""
+    env = gym.make("sgpo_envs/Velocity-Flat-G1-Legs-v1", resample_commands=False).unwrapped
+    assert env.action_space.shape == (12,) and env.curriculum_state() is None
+    env.reset(seed=0, options={"command": (0.5, 0.0, 0.8)})
+    _, _, _, _, info = env.step(np.zeros(12))
+    assert set(info["reward_terms"]) == set(ISAAC_LAB_G1_REWARDS)
+    with pytest.raises(ValueError, match="outside the ranges"):
+        env.set_command(0.5, 0.1, 0.0)
+    names = [env.model.joint(j).name for j in env.model.actuator_trnid[:12, 0]]
+    assert sorted(names[i] for i in env.joint_groups["hips"]) == sorted(n for n in names if "hip_yaw" in n or "hip_roll" in n)
+    assert sorted(names[i] for i in env.joint_groups["ankles"]) == sorted(n for n in names if "ankle" in n)
+    assert len(env.joint_groups["ankles"]) == 4
 
 
 def test_g1_layout_and_conventions():

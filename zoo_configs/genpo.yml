@@ -191,6 +191,11 @@ sgpo_envs/Velocity-Flat-G1-Legs-v0:  # this project's G1 with the policy on the 
   callback:
     - sgpo_sb3.MirrorAugmentation
 
+sgpo_envs/Velocity-Flat-G1-Legs-v1:  # the legs-only G1 on Isaac Lab's G1 reward terms and H1's commands
+  <<: *h1_genpo
+  callback:
+    - sgpo_sb3.MirrorAugmentation
+
 sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
   n_envs: 8
   n_timesteps: !!float 1e6

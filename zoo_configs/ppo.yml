@@ -170,6 +170,9 @@ sgpo_envs/Velocity-Flat-H1-v0: &h1_ppo  # paper table "Isaaclab-Unitree-H1-v0"
 sgpo_envs/Velocity-Flat-G1-Legs-v0:  # this project's G1 with the policy on the 12 leg joints (waist and arms held)
   <<: *h1_ppo  # H1's CPU adaptations (fixed rate, smaller initial std, no entropy bonus) and mirror images
 
+sgpo_envs/Velocity-Flat-G1-Legs-v1:  # the legs-only G1 on Isaac Lab's G1 reward terms and H1's commands
+  <<: *h1_ppo
+
 sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
   n_envs: 8
   n_timesteps: !!float 1e6

@@ -235,6 +235,12 @@ sgpo_envs/Velocity-Flat-G1-Legs-v0:  # this project's G1 with the policy on the 
     - sgpo_sb3.LatentWarmStart
     - sgpo_sb3.MirrorAugmentation
 
+sgpo_envs/Velocity-Flat-G1-Legs-v1:  # the legs-only G1 on Isaac Lab's G1 reward terms and H1's commands
+  <<: *h1_steergenpo
+  callback:
+    - sgpo_sb3.LatentWarmStart
+    - sgpo_sb3.MirrorAugmentation
+
 sgpo_envs/Lift-Cube-Franka-v0:  # table column "Franka Arm"
   n_envs: 8
   n_timesteps: !!float 5e5

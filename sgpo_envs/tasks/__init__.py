@@ -6,6 +6,7 @@ from gymnasium.envs.registration import register
 LEGGED_VELOCITY_TASKS = {
     "sgpo_envs/Velocity-Flat-G1-v0": "G1",
     "sgpo_envs/Velocity-Flat-G1-Legs-v0": "G1-legs",  # the policy on the 12 leg joints, waist and arms held
+    "sgpo_envs/Velocity-Flat-G1-Legs-v1": "G1-legs-isaac-lab",  # the same on Isaac Lab's G1 reward terms
     "sgpo_envs/Velocity-Flat-H1-v0": "H1",
     "sgpo_envs/Velocity-Rough-H1-v0": "H1-rough",
     "sgpo_envs/Velocity-Flat-Spot-v0": "Spot",  # stands in for the paper's ANYmal-D

@@ -208,6 +208,40 @@ def h1_flat_spec() -> LeggedSpec:
     )
 
 
+# Isaac Lab's G1 flat velocity task (G1Rewards with the G1RoughEnvCfg and G1FlatEnvCfg overrides) on the legs-only G1:
+# the terms of the held arms, fingers and torso left out (their joints never leave the pose), undesired contacts off;
+# joint_acc and joint_torques act on every actuated joint where Isaac Lab names the hips and knees.
+ISAAC_LAB_G1_REWARDS = {
+    "termination": RewardTerm(rewards.termination, -200.0),
+    "track_lin_vel_xy_yaw_frame": RewardTerm(rewards.track_lin_vel_xy_yaw_frame, 1.0, {"sigma": 0.5}),
+    "track_ang_vel_z_world": RewardTerm(rewards.track_ang_vel_z_world, 1.0, {"sigma": 0.5}),
+    "base_linear_velocity": RewardTerm(rewards.base_linear_velocity, -0.2),
+    "base_angular_velocity": RewardTerm(rewards.base_angular_velocity, -0.05),
+    "joint_acc": RewardTerm(rewards.joint_acc, -1e-7),
+    "joint_torques": RewardTerm(rewards.joint_torques, -2e-6),
+    "action_rate": RewardTerm(rewards.action_rate, -0.005),
+    # this project's, as H1's: air time paid under turning-in-place commands as well (mjlab's gate)
+    "feet_air_time_biped": RewardTerm(rewards.feet_air_time_biped, 0.75, {"threshold": 0.4, "turning_counts": True}),
+    "feet_slide": RewardTerm(rewards.feet_slide, -0.1),
+    "dof_pos_limits_ankles": RewardTerm(rewards.dof_pos_limits, -1.0, {"group": "ankles"}),
+    "joint_deviation_hips": RewardTerm(rewards.joint_deviation, -0.1, {"group": "hips"}),
+    "flat_orientation": RewardTerm(rewards.flat_orientation, -1.0),
+}
+
+
+def g1_legs_isaac_lab_flat_spec() -> LeggedSpec:
+    """The legs-only G1 on Isaac Lab's G1 flat reward terms (ISAAC_LAB_G1_REWARDS) and H1's commands (Isaac Lab's G1
+    rough ranges: v_x in [0, 1], v_y = 0, w_z in [-1, 1]; no curriculum), the recipe with which H1 learnt to walk and
+    turn here: with the paper's terms the legs-only G1 still stood after 2.8M PPO steps (docs/experiments.md, "G1")."""
+    return replace(
+        g1_legs_flat_spec(),
+        name="G1-legs-isaac-lab",
+        joint_groups={"hips": ("hip_yaw", "hip_roll"), "ankles": ("ankle",)},
+        commands=h1_flat_spec().commands,
+        rewards=dict(ISAAC_LAB_G1_REWARDS),
+    )
+
+
 def h1_rough_spec() -> LeggedSpec:
     """H1 on rough ground: Isaac Lab's H1 rough task (air time 0.25 with threshold 0.4 s, height scan) on a
     40 m x 40 m height field of Isaac Lab's random_rough kind (0.02-0.10 m in 0.02 m steps on a 0.2 m grid)."""
@@ -308,6 +342,7 @@ def go1_rough_spec() -> LeggedSpec:
 ROBOTS = {
     "G1": g1_flat_spec,
     "G1-legs": g1_legs_flat_spec,
+    "G1-legs-isaac-lab": g1_legs_isaac_lab_flat_spec,
     "H1": h1_flat_spec,
     "H1-rough": h1_rough_spec,
     "Spot": spot_flat_spec,
