@@ -383,6 +383,7 @@ def test_claims_are_judged_by_one_rule_at_equal_budgets():
     assert by_claim["GenPO: zero > random"]["verdict"] == "holds" and by_claim["GenPO: zero > random"]["wins"] == 3
     steer = by_claim["SteerGenPO (1k+0.5k): steer > zero"]
     assert steer["wins"] == 2 and steer["difference"] == pytest.approx(2 / 3) and steer["verdict"] == "not shown"
+    assert steer["variant"] == "SteerGenPO (1k+0.5k)" and by_claim["GenPO: zero > random"]["variant"] is None
     genpo_vs_ppo = by_claim["GenPO-zero > PPO (1k)"]
     assert genpo_vs_ppo["difference"] == pytest.approx(6.0 - 11.0) and genpo_vs_ppo["verdict"] == "reversed"
     assert by_claim["SteerGenPO (1k+0.5k) > PPO (1.5k)"]["difference"] == pytest.approx(20 / 3 - 21.0)

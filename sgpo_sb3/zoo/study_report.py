@@ -168,11 +168,20 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
     Paired on one frozen GenPO and the same episodes: zero > random (Table 9), steer > zero (Table 9; per stage-2
     variant). Independent runs, at equal env steps: GenPO-zero > each PPO at GenPO's budget, SteerGenPO > each PPO at
-    GenPO's plus stage 2's (Table 1); a PPO without a score at that budget is left out.
+    GenPO's plus stage 2's (Table 1); a PPO without a score at that budget is left out. A claim on a steered
+    controller names its stage-2 variant (``variant``; None on the others).
     """
     found: list[dict[str, Any]] = []
 
-    def add(task: str, claim: str, ordering: str, better: dict[int, float], worse: dict[int, float], paired: bool) -> None:
+    def add(
+        task: str,
+        claim: str,
+        ordering: str,
+        better: dict[int, float],
+        worse: dict[int, float],
+        paired: bool,
+        variant: str | None = None,
+    ) -> None:
         if paired:
             seeds = sorted(set(better) & set(worse))
             gains = [better[seed] - worse[seed] for seed in seeds]
@@ -185,7 +194,7 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
             entry = {"seeds": [len(a), len(b)], "difference": float(np.mean(a) - np.mean(b))}
             entry["probability_of_improvement"] = probability_of_improvement(a, b)
         found.append(
-            {"task": task, "claim": claim, "ordering": ordering, "paired": paired, **entry}
+            {"task": task, "claim": claim, "ordering": ordering, "variant": variant, "paired": paired, **entry}
             | {"ci95": None if interval is None else list(interval), "verdict": verdict(interval)}
         )
 
@@ -216,6 +225,7 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 steered[label],
                 {c["seed"]: c["eval"]["zero"]["mean"] for c in members},
                 True,
+                label,
             )
         for ppo_method, ppo_name in PPO_NAMES.items():
             ppo = methods.get(ppo_method, [])
@@ -238,7 +248,8 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 at = _scores_at(ppo, steps)
                 if at:
                     ordering = f"SteerGenPO > {ppo_name}"
-                    add(task, f"{label} > {method_label(ppo[0], 'deterministic', steps)}", ordering, steered[label], at, False)
+                    claim = f"{label} > {method_label(ppo[0], 'deterministic', steps)}"
+                    add(task, claim, ordering, steered[label], at, False, label)
     return found
 
 
@@ -489,7 +500,7 @@ def claims_side_by_side(studies: list[tuple[str, list[dict[str, Any]]]]) -> str:
             texts = []
             for entry in keyed.get(key, []):
                 difference, seeds, record = _claim_figures(entry)
-                variant = f" ({entry['claim'].split(':')[0]})" if len(keyed[key]) > 1 else ""
+                variant = f" ({entry['variant']})" if len(keyed[key]) > 1 else ""
                 texts.append(f"{difference}, {seeds} seeds, {record}: **{entry['verdict']}**{variant}")
             cells.append("<br>".join(texts) or "–")
         lines.append(f"| {key[0]} | {key[1]} | {' | '.join(cells)} |")
