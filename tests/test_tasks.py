@@ -39,6 +39,7 @@ from sgpo_envs.tasks.terrain import HeightScanner, RoughTerrain, add_height_fiel
 from sgpo_sb3.zoo.velocity import track_command
 
 G1 = "sgpo_envs/Velocity-Flat-G1-v0"
+G1_LEGS_ISAAC_LAB = "sgpo_envs/Velocity-Flat-G1-Legs-v1"
 H1 = "sgpo_envs/Velocity-Flat-H1-v0"
 SPOT = "sgpo_envs/Velocity-Flat-Spot-v0"
 H1_ROUGH = "sgpo_envs/Velocity-Rough-H1-v0"
@@ -55,7 +56,14 @@ def test_env_checkers(env_id):
 
 @pytest.mark.parametrize(
     "env_id,obs_dim,n_joints,height",
-    [(G1, 103, 29, 0.7), (H1, 73, 19, 0.9), (H1_ROUGH, 260, 19, 0.9), (SPOT, 56, 12, 0.4), (GO1_ROUGH, 243, 12, 0.2)],
+    [
+        (G1, 103, 29, 0.7),
+        (G1_LEGS_ISAAC_LAB, 52, 12, 0.7),
+        (H1, 73, 19, 0.9),
+        (H1_ROUGH, 260, 19, 0.9),
+        (SPOT, 56, 12, 0.4),
+        (GO1_ROUGH, 243, 12, 0.2),
+    ],
 )
 def test_default_pose_policy_stands_a_full_episode(env_id, obs_dim, n_joints, height):
     """The default-pose policy stands for the whole 20 s episode with zero command (on H1 and Spot it is a = 0)."""
@@ -173,7 +181,7 @@ def test_h1_uses_isaac_lab_h1_terms():
 def test_legs_only_g1_on_isaac_lab_terms():
     """Velocity-Flat-G1-Legs-v1: the legs-only G1 (12 actuated joints, the rest held) on Isaac Lab's G1 terms, with
     H1's commands (v_y = 0) and no command curriculum; its hip and ankle groups name those joints."""
-    env = gym.make("sgpo_envs/Velocity-Flat-G1-Legs-v1", resample_commands=False).unwrapped
+    env = gym.make(G1_LEGS_ISAAC_LAB, resample_commands=False).unwrapped
     assert env.action_space.shape == (12,) and env.curriculum_state() is None
     env.reset(seed=0, options={"command": (0.5, 0.0, 0.8)})
     _, _, _, _, info = env.step(np.zeros(12))
@@ -184,6 +192,12 @@ def test_legs_only_g1_on_isaac_lab_terms():
     assert sorted(names[i] for i in env.joint_groups["hips"]) == sorted(n for n in names if "hip_yaw" in n or "hip_roll" in n)
     assert sorted(names[i] for i in env.joint_groups["ankles"]) == sorted(n for n in names if "ankle" in n)
     assert len(env.joint_groups["ankles"]) == 4
+    # Isaac Lab's leg gains in place of the scene's: kp on the actuator, kd as the joint's damping
+    kp = dict(zip(names, env.model.actuator_gainprm[:12, 0]))
+    damping = dict(zip(names, env.model.dof_damping[env.model.jnt_dofadr[env.model.actuator_trnid[:12, 0]]]))
+    assert kp["left_hip_pitch_joint"] == 200.0 and kp["right_ankle_roll_joint"] == 20.0 and damping["left_knee_joint"] == 5.0
+    np.testing.assert_array_equal(env.model.actuator_biasprm[:12, 1], -env.model.actuator_gainprm[:12, 0])
+    assert env.model.actuator_gainprm[12, 0] == 75.0  # the held waist keeps the scene's gain
 
 
 def test_g1_layout_and_conventions():

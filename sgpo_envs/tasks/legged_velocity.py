@@ -205,6 +205,12 @@ class LeggedVelocityEnv(MujocoEnv):
                 f"{self.robot.name}: policy_joints must be in [1, {model.nu}] (the model's actuators), got "
                 f"{self.robot.policy_joints}"
             )
+        for actuator in range(model.nu):
+            joint = model.actuator_trnid[actuator, 0]
+            gains = next((kp_kd for part, kp_kd in self.robot.actuator_gains.items() if part in model.joint(joint).name), None)
+            if gains is not None:
+                model.actuator_gainprm[actuator, 0], model.actuator_biasprm[actuator, 1] = gains[0], -gains[0]
+                model.dof_damping[model.jnt_dofadr[joint]] = gains[1]
         joint_ids = model.actuator_trnid[: self.n_joints, 0]
         self.qpos_index = _contiguous(model.jnt_qposadr[joint_ids], "qpos")
         self.qvel_index = _contiguous(model.jnt_dofadr[joint_ids], "qvel")

@@ -93,6 +93,9 @@ class LeggedSpec:
     # the policy commands (and observes) the model's first n actuators; the others hold the keyframe pose through
     # their own PD actuators. None: every actuator
     policy_joints: int | None = None
+    # PD gains (kp, kd) of the position actuators, per joint-name substring (the first that matches), in place of the
+    # model's: kp on the actuator, kd as the joint's damping (which MuJoCo integrates implicitly). Empty: the model's
+    actuator_gains: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 def g1_flat_spec() -> LeggedSpec:
@@ -229,16 +232,31 @@ ISAAC_LAB_G1_REWARDS = {
 }
 
 
+# Isaac Lab's G1 actuators (G1_CFG: "legs" and "feet" ImplicitActuatorCfg), (kp, kd) per joint: the scene's own are
+# kp 75 on hips and knees, 20 on ankle pitch and 2 on ankle roll, too soft to stand on one foot
+ISAAC_LAB_G1_LEG_GAINS = {
+    "hip_yaw": (150.0, 5.0),
+    "hip_roll": (150.0, 5.0),
+    "hip_pitch": (200.0, 5.0),
+    "knee": (200.0, 5.0),
+    "ankle": (20.0, 2.0),
+}
+
+
 def g1_legs_isaac_lab_flat_spec() -> LeggedSpec:
-    """The legs-only G1 on Isaac Lab's G1 flat reward terms (ISAAC_LAB_G1_REWARDS) and H1's commands (Isaac Lab's G1
-    rough ranges: v_x in [0, 1], v_y = 0, w_z in [-1, 1]; no curriculum), the recipe with which H1 learnt to walk and
-    turn here: with the paper's terms the legs-only G1 still stood after 2.8M PPO steps (docs/experiments.md, "G1")."""
+    """Isaac Lab's G1 flat task on the legs-only G1: its leg actuator gains (ISAAC_LAB_G1_LEG_GAINS) and reward terms
+    (ISAAC_LAB_G1_REWARDS), with H1's commands (Isaac Lab's G1 rough ranges: v_x in [0, 1], v_y = 0, w_z in [-1, 1];
+    no curriculum). With the paper's terms and the scene's gains the legs-only G1 stood after 2.7M PPO steps, and with
+    these terms on the scene's gains after 1.5M (docs/experiments.md, "G1")."""
     return replace(
         g1_legs_flat_spec(),
         name="G1-legs-isaac-lab",
         joint_groups={"hips": ("hip_yaw", "hip_roll"), "ankles": ("ankle",)},
         commands=h1_flat_spec().commands,
         rewards=dict(ISAAC_LAB_G1_REWARDS),
+        actuator_gains=dict(ISAAC_LAB_G1_LEG_GAINS),
+        # the stiffer hips and knees hold themselves; the ankles (kp 20) still need DefaultPosePolicy's feedback
+        default_pose_gains={"ankle": 20.0},
     )
 
 
