@@ -246,8 +246,8 @@ ISAAC_LAB_G1_LEG_GAINS = {
 def g1_legs_isaac_lab_flat_spec() -> LeggedSpec:
     """Isaac Lab's G1 flat task on the legs-only G1: its leg actuator gains (ISAAC_LAB_G1_LEG_GAINS) and reward terms
     (ISAAC_LAB_G1_REWARDS), with H1's commands (Isaac Lab's G1 rough ranges: v_x in [0, 1], v_y = 0, w_z in [-1, 1];
-    no curriculum). With the paper's terms and the scene's gains the legs-only G1 stood after 2.7M PPO steps, and with
-    these terms on the scene's gains after 1.5M (docs/experiments.md, "G1")."""
+    no curriculum). On the scene's own gains the legs-only G1 learnt to stand, not to step, with these terms and with
+    the paper's (docs/experiments.md, "G1")."""
     return replace(
         g1_legs_flat_spec(),
         name="G1-legs-isaac-lab",
