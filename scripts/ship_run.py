@@ -19,6 +19,7 @@ DEST is overwritten.
 import argparse
 import io
 import os
+import re
 import shutil
 import zipfile
 from pathlib import Path
@@ -66,7 +67,7 @@ def ship(run: Path, destination_root: Path, env_id: str, folder_name: str | None
         model.save(target / f"{name}.zip")
         for file in ("config.yml", "args.yml"):
             if (target / name / file).is_file():
-                _portable(target / name / file, destination_root.parent, target, algo, base)
+                _portable(target / name / file, destination_root.parent, target, algo, base, name)
         _portable_command(target / name / "command.txt")
     except BaseException:
         shutil.rmtree(target)  # a refused or failed ship leaves nothing half-written behind
@@ -74,10 +75,27 @@ def ship(run: Path, destination_root: Path, env_id: str, folder_name: str | None
     return target
 
 
-def _portable(config: Path, pretrained_root: Path, target: Path, algo: str, base: Path | None) -> None:
+CHECKPOINT_STATISTICS = re.compile(r"rl_model_vecnormalize_\d+_steps(\.npz|\.pkl)$")
+
+
+def _shipped_counterpart(folder: Path, inside: str, name: str) -> Path:
+    """Where ``ship`` put a base's file in its shipped folder: an unfinished base's checkpoint and the statistics saved
+    with it became the folder's ``<ENV>.zip`` and ``<ENV>/vecnormalize.*``; any other file kept its place."""
+    from sgpo_sb3.zoo.runs import CHECKPOINT_PATTERN
+
+    leaf = Path(inside).name
+    if CHECKPOINT_PATTERN.fullmatch(leaf):
+        return folder / f"{name}.zip"
+    if statistics := CHECKPOINT_STATISTICS.fullmatch(leaf):
+        return folder / name / f"vecnormalize{statistics.group(1)}"
+    return folder / inside
+
+
+def _portable(config: Path, pretrained_root: Path, target: Path, algo: str, base: Path | None, name: str) -> None:
     """Rewrite a run file's machine paths: the latent wrapper's base (and its statistics) to the shipped base (``base``,
     or the folder of the trained-on base's name under the same pretrained/ root), with that file's SHA-256, once its
-    contents are checked to be the trained-on base's; the config file to ``zoo_configs/<algo>.yml``."""
+    contents are checked to be the trained-on base's; the config file to ``zoo_configs/<algo>.yml``. ``name``: the
+    env's folder name (``<ENV>``) in both runs."""
     from sgpo_sb3.steer.frozen import file_sha256
 
     lines = config.read_text().splitlines()
@@ -88,7 +106,7 @@ def _portable(config: Path, pretrained_root: Path, target: Path, algo: str, base
             if stripped.startswith(key) and "/genpo/" in stripped:
                 absolute = stripped[len(key) :].strip()
                 run_folder, inside = absolute.rsplit("/genpo/", 1)[1].split("/", 1)
-                shipped = (base or pretrained_root / "genpo" / run_folder) / inside
+                shipped = _shipped_counterpart(base or pretrained_root / "genpo" / run_folder, inside, name)
                 if not shipped.exists():
                     raise FileNotFoundError(
                         f"the base {absolute} is not shipped as {shipped}; ship it first (or name it: --base)"

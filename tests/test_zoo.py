@@ -655,6 +655,24 @@ def test_an_unfinished_run_ships_its_newest_checkpoint_with_that_checkpoint_s_st
     assert len((run / "0.monitor.csv").read_text().splitlines()[2:]) == 2 and len(episodes) == 1  # 1000-step episodes
 
 
+def test_a_steer_run_on_an_unfinished_base_finds_the_shipped_checkpoint_and_its_statistics(tmp_path):
+    """A steer run trained on a GenPO checkpoint (rl_model_<N>_steps.zip and the statistics saved with it) records those
+    files; ship() put them in the base's shipped folder as <ENV>.zip and <ENV>/vecnormalize.*, so that is where
+    scripts/ship_run.py looks; any other file of the base keeps its place."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("ship_run", Path(__file__).parents[1] / "scripts" / "ship_run.py")
+    ship_run = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ship_run)
+    folder, name = tmp_path / "genpo" / "Ant-v5_1", "Ant-v5"
+    assert ship_run._shipped_counterpart(folder, "rl_model_1400000_steps.zip", name) == folder / "Ant-v5.zip"
+    for suffix in (".npz", ".pkl"):
+        shipped = ship_run._shipped_counterpart(folder, f"rl_model_vecnormalize_1400000_steps{suffix}", name)
+        assert shipped == folder / "Ant-v5" / f"vecnormalize{suffix}"
+    assert ship_run._shipped_counterpart(folder, "Ant-v5.zip", name) == folder / "Ant-v5.zip"
+    assert ship_run._shipped_counterpart(folder, "Ant-v5/vecnormalize.npz", name) == folder / "Ant-v5" / "vecnormalize.npz"
+
+
 def test_each_checkpoint_records_the_training_wall_time_up_to_it(checkpointed_run):
     walls = [checkpoint_wall_s(checkpointed_run, steps) for steps in (1024, 2048)]
     assert 0 < walls[0] < walls[1]
