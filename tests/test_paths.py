@@ -88,3 +88,31 @@ def test_paths_records_a_video_headless(tiny_run, short_path, tmp_path):
     assert video.read_bytes()[4:8] == b"ftyp" and video.stat().st_size > 1000
     results = json.loads((tmp_path / "out" / "path_following.json").read_text())
     assert results["results"]["line"]["ppo"]["video"] == str(video)
+
+
+@pytest.mark.e2e
+def test_a_rendered_frame_looks_at_the_base_wherever_it_walks():
+    """Gymnasium's off-screen viewer renders through a free camera, which ignores trackbodyid: the velocity tasks aim it
+    at the base each frame, so a recorded path keeps the robot in view after it has walked away from its start."""
+    script = """
+import gymnasium as gym, numpy as np, sgpo_envs
+env = gym.make("sgpo_envs/Velocity-Flat-H1-v0", render_mode="rgb_array", width=64, height=48)
+env.reset(seed=0)
+task = env.unwrapped
+qpos = task.data.qpos.copy()
+qpos[:2] += (4.0, -3.0)
+task.set_state(qpos, task.data.qvel)
+env.step(np.zeros(env.action_space.shape))
+env.render()
+print(np.abs(task.mujoco_renderer._get_viewer("rgb_array").cam.lookat - task._base_position).max(), task._base_position[0])
+"""
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        env={**os.environ, "MUJOCO_GL": "egl", "DISPLAY": ""},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    gap, base_x = (float(word) for word in done.stdout.split()[-2:])
+    assert gap == 0.0 and base_x > 3.5

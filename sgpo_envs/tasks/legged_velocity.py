@@ -193,7 +193,7 @@ class LeggedVelocityEnv(MujocoEnv):
             self.robot.frame_skip,
             observation_space=None,
             render_mode=render_mode,
-            default_camera_config={"trackbodyid": 1, "distance": 3.0, "elevation": -20.0},
+            default_camera_config={"distance": 3.0, "elevation": -20.0},
             **kwargs,
         )
         model = self.model
@@ -549,6 +549,14 @@ class LeggedVelocityEnv(MujocoEnv):
         if self.render_mode == "human":
             self.render()
         return self._get_obs(), float(sum(weighted.values())), terminated, out_of_terrain and not terminated, info
+
+    def render(self):
+        """A frame with the camera's look-at point on the base. Gymnasium's off-screen viewer renders through a free
+        camera, which ignores ``trackbodyid``, so a recorded path would leave the robot once it walks a few metres."""
+        if self.render_mode in ("rgb_array", "depth_array", "rgbd_tuple"):
+            viewer = self.mujoco_renderer._get_viewer(self.render_mode)  # the viewer the next frame is drawn with
+            viewer.cam.lookat[:] = self._base_position
+        return super().render()
 
     def _info(self, weighted_terms: dict[str, float] | None = None) -> dict[str, Any]:
         return {
