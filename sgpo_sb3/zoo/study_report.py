@@ -423,6 +423,23 @@ def _figure_text(figures: dict[str, Any]) -> str:
     return text
 
 
+def _per_seed_lines(final_return: dict[str, dict[str, dict[str, Any]]], tasks: list[str]) -> list[str]:
+    """summary.md's per-seed tables: one per task, a row per seed and a column per method of the final-return table,
+    each cell's score, – where that seed's cell has not finished."""
+    lines = ["", "## Per seed", "", "Each finished cell's score (mean return over its evaluation episodes), by seed."]
+    for task in tasks:
+        labels = [label for label, per_task in final_return.items() if task in per_task]
+        if not labels:
+            continue
+        seeds = sorted({int(seed) for label in labels for seed in final_return[label][task]["per_seed"]})
+        d = _decimals(max(abs(final_return[label][task]["mean"]) for label in labels))
+        lines += ["", f"| {task}, seed | " + " | ".join(labels) + " |", "|---|" + "---|" * len(labels)]
+        for seed in seeds:
+            scores = [final_return[label][task]["per_seed"].get(str(seed)) for label in labels]
+            lines.append(f"| {seed} | " + " | ".join("–" if v is None else f"{v:.{d}f}" for v in scores) + " |")
+    return lines
+
+
 def _claim_lines(entries: list[dict[str, Any]]) -> list[str]:
     """summary.md's section of judged claims (:func:`claims`)."""
     if not entries:
@@ -536,6 +553,7 @@ def markdown(summary: dict[str, Any]) -> str:
     ]
     for label, per_task in summary["final_return"].items():
         lines.append(f"| {label} | " + " | ".join(_figure_text(per_task[t]) if t in per_task else "–" for t in tasks) + " |")
+    lines += _per_seed_lines(summary["final_return"], tasks)
     if summary["latent_rules"]:
         lines += [
             "",
