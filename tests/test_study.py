@@ -467,7 +467,7 @@ def test_summary_md_gives_each_finished_cell_s_score_by_seed():
     """One table per task: a row per seed, a column per method, a dash where that seed's cell has not finished."""
     from sgpo_sb3.zoo.study_report import _final_scores, _per_seed_lines
 
-    cells = [_cell("genpo", seed, 1000, {"random": 1.0 + seed, "zero": 10.0 + seed}) for seed in (100, 101)]
+    cells = [_cell("genpo", seed, 1000, {"random": seed - 99.0, "zero": seed - 90.0}) for seed in (100, 101)]
     cells.append(_cell("ppo", 101, 1500, {"deterministic": 30.4}))
     final = {
         label: {
