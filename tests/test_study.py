@@ -465,18 +465,11 @@ def test_latent_rules_pair_steer_with_zero_and_give_each_rule_s_episode_spread()
 
 def test_summary_md_gives_each_finished_cell_s_score_by_seed():
     """One table per task: a row per seed, a column per method, a dash where that seed's cell has not finished."""
-    from sgpo_sb3.zoo.study_report import _final_scores, _per_seed_lines
+    from sgpo_sb3.zoo.study_report import _per_seed_lines, final_return_table
 
     cells = [_cell("genpo", seed, 1000, {"random": seed - 99.0, "zero": seed - 90.0}) for seed in (100, 101)]
     cells.append(_cell("ppo", 101, 1500, {"deterministic": 30.4}))
-    final = {
-        label: {
-            task: {"per_seed": {str(s): v for s, v in seeds.items()}, "mean": float(np.mean(list(seeds.values())))}
-            for task, seeds in tasks.items()
-        }
-        for label, tasks in _final_scores(cells).items()
-    }
-    lines = _per_seed_lines(final, ["T", "absent"])
+    lines = _per_seed_lines(final_return_table(cells), ["T", "absent"])
     header = next(line for line in lines if line.startswith("| T, seed |"))
     assert header == "| T, seed | GenPO-zero (1k) | GenPO-random (1k) | PPO (1.5k) |"
     assert "| 100 | 10.0 | 1.0 | – |" in lines and "| 101 | 11.0 | 2.0 | 30.4 |" in lines

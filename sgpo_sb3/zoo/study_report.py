@@ -288,14 +288,19 @@ def latent_rule_pairs(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[s
     return table
 
 
-def summarize(study: Study, cells: list[dict[str, Any]]) -> dict[str, Any]:
-    final = {
+def final_return_table(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, Any]]]:
+    """label -> task -> each seed's score (``per_seed``) and their aggregate: summary.json's ``final_return``."""
+    return {
         label: {
             task: {"per_seed": {str(s): v for s, v in sorted(seeds.items())}, **_aggregate(list(seeds.values()))}
             for task, seeds in tasks.items()
         }
         for label, tasks in _final_scores(cells).items()
     }
+
+
+def summarize(study: Study, cells: list[dict[str, Any]]) -> dict[str, Any]:
+    final = final_return_table(cells)
     wall: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     for cell in cells:
         wall[cell["method"]][cell["task"]].append(cell["wall_s"])
