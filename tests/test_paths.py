@@ -91,20 +91,23 @@ def test_paths_records_a_video_headless(tiny_run, short_path, tmp_path):
 
 
 @pytest.mark.e2e
-def test_a_rendered_frame_looks_at_the_base_wherever_it_walks():
-    """Gymnasium's off-screen viewer renders through a free camera, which ignores trackbodyid: the velocity tasks aim it
-    at the base each frame, so a recorded path keeps the robot in view after it has walked away from its start."""
+def test_frames_come_from_the_scene_s_tracking_camera_wherever_the_robot_walks():
+    """Gymnasium's default off-screen camera is a free one that stays where the robot started: the velocity tasks render
+    through their scene's tracking camera, so a recorded path keeps the robot in view after it has walked away."""
     script = """
 import gymnasium as gym, numpy as np, sgpo_envs
 env = gym.make("sgpo_envs/Velocity-Flat-H1-v0", render_mode="rgb_array", width=64, height=48)
 env.reset(seed=0)
 task = env.unwrapped
+camera = task.model.camera(task.robot.tracking_camera).id
+start_offset = task.data.cam_xpos[camera] - task._base_position
 qpos = task.data.qpos.copy()
 qpos[:2] += (4.0, -3.0)
 task.set_state(qpos, task.data.qvel)
 env.step(np.zeros(env.action_space.shape))
-env.render()
-print(np.abs(task.mujoco_renderer._get_viewer("rgb_array").cam.lookat - task._base_position).max(), task._base_position[0])
+frame = env.render()
+drift = np.abs(task.data.cam_xpos[camera] - task._base_position - start_offset).max()
+print(task.mujoco_renderer.camera_id == camera, frame.shape == (48, 64, 3), drift, task._base_position[0])
 """
     done = subprocess.run(
         [sys.executable, "-c", script],
@@ -114,5 +117,6 @@ print(np.abs(task.mujoco_renderer._get_viewer("rgb_array").cam.lookat - task._ba
         timeout=300,
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    gap, base_x = (float(word) for word in done.stdout.split()[-2:])
-    assert gap == 0.0 and base_x > 3.5
+    through_camera, frame_shape, drift, base_x = done.stdout.split()[-4:]
+    assert through_camera == frame_shape == "True"
+    assert float(drift) < 0.01 and float(base_x) > 3.5

@@ -136,6 +136,8 @@ def test_specs_that_the_task_cannot_serve_are_rejected():
                 h1_flat_spec(), rewards={"dof_pos_limits_ankles": RewardTerm(rewards.dof_pos_limits, -1.0, {"group": "ankle"})}
             )
         )
+    with pytest.raises(ValueError, match="H1: the scene has no camera 'overhead' to render through"):
+        LeggedVelocityEnv(robot=replace(h1_flat_spec(), tracking_camera="overhead"))
     with pytest.raises(ValueError, match="feet_air_time_biped: parameters"):  # a parameter the term does not take
         RewardTerm(rewards.feet_air_time_biped, 1.0, {"treshold": 0.4})
     with pytest.raises(ValueError, match="feet_clearance: parameters"):  # one it needs, missing

@@ -188,6 +188,9 @@ class LeggedVelocityEnv(MujocoEnv):
             self.robot = replace(self.robot, commands=replace(self.robot.commands, curriculum=None))
         self.resample_commands = resample_commands
         self._policy_dt = self.robot.physics_dt * self.robot.frame_skip  # MujocoEnv.dt reads model.opt at each call
+        if "camera_id" not in kwargs and "camera_name" not in kwargs:  # Gymnasium's own default is a free camera
+            kwargs["camera_name"] = self.robot.tracking_camera  # that stays where the robot started
+        camera = kwargs["camera_name"] if "camera_id" not in kwargs else None
         super().__init__(
             str(self.robot.scene),
             self.robot.frame_skip,
@@ -197,6 +200,8 @@ class LeggedVelocityEnv(MujocoEnv):
             **kwargs,
         )
         model = self.model
+        if camera is not None and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+            raise ValueError(f"{self.robot.name}: the scene has no camera {camera!r} to render through")
         key = model.key(self.robot.keyframe)
         self.default_qpos = key.qpos.copy()
         self.n_joints = self.robot.policy_joints or model.nu  # the joints the policy commands (and observes)
@@ -549,14 +554,6 @@ class LeggedVelocityEnv(MujocoEnv):
         if self.render_mode == "human":
             self.render()
         return self._get_obs(), float(sum(weighted.values())), terminated, out_of_terrain and not terminated, info
-
-    def render(self):
-        """A frame with the camera's look-at point on the base. Gymnasium's off-screen viewer renders through a free
-        camera, which ignores ``trackbodyid``, so a recorded path would leave the robot once it walks a few metres."""
-        if self.render_mode in ("rgb_array", "depth_array", "rgbd_tuple"):
-            viewer = self.mujoco_renderer._get_viewer(self.render_mode)  # the viewer the next frame is drawn with
-            viewer.cam.lookat[:] = self._base_position
-        return super().render()
 
     def _info(self, weighted_terms: dict[str, float] | None = None) -> dict[str, Any]:
         return {

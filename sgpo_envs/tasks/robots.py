@@ -74,6 +74,7 @@ class LeggedSpec:
     action_scale: float
     action_bound: float = 2.0
     base_body: str
+    tracking_camera: str = "track"  # the scene's camera that follows the robot: rgb frames are rendered through it
     feet_sites: tuple[str, ...]
     foot_contact_sensors: tuple[tuple[str, ...], ...]  # per foot: touch sensors, any one found = contact
     foot_velocity_sensors: tuple[str, ...]
