@@ -268,6 +268,8 @@ def test_smoke_study_resumes_after_a_kill_and_reports(tmp_path):
         assert cell["env_steps"] >= 2048 and cell["wall_s"] > 0
         assert all(figures["episodes"] == 2 for figures in cell["eval"].values())
         if cell["method"] == "steergenpo":
+            latent_std = cell["final_latent_std"]
+            assert 0 < latent_std["min"] <= latent_std["mean"] <= latent_std["max"]
             assert cell["total_env_steps"] == cell["env_steps"] + next(
                 c["env_steps"] for c in summary["cells"] if c["cell"] == cell["base"]
             )
@@ -278,6 +280,19 @@ def test_smoke_study_resumes_after_a_kill_and_reports(tmp_path):
     assert "| PPO (4.096k) |" in markdown and "steer − zero" in markdown
     for figure in ("learning_curves.png", "latent_rules.png"):
         assert (results / figure).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_final_latent_std_reads_the_actor_s_std_without_building_the_model(tmp_path):
+    import gymnasium as gym
+    import torch as th
+    from stable_baselines3 import PPO
+
+    from sgpo_sb3.zoo.study_cell import final_latent_std
+
+    model = PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=64, batch_size=64, policy_kwargs=dict(net_arch=[8]))
+    model.policy.log_std.data = th.log(th.tensor([0.3]))
+    model.save(tmp_path / "model.zip")
+    assert final_latent_std(tmp_path / "model.zip") == {"mean": 0.3, "min": 0.3, "max": 0.3}
 
 
 def test_iqm_only_where_trimming_removes_seeds():

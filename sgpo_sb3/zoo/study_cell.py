@@ -8,6 +8,7 @@ of ``sgpo eval``, so a cell trains exactly as those commands do.
 
 import contextlib
 import fcntl
+import io
 import json
 import math
 import os
@@ -116,6 +117,15 @@ def learning_curve(run: Path, steps_offset: int = 0, wall_offset: float = 0.0) -
     return curve
 
 
+def final_latent_std(model_path: Path) -> dict[str, float]:
+    """The stage-2 actor's latent std exp(log_std) at the end of training, over the latent's dimensions; read from
+    the zip's ``policy.pth`` with tensors only (no unpickling, no model built)."""
+    with zipfile.ZipFile(model_path) as archive:
+        state = th.load(io.BytesIO(archive.read("policy.pth")), map_location="cpu", weights_only=True)
+    std = state["log_std"].exp()
+    return {"mean": round(float(std.mean()), 4), "min": round(float(std.min()), 4), "max": round(float(std.max()), 4)}
+
+
 def _rule_figures(controller, cell: Cell, study: Study) -> dict[str, Any]:
     th.manual_seed(study.eval_seed)  # the random latent rule draws from torch's RNG: the same draws in every cell
     figures = run_episodes(controller, cell.task, study.episodes, study.eval_seed)
@@ -205,6 +215,7 @@ def run_cell(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) 
         "eval_seeds": [study.eval_seed, study.eval_seed + study.episodes - 1],
         "eval": figures,
         "eval_at": at_steps,
+        "final_latent_std": final_latent_std(final_model(run, cell.task)) if cell.method == "steergenpo" else None,
         "base": None if cell.base is None else cell.base.name,
         "base_n_timesteps": None if cell.base is None else cell.base.n_timesteps,
         "run": str(run),
