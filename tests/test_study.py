@@ -489,3 +489,19 @@ def test_summary_md_gives_each_finished_cell_s_score_by_seed():
     assert header == "| T, seed | GenPO-zero (1k) | GenPO-random (1k) | PPO (1.5k) |"
     assert "| 100 | 10.0 | 1.0 | – |" in lines and "| 101 | 11.0 | 2.0 | 30.4 |" in lines
     assert not any("absent" in line for line in lines)
+
+
+def test_latent_rules_give_the_final_latent_std_only_where_every_seed_recorded_it():
+    from sgpo_sb3.zoo.study_report import latent_rule_pairs
+
+    def steer_cell(task, seed, latent_std):
+        cell = _cell("steergenpo", seed, 500, {"random": 1.0, "zero": 2.0, "steer": 3.0}, base_n_timesteps=1000)
+        cell["task"], cell["final_latent_std"] = task, latent_std
+        for figures in cell["eval"].values():
+            figures["std"] = 0.5
+        return cell
+
+    cells = [steer_cell("A", 0, {"mean": 0.2}), steer_cell("A", 1, {"mean": 0.4})]
+    cells += [steer_cell("B", 0, {"mean": 0.2}), steer_cell("B", 1, None)]  # a cell from before it was recorded
+    (table,) = latent_rule_pairs(cells).values()
+    assert table["A"]["final_latent_std"] == pytest.approx(0.3) and table["B"]["final_latent_std"] is None

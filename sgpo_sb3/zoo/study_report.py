@@ -273,7 +273,7 @@ def latent_rule_pairs(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[s
     table: dict[str, dict[str, dict[str, Any]]] = defaultdict(dict)
     for label, tasks in grouped.items():
         for task, members in tasks.items():
-            entry = {rule: _aggregate([c["eval"][rule]["mean"] for c in members]) for rule in LATENT_RULES}
+            entry: dict[str, Any] = {rule: _aggregate([c["eval"][rule]["mean"] for c in members]) for rule in LATENT_RULES}
             gains = [c["eval"]["steer"]["mean"] - c["eval"]["zero"]["mean"] for c in members]
             entry["steer_minus_zero"] = {
                 **_aggregate(gains),
@@ -284,8 +284,15 @@ def latent_rule_pairs(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[s
                 "zero_episode_std": float(np.mean([c["eval"]["zero"]["std"] for c in members])),
                 "steer_episode_std": float(np.mean([c["eval"]["steer"]["std"] for c in members])),
             }
+            # the actor's latent std at the end of stage 2, mean over seeds (cells from before it was recorded: None)
+            stds = [c["final_latent_std"]["mean"] for c in members if c.get("final_latent_std")]
+            entry["final_latent_std"] = float(np.mean(stds)) if len(stds) == len(members) else None
             table[label][task] = entry
     return table
+
+
+def _std_cell(value: float | None) -> str:
+    return " – |" if value is None else f" {value:.2f} |"
 
 
 def final_return_table(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, Any]]]:
@@ -560,16 +567,20 @@ def markdown(summary: dict[str, Any]) -> str:
         lines.append(f"| {label} | " + " | ".join(_figure_text(per_task[t]) if t in per_task else "–" for t in tasks) + " |")
     lines += _per_seed_lines(summary["final_return"], tasks)
     if summary["latent_rules"]:
+        entries = [entry for per_task in summary["latent_rules"].values() for entry in per_task.values()]
+        with_std = any(entry.get("final_latent_std") is not None for entry in entries)
         lines += [
             "",
             "## Latent rules on each frozen GenPO",
             "",
             "random: z ~ N(0, sigma^2 I); zero: z = 0; steer: z = mu(s) of the stage-2 actor. steer − zero is paired "
             "(same base, same episodes); wins = seeds where steer > zero; episode std = a rule's spread over one seed's "
-            "evaluation episodes, mean over seeds.",
+            "evaluation episodes, mean over seeds"
+            + ("; final latent std = the actor's std at the end of stage 2, mean over seeds." if with_std else "."),
             "",
-            "| stage 2 | task | random | zero | steer | steer − zero [95% interval] | wins | episode std (zero / steer) |",
-            "|---|---|---|---|---|---|---|---|",
+            "| stage 2 | task | random | zero | steer | steer − zero [95% interval] | wins | episode std (zero / steer) |"
+            + (" final latent std |" if with_std else ""),
+            "|---|---|---|---|---|---|---|---|" + ("---|" if with_std else ""),
         ]
         for label, per_task in summary["latent_rules"].items():
             for task in tasks:
@@ -583,6 +594,7 @@ def markdown(summary: dict[str, Any]) -> str:
                     f"{_figure_text(entry['steer'])} "
                     f"| {_spread_text(gain, d, '+')}{interval} | {gain['wins']}/{gain['seeds']} | "
                     f"{gain['zero_episode_std']:.{d}f} / {gain['steer_episode_std']:.{d}f} |"
+                    + (_std_cell(entry.get("final_latent_std")) if with_std else "")
                 )
     if summary["probability_of_improvement"]:
         lines += [
