@@ -276,6 +276,8 @@ def test_smoke_study_resumes_after_a_kill_and_reports(tmp_path):
         else:
             assert cell["base"] is None and cell["total_env_steps"] == cell["env_steps"]
     assert all(set(cell["eval_at"]) == {"2048"} for cell in summary["cells"] if cell["method"] == "ppo")
+    assert all(cell["cpu_model"] for cell in summary["cells"])
+    assert sum(summary["cpu_models"].values()) == 6 and "not recorded" not in summary["cpu_models"]
     markdown = (results / "summary.md").read_text()
     assert "| PPO (4.096k) |" in markdown and "steer − zero" in markdown
     for figure in ("learning_curves.png", "latent_rules.png"):
@@ -293,6 +295,18 @@ def test_final_latent_std_reads_the_actor_s_std_without_building_the_model(tmp_p
     model.policy.log_std.data = th.log(th.tensor([0.3]))
     model.save(tmp_path / "model.zip")
     assert final_latent_std(tmp_path / "model.zip") == {"mean": 0.3, "min": 0.3, "max": 0.3}
+
+
+def test_cells_count_by_cpu_model_and_the_wall_time_section_says_when_models_mix():
+    from sgpo_sb3.zoo.study_report import _cpu_model_lines, cpu_models
+
+    cells = [{"cpu_model": "AMD EPYC"}, {"cpu_model": "AMD EPYC"}, {"cpu_model": "Intel Xeon"}, {}]
+    assert cpu_models(cells) == {"AMD EPYC": 2, "Intel Xeon": 1, "not recorded": 1}
+    assert list(cpu_models(cells)) == ["AMD EPYC", "Intel Xeon", "not recorded"]
+    assert cpu_models([{"cpu_model": "AMD EPYC"}]) == {"AMD EPYC": 1}
+    assert _cpu_model_lines({"AMD EPYC": 1}) == []
+    (sentence,) = _cpu_model_lines(cpu_models(cells))[1:]
+    assert "AMD EPYC (2 cells), Intel Xeon (1 cell), not recorded (1 cell)" in sentence
 
 
 def test_iqm_only_where_trimming_removes_seeds():

@@ -12,6 +12,7 @@ import io
 import json
 import math
 import os
+import platform
 import sys
 import time
 import zipfile
@@ -224,8 +225,19 @@ def run_cell(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) 
         "curve": learning_curve(run, steps_offset, wall_offset),
         "torch_threads": th.get_num_threads(),
         "cpu": os.cpu_count(),
+        "cpu_model": cpu_model(),
     }
     return result
+
+
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo`` on Linux, else what ``platform`` reports): cells' wall times compare
+    only between cells that ran on one model."""
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name") and ":" in line:
+                return line.split(":", 1)[1].strip()
+    return platform.processor() or platform.machine()
 
 
 def _wrapper_args(run: Path, cell: Cell) -> dict[str, Any]:

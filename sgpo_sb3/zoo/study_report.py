@@ -342,6 +342,7 @@ def summarize(study: Study, cells: list[dict[str, Any]]) -> dict[str, Any]:
                     "base",
                 )
             }
+            | {key: cell.get(key) for key in ("final_latent_std", "cpu_model")}  # None in cells from before they were recorded
             | {
                 "eval": {
                     rule: {k: f[k] for k in ("mean", "std", "episodes", "smoothness")} for rule, f in cell["eval"].items()
@@ -359,7 +360,30 @@ def summarize(study: Study, cells: list[dict[str, Any]]) -> dict[str, Any]:
         "claims": claims(cells),
         "time_to_ppo_return": time_to_reference(cells),
         "wall_s_mean": {method: {task: float(np.mean(v)) for task, v in tasks.items()} for method, tasks in wall.items()},
+        "cpu_models": cpu_models(cells),
     }
+
+
+def cpu_models(cells: list[dict[str, Any]]) -> dict[str, int]:
+    """How many finished cells ran on each CPU model, most first; cells written before cells recorded it count under
+    ``"not recorded"``. A resumed cell counts under the model that finished it."""
+    counts: dict[str, int] = {}
+    for cell in cells:
+        model = cell.get("cpu_model") or "not recorded"
+        counts[model] = counts.get(model, 0) + 1
+    return dict(sorted(counts.items(), key=lambda item: (-item[1], item[0])))
+
+
+def _cpu_model_lines(models: dict[str, int]) -> list[str]:
+    """A sentence under the wall-time table where the cells ran on more than one CPU model; none where on one."""
+    if len(models) < 2:
+        return []
+    return [
+        "",
+        "The cells ran on more than one CPU model, so wall times compare only roughly across cells: "
+        + ", ".join(f"{model} ({count} cell{'' if count == 1 else 's'})" for model, count in models.items())
+        + ". Each cell's model is its result file's `cpu_model`.",
+    ]
 
 
 def time_to_reference(cells: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
@@ -649,6 +673,7 @@ def markdown(summary: dict[str, Any]) -> str:
     ]
     for method, per_task in summary["wall_s_mean"].items():
         lines.append(f"| {method} | " + " | ".join(f"{per_task[t]:.0f}" if t in per_task else "–" for t in tasks) + " |")
+    lines += _cpu_model_lines(summary.get("cpu_models", {}))
     lines += [
         "",
         "Figures: `learning_curves.png` (training episode returns, mean and min–max over seeds, against env steps and wall "
