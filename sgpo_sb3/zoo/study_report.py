@@ -11,7 +11,7 @@ on the interval of their difference (:func:`claims`).
 
 import json
 import textwrap
-from collections import defaultdict
+from collections import Counter, defaultdict
 from pathlib import Path
 from typing import Any
 
@@ -367,10 +367,7 @@ def summarize(study: Study, cells: list[dict[str, Any]]) -> dict[str, Any]:
 def cpu_models(cells: list[dict[str, Any]]) -> dict[str, int]:
     """How many finished cells ran on each CPU model, most first; cells written before cells recorded it count under
     ``"not recorded"``. A resumed cell counts under the model that finished it."""
-    counts: dict[str, int] = {}
-    for cell in cells:
-        model = cell.get("cpu_model") or "not recorded"
-        counts[model] = counts.get(model, 0) + 1
+    counts = Counter(cell.get("cpu_model") or "not recorded" for cell in cells)
     return dict(sorted(counts.items(), key=lambda item: (-item[1], item[0])))
 
 
