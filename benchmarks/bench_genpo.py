@@ -11,7 +11,6 @@ Everything printed is measured in this run, on this machine; ratios compare figu
 """
 
 import argparse
-import platform
 import time
 
 import torch as th
@@ -25,6 +24,7 @@ from sgpo_sb3 import GenPO, SteerGenPO
 from sgpo_sb3.common.flow.deployment import DeploymentFlow, RolloutStep
 from sgpo_sb3.common.flow.flow import has_cxx_compiler, standard_normal_log_prob
 from sgpo_sb3.common.flow.policies import AUTO_COMPILE_TIMESTEPS
+from sgpo_sb3.zoo.study_cell import cpu_model
 
 
 def jacobian_log_prob(flow, condition: th.Tensor, augmented: th.Tensor) -> th.Tensor:
@@ -122,10 +122,7 @@ def main() -> None:
             "MlpPolicy", env(), policy_kwargs=dict(net_arch=dict(pi=args.net, vf=args.net), compile_flow=True), **shared
         )
 
-    print(
-        f"# {args.env}, {args.n_envs} envs (DummyVecEnv), torch threads {args.threads}, "
-        f"{platform.processor() or platform.machine()}"
-    )
+    print(f"# {args.env}, {args.n_envs} envs (DummyVecEnv), torch threads {args.threads}, {cpu_model()}")
     print(
         f"# networks {args.net}; rollout {shared['n_steps']} x {args.n_envs}, {shared['n_epochs']} epochs, minibatch "
         f"{shared['batch_size']}; "

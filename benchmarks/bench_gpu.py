@@ -18,7 +18,6 @@ import argparse
 import contextlib
 import io
 import json
-import platform
 import tempfile
 import time
 from dataclasses import asdict
@@ -34,6 +33,7 @@ from sgpo_envs.mjlab_vec_env import MjlabVecEnv, resolve_device
 from sgpo_sb3 import GenPO
 from sgpo_sb3.zoo.configs import env_config
 from sgpo_sb3.zoo.experiment import ZOO_KEYS
+from sgpo_sb3.zoo.study_cell import cpu_model
 
 MINI_BATCHES = 4  # the configs' (and mjlab's runner's) number of mini-batches per epoch
 
@@ -117,11 +117,7 @@ def main() -> None:
     parser.add_argument("--json", default=None, help="also write the figures to this JSON file")
     args = parser.parse_args()
     device = resolve_device(args.device)
-    card = (
-        th.cuda.get_device_name(device)
-        if device.type == "cuda"
-        else f"CPU ({platform.processor() or platform.machine()}, {th.get_num_threads()} threads)"
-    )
+    card = th.cuda.get_device_name(device) if device.type == "cuda" else f"CPU ({cpu_model()}, {th.get_num_threads()} threads)"
     print(f"{args.task} on {device} [{card}], torch {th.__version__}; training: {args.iterations} iterations after a warm-up")
     rows = []
     for num_envs in args.num_envs:
