@@ -6,9 +6,11 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sgpo_sb3.cli import main
+from sgpo_sb3.zoo.paths import HIGH_FREQUENCY_HZ, power_above, variance_above
 
 H1 = "sgpo_envs/Velocity-Flat-H1-v0"
 
@@ -41,7 +43,15 @@ def test_paths_writes_metrics_and_figure_without_overwriting(tiny_run, short_pat
     results = json.loads((tmp_path / "out" / "path_following.json").read_text())
     summary = results["results"]["line"]["ppo"]["summary"]
     assert summary["episodes"] == 2 and 0 <= summary["progress_pct"]["mean"] <= 100
-    for metric in ("cross_track_mean", "cross_track_max", "heading_error_mean", "jitter", "power_above_5hz"):
+    for metric in (
+        "cross_track_mean",
+        "cross_track_max",
+        "heading_error_mean",
+        "jitter",
+        "action_variance",
+        "variance_above_5hz",
+        "power_above_5hz",
+    ):
         assert summary[metric]["mean"] >= 0
     assert results["results"]["line"]["ppo"]["episodes"][0]["seed"] == 1000
     assert (tmp_path / "out" / "path_following.png").read_bytes()[:4] == b"\x89PNG"
@@ -56,6 +66,17 @@ def test_paths_writes_metrics_and_figure_without_overwriting(tiny_run, short_pat
         "path_following_2.png",
         "path_following_2.md",
     }
+
+
+def test_action_variance_splits_by_frequency_as_the_sines_say():
+    """A 1 Hz sine of amplitude 1 on one joint and a 10 Hz one of amplitude 0.1 on another, 4 s at 50 Hz: variance
+    0.5 + 0.005, of which 0.005 lies above 5 Hz, and that part's share of the power 0.005 / 0.505."""
+    dt, t = 0.02, np.arange(200) * 0.02
+    actions = np.stack([np.sin(2 * np.pi * t) + 3.0, 0.1 * np.sin(2 * np.pi * 10 * t)], axis=1)
+    assert variance_above(actions, dt) == pytest.approx(0.505, rel=1e-9)
+    assert variance_above(actions, dt, HIGH_FREQUENCY_HZ) == pytest.approx(0.005, rel=1e-9)
+    assert power_above(actions, dt) == pytest.approx(0.005 / 0.505, rel=1e-9)
+    assert variance_above(actions[:3], dt) == 0.0
 
 
 @pytest.mark.parametrize(

@@ -7,9 +7,9 @@ the policy sees at each control step. The path is laid out from the base's start
 
 Metrics per episode: mean and max cross-track error (m, distance to the path at the planner's progress),
 progress along the path within the time limit (%), mean absolute heading error to the path tangent (rad),
-fall (the task terminated), action jitter (mean ||a_t - a_{t-1}||^2), the share of action power above
-5 Hz (per joint, mean removed, summed over joints), time to complete (s). Repeatability: the spread (std)
-of the mean cross-track error over episodes.
+fall (the task terminated), action jitter (mean ||a_t - a_{t-1}||^2), the actions' variance (per joint about its
+mean, summed over joints), the part of it above 5 Hz and that part's share of the power, time to complete (s).
+Repeatability: the spread (std) of the mean cross-track error over episodes.
 """
 
 import csv
@@ -34,7 +34,17 @@ MARKER_EVERY_S = 2.0
 VIDEO_SIZE = (320, 240)  # width, height of a recorded episode
 VIDEO_EVERY = 2  # one frame per two control steps: 25 fps at the tasks' 50 Hz
 TRAJECTORY_EVERY = 5  # the stored base trajectory: every fifth pose (10 Hz) and the last
-METRICS = ("cross_track_mean", "cross_track_max", "progress_pct", "heading_error_mean", "jitter", "power_above_5hz", "time_s")
+METRICS = (
+    "cross_track_mean",
+    "cross_track_max",
+    "progress_pct",
+    "heading_error_mean",
+    "jitter",
+    "action_variance",
+    "variance_above_5hz",
+    "power_above_5hz",
+    "time_s",
+)
 
 
 def run_controllers(run: Path, env_id: str, trust: bool = False) -> dict[str, Controller]:
@@ -78,6 +88,18 @@ def power_above(actions: np.ndarray, dt: float, frequency: float = HIGH_FREQUENC
     frequencies = np.fft.rfftfreq(len(actions), dt)
     total = spectrum[frequencies > 0].sum()
     return float(spectrum[frequencies > frequency].sum() / total) if total > 0 else 0.0
+
+
+def variance_above(actions: np.ndarray, dt: float, frequency: float = 0.0) -> float:
+    """Per-step variance of the actions' part above ``frequency`` Hz (per joint about its mean, summed over joints):
+    (T, d) -> action units squared. ``frequency=0`` gives the whole variance; a fast oscillation of small amplitude
+    can carry most of a weak signal's power and still add little variance."""
+    if len(actions) < 4:
+        return 0.0
+    spectrum = np.fft.rfft(actions - actions.mean(axis=0), axis=0)
+    spectrum[np.fft.rfftfreq(len(actions), dt) <= frequency] = 0
+    part = np.fft.irfft(spectrum, n=len(actions), axis=0)
+    return float(np.mean(np.sum(part**2, axis=1)))
 
 
 def follow_path(
@@ -127,6 +149,8 @@ def follow_path(
         "progress_pct": 100.0 if planner.done else 100.0 * planner.progress / path.length,
         "heading_error_mean": float(np.mean(heading)),
         "jitter": float(np.mean(jumps)),
+        "action_variance": variance_above(taken, task.dt),
+        "variance_above_5hz": variance_above(taken, task.dt, HIGH_FREQUENCY_HZ),
         "power_above_5hz": power_above(taken, task.dt),
         "time_s": len(actions) * task.dt,
         "trajectory": stored_trajectory(poses),
@@ -240,8 +264,9 @@ def format_path_markdown(results: dict[str, Any]) -> str:
         f"{results['env']}, {results['episodes']} episodes per path and controller (env seeds "
         f"{results['seeds'][0]}..{results['seeds'][1]}), mean over episodes:",
         "",
-        "| path | controller | progress (%) | completed | cross-track mean (m) | falls | jitter | power > 5 Hz |",
-        "|---|---|---|---|---|---|---|---|",
+        "| path | controller | progress (%) | completed | cross-track mean (m) | falls | jitter | action variance | "
+        "variance > 5 Hz | power > 5 Hz |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     totals: dict[str, dict[str, Any]] = {}
     for path_name, per_controller in results["results"].items():
@@ -250,7 +275,8 @@ def format_path_markdown(results: dict[str, Any]) -> str:
             lines.append(
                 f"| {path_name if row == 0 else ''} | {label} | {s['progress_pct']['mean']:.1f} | "
                 f"{s['completed']}/{s['episodes']} | {s['cross_track_mean']['mean']:.3f} | {s['falls']} | "
-                f"{s['jitter']['mean']:.2f} | {s['power_above_5hz']['mean']:.3f} |"
+                f"{s['jitter']['mean']:.2f} | {s['action_variance']['mean']:.3f} | {s['variance_above_5hz']['mean']:.3f} | "
+                f"{s['power_above_5hz']['mean']:.3f} |"
             )
             total = totals.setdefault(label, {"completed": 0, "episodes": 0, "all": 0, "falls": 0, "cross_track": []})
             total["completed"] += s["completed"]
