@@ -1,7 +1,7 @@
 """Where in frequency a velocity-task controller's actions put their variance, on one of the paper's paths with the
 shared planner (the episodes of ``sgpo paths``, same seeds and settings): the variance (per joint about its mean,
-summed over joints) in frequency bands, the frequency of the spectrum's peak, and the stepping rate (touchdowns
-per foot and second) beside it.
+summed over joints) in frequency bands, the frequency of the spectrum's peak, and beside it the feet's stepping:
+touchdowns per foot and second, and the mean length of a foot's air phase.
 
     python benchmarks/action_spectrum.py --env sgpo_envs/Velocity-Flat-G1-Legs-v1 --run RUN [--run ...] \
         [--path figure-eight] [--turn-speed 0.3] [--episodes 3] [--seed 1000]
@@ -54,11 +54,13 @@ def main() -> None:
     dt = float(velocity_task(env, args.env).dt)
     bands = [f"{low:g}-{high:g} Hz" for low, high in itertools.pairwise(BANDS_HZ)] + [f"> {BANDS_HZ[-1]:g} Hz"]
     print(f"{args.env}, {args.path}, turn speed {args.turn_speed}, {args.episodes} episodes (seeds {args.seed}..), dt {dt}")
-    print("| controller | run | variance | " + " | ".join(bands) + " | peak (Hz) | touchdowns per foot and s |")
-    print("|---|---|---|" + "---|" * len(bands) + "---|---|")
+    print(
+        "| controller | run | variance | " + " | ".join(bands) + " | peak (Hz) | touchdowns per foot and s | air phase (s) |"
+    )
+    print("|---|---|---|" + "---|" * len(bands) + "---|---|---|")
     for run in args.run:
         for label, controller in run_controllers(run, args.env).items():
-            rows, peaks, rates = [], [], []
+            rows, peaks, rates, air = [], [], [], []
             for episode in range(args.episodes):
                 taken: list[np.ndarray] = []
                 contacts: list[list[bool]] = []  # each foot's contact after the previous step
@@ -73,12 +75,15 @@ def main() -> None:
                 actions, touching = np.array(taken), np.array(contacts)
                 rows.append(band_variances(actions, dt))
                 peaks.append(peak_frequency(actions, dt))
-                rates.append(float(np.sum(touching[1:] & ~touching[:-1]) / touching.shape[1] / (len(touching) * dt)))
+                touchdowns = int(np.sum(touching[1:] & ~touching[:-1]))
+                rates.append(touchdowns / touching.shape[1] / (len(touching) * dt))
+                air.append(float(np.sum(~touching[1:])) * dt / max(touchdowns, 1))  # air steps per completed air phase
             mean = np.mean(rows, axis=0)
             print(
                 f"| {label} | {run.name} | {mean.sum():.3f} | "
                 + " | ".join(f"{v:.3f}" for v in mean)
-                + f" | {', '.join(f'{p:.2f}' for p in peaks)} | {', '.join(f'{r:.2f}' for r in rates)} |"
+                + f" | {', '.join(f'{p:.2f}' for p in peaks)} | {', '.join(f'{r:.2f}' for r in rates)} | "
+                f"{', '.join(f'{a:.3f}' for a in air)} |"
             )
     env.close()
 
