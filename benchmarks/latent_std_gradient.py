@@ -98,7 +98,8 @@ def main() -> None:
         env = latent_env(args.env, wrapper, statistics_npz(checkpoint_vecnormalize(args.run, step)), model.n_envs, args.seed)
         model.set_env(env)
         surrogate = np.concatenate([log_std_gradients(model, args.seed + k) for k in range(args.rollouts)])
-        total = surrogate - model.ent_coef  # the entropy bonus's gradient on every log std is -ent_coef
+        entropy = 0.0 - model.ent_coef  # the entropy bonus's gradient on every log std (0.0 - 0.0 prints as +0)
+        total = surrogate + entropy
         spread = float(total.std(0, ddof=1).mean())
         # the mean log std's drift per Adam step, in units of the step size: mean gradient / its minibatch spread
         per_minibatch = total.mean(1) / spread
@@ -112,7 +113,7 @@ def main() -> None:
                 steps=step,
                 latent_std=std,
                 surrogate=float(surrogate.mean()),
-                entropy_bonus=-model.ent_coef,
+                entropy_bonus=entropy,
                 sum=float(total.mean()),
                 spread=spread,
                 spread_if_independent=independent,
@@ -122,7 +123,7 @@ def main() -> None:
             )
         )
         print(
-            f"| {step} | {std:.3f} | {surrogate.mean():+.4f} | {-model.ent_coef:+.4f} | {total.mean():+.4f} | {spread:.4f} | "
+            f"| {step} | {std:.3f} | {surrogate.mean():+.4f} | {entropy:+.4f} | {total.mean():+.4f} | {spread:.4f} | "
             f"{ratio:+.3f} [{ratio - half:+.3f}, {ratio + half:+.3f}] |"
         )
         env.close()
