@@ -55,8 +55,8 @@ def latent_env(env_id: str, wrapper: dict, statistics: Path, n_envs: int, seed: 
 def log_std_gradients(model: PPO, seed: int) -> np.ndarray:
     """The surrogate loss's gradient on each latent log std, (minibatches, latent dim), for one fresh rollout."""
     model.set_random_seed(seed)
-    model._setup_learn(model.n_steps * model.n_envs, callback=None, reset_num_timesteps=True)
-    model.collect_rollouts(model.env, model._init_callback(None), model.rollout_buffer, model.n_steps)
+    _, callback = model._setup_learn(model.n_steps * model.n_envs, callback=None, reset_num_timesteps=True)
+    model.collect_rollouts(model.env, callback, model.rollout_buffer, model.n_steps)
     grads = []
     for batch in model.rollout_buffer.get(model.batch_size):
         with th.no_grad():
