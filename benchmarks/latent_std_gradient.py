@@ -1,5 +1,5 @@
-"""What moves the stage-2 latent std: the gradient that PPO's loss puts on the Gaussian latent actor's log std (and,
-for comparison, on its mean), from fresh rollouts of a steer run's checkpoints.
+"""What moves the stage-2 latent std: the gradient that PPO's loss puts on the Gaussian latent actor's log std, from
+fresh rollouts of a steer run's checkpoints.
 
     python benchmarks/latent_std_gradient.py --env HalfCheetah-v5 \
         --run runs/heldout/HalfCheetah-v5/steergenpo/<cell>/steergenpo/HalfCheetah-v5_1 [--steps 30000 300000] \
@@ -9,13 +9,13 @@ Each rollout is what SB3's PPO collects for one update (n_steps x n_envs latent 
 advantages from the run's own critic), split into the run's minibatches with their advantages normalised, as PPO
 does. At the start of an update (probability ratio 1, so the clip is inactive) the surrogate loss -A r puts
 
-    d/d log_std_i = -mean(A (eps_i^2 - 1))        d/d mu_i = -mean(A eps_i) / std_i,    eps = (z - mu) / std
+    d/d log_std_i = -mean(A (eps_i^2 - 1)),    eps = (z - mu) / std
 
 on each latent dimension i, and the entropy bonus adds -ent_coef to every log std. Adam scales each parameter's
 step by its gradient's running spread, so what moves a parameter steadily is its gradient's mean across
-minibatches relative to its spread there: the table's "signal" (|mean| / std over minibatches, averaged over the
-dimensions). The run's normalisers are used as saved (not updated). A steer run's zips are SB3 models (unpickled):
-trusted input only.
+minibatches relative to its spread there: the table's "sum / spread" (the mean over dimensions, with a 95%
+interval over minibatches). The run's normalisers are used as saved (not updated). A steer run's zips are SB3
+models (unpickled): trusted input only.
 """
 
 import argparse
