@@ -1,5 +1,8 @@
+import importlib.util
 import os
 import pickle
+from pathlib import Path
+from types import ModuleType
 
 import gymnasium as gym
 import numpy as np
@@ -7,6 +10,16 @@ import pytest
 import torch as th
 
 from sgpo_sb3 import GenPO
+
+
+def load_script(relative_path: str) -> ModuleType:
+    """A script of the repository (``benchmarks/...``, ``scripts/...``), which is not a package, as a module."""
+    path = Path(__file__).parents[1] / relative_path
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def pytest_configure(config) -> None:

@@ -1,19 +1,13 @@
 """benchmarks/action_std.py reads a checkpoint's action std and settings without unpickling."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import torch as th
+from conftest import load_script
 from stable_baselines3 import PPO
 
 
 def test_checkpoint_std_is_exp_log_std_with_the_optimisers_rate_and_the_models_settings(tmp_path):
-    path = Path(__file__).parents[1] / "benchmarks" / "action_std.py"
-    spec = importlib.util.spec_from_file_location("action_std", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("benchmarks/action_std.py")
     model = PPO(
         "MlpPolicy", "Pendulum-v1", n_steps=64, batch_size=32, n_epochs=3, ent_coef=0.02, learning_rate=2e-4, device="cpu"
     )

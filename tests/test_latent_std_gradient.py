@@ -1,18 +1,11 @@
 """The agreement statistic of benchmarks/latent_std_gradient.py reads as its docstring says."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
+from conftest import load_script
 
 
 def load_benchmark():
-    path = Path(__file__).parents[1] / "benchmarks" / "latent_std_gradient.py"
-    spec = importlib.util.spec_from_file_location("latent_std_gradient", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/latent_std_gradient.py")
 
 
 def test_agreement_is_zero_for_independent_gradients_and_r2_over_1_plus_r2_for_a_shared_part():

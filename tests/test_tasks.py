@@ -1,13 +1,11 @@
 """Benchmark tasks: env checkers, reproducibility, stability, reward terms against their formulas."""
 
 import copy
-import importlib.util
 import math
 import os
 import subprocess
 import sys
 from dataclasses import replace
-from pathlib import Path
 from types import SimpleNamespace
 
 import gymnasium as gym
@@ -15,6 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 import torch as th
+from conftest import load_script
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -499,9 +498,7 @@ for env_id in sorted(k for k in gym.registry if k.startswith("sgpo_envs/")):
 def test_bench_tasks_raw_loop_replays_the_env_rollout():
     """The raw rate of benchmarks/bench_tasks.py must integrate the env's own trajectory (resets included),
     or its ratio would compare the env with other physics."""
-    spec = importlib.util.spec_from_file_location("bench_tasks", Path(__file__).parents[1] / "benchmarks" / "bench_tasks.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+    bench = load_script("benchmarks/bench_tasks.py")
     rollout = bench.Rollout(H1_ROUGH, 300, seed=0)
     assert rollout.resets  # random actions fall, so the replay has resets to reproduce
     raw = gym.make(H1_ROUGH).unwrapped
