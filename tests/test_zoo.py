@@ -598,7 +598,11 @@ def test_inputs_that_used_to_end_in_tracebacks_are_rc_2_errors(tmp_path, capsys)
                 "-f",
                 str(logs),
             ],
-            "holds no model",
+            "is a run of sgpo_envs/Velocity-Flat-H1-v0, not of --env Hopper-v5",
+        ),
+        (
+            ["eval", "--env", "Hopper-v5", "--run", str(pretrained / "steergenpo" / "sgpo_envs-Velocity-Flat-H1-v0_4")],
+            "is a run of sgpo_envs/Velocity-Flat-H1-v0",
         ),
         (["train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(logs), "-n", "0"], "-n 0"),
         (["train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(logs), "-params", "learning_rate:nan"], "not a value"),
@@ -624,7 +628,19 @@ def test_a_run_config_with_a_misused_tag_is_refused_unread(tmp_path):
 
 
 def test_track_on_a_task_without_velocity_commands_is_an_rc_2_error(checkpointed_run, capsys):
-    command = ["track", "--env", "Pendulum-v1", "--run", str(checkpointed_run), "--command", "0", "0", "0", "--episodes", "1"]
+    command = [
+        "track",
+        "--env",
+        "HalfCheetah-v5",
+        "--run",
+        str(checkpointed_run),
+        "--command",
+        "0",
+        "0",
+        "0",
+        "--episodes",
+        "1",
+    ]
     assert main(command) == 2 and "is not a velocity task" in capsys.readouterr().err
 
 

@@ -141,11 +141,20 @@ def checkpoint_vecnormalize(run_dir: Path, steps: int) -> Path:
     return run_dir / f"rl_model_vecnormalize_{steps}_steps.pkl"
 
 
+def check_run_env(run_dir: Path, env_id: str) -> None:
+    """Refuse a run folder whose ``args.yml`` records another env than ``env_id`` (a run without one passes)."""
+    recorded = recorded_run(run_dir)[0].get("env")
+    if isinstance(recorded, str) and env_name(recorded) != env_name(env_id):
+        raise ValueError(f"{run_dir} is a run of {recorded}, not of --env {env_id}")
+
+
 def run_model(run_dir: Path, env_id: str) -> Path:
-    """The model of a finished run (``<ENV>.zip``), else its newest complete checkpoint; a clear error if none."""
+    """The model of a finished run (``<ENV>.zip``), else its newest complete checkpoint; a clear error if none, or if
+    the run was made for another env."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise FileNotFoundError(f"run folder {run_dir} does not exist")
+    check_run_env(run_dir, env_id)
     final = run_dir / f"{env_name(env_id)}.zip"
     if final.is_file():
         return final

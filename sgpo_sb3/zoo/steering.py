@@ -7,7 +7,7 @@ import yaml
 
 from sgpo_sb3.steer.frozen import file_sha256, load_frozen_genpo
 from sgpo_sb3.steer.steer_genpo import SteerGenPO
-from sgpo_sb3.zoo.runs import env_name, run_model, run_vecnormalize
+from sgpo_sb3.zoo.runs import check_run_env, env_name, run_model, run_vecnormalize
 
 LATENT_WRAPPER = "sgpo_envs.LatentSteerVecEnv"
 # the latent wrapper's arguments that `sgpo steer` adds for one base run (not settings of the method)
@@ -99,6 +99,7 @@ def read_run_config(config_file: Path) -> dict[str, Any]:
 
 def saved_latent_wrapper(steer_run: Path, env_id: str) -> dict[str, Any]:
     """The latent wrapper's arguments recorded in a steer run's config.yml."""
+    check_run_env(steer_run, env_id)
     config_file = Path(steer_run) / env_name(env_id) / "config.yml"
     if not config_file.is_file():
         raise FileNotFoundError(f"{steer_run} is not a steer run: {config_file} is missing")
