@@ -1,5 +1,6 @@
-"""Every relative link in the README and docs/ points at a file that exists."""
+"""The README and docs/ point at files that exist, and the README's held-out table is the committed summary."""
 
+import json
 import re
 from pathlib import Path
 
@@ -20,3 +21,31 @@ def test_relative_links_resolve(page):
         if not path.exists():
             broken.append(target)
     assert not broken, f"{page.relative_to(ROOT)} links to missing {broken}"
+
+
+def test_the_readme_headline_table_is_the_heldout_summary():
+    """Each row of the README's held-out table, every figure in it, is what docs/results/heldout/summary.json holds."""
+    summary = json.loads((ROOT / "docs" / "results" / "heldout" / "summary.json").read_text())
+    final = summary["final_return"]
+    (steer,) = summary["latent_rules"]
+    columns = ["PPO (1.3M)", "PPO rl-zoo3 (1.3M)", "GenPO-zero (1M)", steer]
+
+    def spread(entry: dict | None) -> str:
+        if entry is None:
+            return "–"
+        return f"{entry['mean']:.1f} ± {entry['std']:.1f}" if entry["seeds"] > 1 else f"{entry['mean']:.1f}"
+
+    readme = (ROOT / "README.md").read_text()
+    rows = re.findall(r"^\| ([A-Za-z0-9]+-v\d) \([^)]*\) \| (.*) \|$", readme, flags=re.MULTILINE)
+    assert [task for task, _ in rows] == [task for task in summary["spec"]["tasks"] if task in final["GenPO-zero (1M)"]]
+    for task, cells in rows:
+        *returns, paired = cells.split(" | ")
+        assert returns == [spread(final[column].get(task)) for column in columns], task
+        difference = summary["latent_rules"][steer][task]["steer_minus_zero"]
+        low, high = difference["mean_ci95"]
+        assert paired == (
+            f"{difference['mean']:+.1f} [{low:+.1f}, {high:+.1f}], {difference['wins']} of {difference['seeds']} seeds"
+        ), task
+    landed = re.search(r"\((\d+) of (\d+) so far\)", readme)
+    if landed is not None:
+        assert [int(landed.group(1)), int(landed.group(2))] == [summary["cells_done"], summary["cells_total"]]
