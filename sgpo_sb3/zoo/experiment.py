@@ -27,8 +27,10 @@ from sgpo_sb3.zoo.runs import (
     checkpoint_manifest,
     checkpoint_vecnormalize,
     checkpoint_wall_s,
+    env_name,
     latest_complete_checkpoint,
     recorded_run,
+    run_algo,
     write_manifest,
 )
 
@@ -74,24 +76,21 @@ def literal_hyperparams(hyperparams: dict[str, Any], where: str) -> dict[str, An
     return checked
 
 
-def check_resumable(run_dir: Path, algo: str, env_name: str) -> None:
+def check_resumable(run_dir: Path, algo: str, env_folder: str) -> None:
     """Refuse to resume a run folder of another algo or env (before anything is created). The run's own ``args.yml``
-    says what it is, so a run folder moved out of ``<log>/<algo>/`` still resumes."""
+    says what it is, so a run folder moved out of ``<log>/<algo>/`` still resumes.
+
+    :param env_folder: the env's folder-safe name (``env_name(env_id)``)
+    """
     if not run_dir.is_dir():
         raise FileNotFoundError(f"cannot resume: run folder {run_dir} does not exist")
-    recorded = _recorded_args(run_dir)
-    run_algo = recorded.get("algo", run_dir.parent.name)
-    if run_algo != algo:
-        raise ValueError(f"cannot resume {run_dir} with --algo {algo}: it is a {run_algo!r} run")
-    run_env = recorded.get("env")
-    if not (run_dir / env_name).is_dir() or (run_env is not None and run_env.replace("/", "-") != env_name):
-        raise ValueError(f"cannot resume {run_dir} for env {env_name}: the run was made for {run_env or 'another env'}")
-
-
-def _recorded_args(run_dir: Path) -> dict[str, Any]:
-    """``algo`` and ``env`` from the run's ``args.yml`` (read without running anything), or {} if it has none."""
-    args = recorded_run(run_dir)[0]
-    return {key: args[key] for key in ("algo", "env") if isinstance(args.get(key), str)}
+    recorded_algo = run_algo(run_dir)
+    if recorded_algo != algo:
+        raise ValueError(f"cannot resume {run_dir} with --algo {algo}: it is a {recorded_algo!r} run")
+    run_env = recorded_run(run_dir)[0].get("env")
+    run_env = run_env if isinstance(run_env, str) else None
+    if not (run_dir / env_folder).is_dir() or (run_env is not None and env_name(run_env) != env_folder):
+        raise ValueError(f"cannot resume {run_dir} for env {env_folder}: the run was made for {run_env or 'another env'}")
 
 
 def finished_model(run_dir: Path, env_name: str) -> Path | None:
