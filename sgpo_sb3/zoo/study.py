@@ -39,6 +39,7 @@ import yaml
 
 from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES, LatentRule
+from sgpo_sb3.steer.validation import MAX_VALIDATION_EPISODES, VALIDATION_SEED
 from sgpo_sb3.zoo.configs import LITERAL_KEYS, MAX_TIMESTEPS, algorithm_class, check_hyperparameter_value, env_config
 from sgpo_sb3.zoo.literals import ACTIVATIONS, LiteralError, parse_literal
 from sgpo_sb3.zoo.runs import env_name
@@ -47,7 +48,7 @@ from sgpo_sb3.zoo.runs import env_name
 # for), then stage 2 as soon as it can. ppo_zoo: PPO with rl-zoo3's packaged tuned hyper-parameters.
 METHODS = ("genpo", "steergenpo", "ppo", "ppo_zoo")
 STUDY_KEYS = {"study", "description", "tasks", "seeds", "task_seeds", "episodes", "eval_seed", "methods"}
-METHOD_KEYS = {"n_timesteps", "eval_at", "settings", "sweep"}
+METHOD_KEYS = {"n_timesteps", "eval_at", "settings", "sweep", "validation"}
 # Evaluation rules per method: one protocol (same episodes, same episode seeds) for every cell.
 RULES = {
     "ppo": ("deterministic",),
@@ -79,6 +80,8 @@ class Cell:
     :param settings: the cell's overrides of the zoo config (fixed settings and the sweep's values)
     :param eval_at: further checkpoints (env steps) evaluated besides the final model (ppo)
     :param base: the genpo cell a steergenpo cell steers
+    :param validation_episodes: a steergenpo cell also evaluates its validated controller (the best of step 0 and its
+        checkpoints on this many validation episodes, :mod:`sgpo_sb3.steer.validation`); None: the last model only
     """
 
     task: str
@@ -89,6 +92,7 @@ class Cell:
     eval_at: tuple[int, ...] = ()
     base: "Cell | None" = None
     swept: tuple[str, ...] = field(default=(), compare=False)
+    validation_episodes: int | None = field(default=None, compare=False)  # evaluation only: not part of the run's key
 
     @property
     def name(self) -> str:
@@ -246,6 +250,12 @@ def load_study(path: Path) -> Study:
     eval_seed = spec.get("eval_seed", 1000)
     if not _integer(eval_seed) or eval_seed < 0:
         raise _fail(path, f"eval_seed must be an integer >= 0, got {eval_seed!r}")
+    if eval_seed < VALIDATION_SEED + MAX_VALIDATION_EPISODES and VALIDATION_SEED < eval_seed + episodes:
+        raise _fail(
+            path,
+            f"eval_seed {eval_seed}..{eval_seed + episodes - 1} overlaps the validation start states "
+            f"{VALIDATION_SEED}..{VALIDATION_SEED + MAX_VALIDATION_EPISODES - 1} (stage 2 selects on those)",
+        )
     methods = spec["methods"]
     if not isinstance(methods, dict) or not methods:
         raise _fail(path, "methods must map method names (ppo, genpo, steergenpo) to their budgets")
@@ -340,6 +350,7 @@ def _method_plan(path: Path, method: str, entry: Any, with_stage_two: bool) -> d
     eval_at = [_positive_budget(path, f"methods.{method}.eval_at", steps) for steps in eval_at]
     if any(steps >= budget for steps in eval_at):
         raise _fail(path, f"methods.{method}.eval_at {eval_at} must be below its n_timesteps {budget}")
+    validation = _validation_plan(path, method, entry.get("validation"))
     settings = entry.get("settings") or {}
     sweep = entry.get("sweep") or {}
     if not isinstance(settings, dict) or not isinstance(sweep, dict):
@@ -355,7 +366,22 @@ def _method_plan(path: Path, method: str, entry: Any, with_stage_two: bool) -> d
             raise _fail(path, f"{key} is both a fixed setting and swept in methods.{method}")
         for value in values:
             check_setting(path, method, key, value)
-    return {"n_timesteps": budget, "eval_at": eval_at, "settings": settings, "sweep": sweep}
+    plan = {"n_timesteps": budget, "eval_at": eval_at, "settings": settings, "sweep": sweep}
+    return plan if validation is None else {**plan, "validation": validation}
+
+
+def _validation_plan(path: Path, method: str, validation: Any) -> dict[str, int] | None:
+    """``methods.steergenpo.validation``: ``{episodes: N}`` (stage 2's checkpoint selection on validation start states)."""
+    if validation is None:
+        return None
+    if method != "steergenpo":
+        raise _fail(path, f"methods.{method}.validation: only stage 2 (steergenpo) selects a checkpoint on validation")
+    if not isinstance(validation, dict) or set(validation) != {"episodes"}:
+        raise _fail(path, f"methods.steergenpo.validation must be {{episodes: N}}, got {validation!r}")
+    episodes = validation["episodes"]
+    if not _integer(episodes) or not 1 <= episodes <= MAX_VALIDATION_EPISODES:
+        raise _fail(path, f"methods.steergenpo.validation.episodes must be an integer in [1, {MAX_VALIDATION_EPISODES}]")
+    return {"episodes": episodes}
 
 
 def _cells(
@@ -372,7 +398,10 @@ def _cells(
                 for combo in _combinations([(key, plan["sweep"][key]) for key in swept]):
                     settings = tuple(sorted({**plan["settings"], **dict(combo)}.items()))
                     steered = base if method == "steergenpo" else None  # a PPO cell trains from scratch: no base
-                    cell = Cell(task, method, seed, plan["n_timesteps"], settings, tuple(plan["eval_at"]), steered, swept)
+                    validation = plan.get("validation", {}).get("episodes")
+                    cell = Cell(
+                        task, method, seed, plan["n_timesteps"], settings, tuple(plan["eval_at"]), steered, swept, validation
+                    )
                     if method == "genpo":
                         base = cell
                     cells.append(cell)
