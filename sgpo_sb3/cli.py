@@ -1,7 +1,7 @@
 """The ``sgpo`` command: rl-zoo3 with GenPO and SteerGenPO registered and the project's configs as defaults.
 
 sgpo train --algo {ppo,genpo} --env ENV [--resume RUN_DIR] [rl-zoo3 train flags]
-sgpo steer --env ENV --base RUN_DIR [--resume RUN_DIR] [rl-zoo3 train flags]
+sgpo steer --env ENV --base RUN_DIR [--resume RUN_DIR] [--validation-episodes K | --last-checkpoint] [rl-zoo3 train flags]
 sgpo pipeline [--env ENV (Hopper-v5)] [--seed S] [--n-timesteps N] [--steer-timesteps M] [--log-folder DIR]
 sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
 sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (velocity tasks, held command)
@@ -24,10 +24,11 @@ import yaml
 
 from sgpo_sb3.common.extras import MissingExtraError, require
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES
+from sgpo_sb3.steer.validation import DEFAULT_VALIDATION_EPISODES, MAX_VALIDATION_EPISODES
 from sgpo_sb3.zoo.configs import ALGORITHMS, RL_ZOO3_TUNED, register_algorithms
 from sgpo_sb3.zoo.evaluation import controller_from_run, format_table, run_episodes, verdict, write_results
 from sgpo_sb3.zoo.runs import run_algo, run_model, run_vecnormalize
-from sgpo_sb3.zoo.steering import TRUST_FLAG, controller_from_steer_run
+from sgpo_sb3.zoo.steering import BUNDLE_FILE, TRUST_FLAG, controller_from_steer_run, deploy_steer_run
 from sgpo_sb3.zoo.training import command_line, steer, zoo_train
 from sgpo_sb3.zoo.velocity import format_grid, format_tracking, track_command, track_grid, write_tracking
 
@@ -36,6 +37,14 @@ from sgpo_sb3.zoo.velocity import format_grid, format_tracking, track_command, t
 DEFAULT_ENV = "Hopper-v5"
 DEFAULT_STAGE1_TIMESTEPS = 100_000
 DEFAULT_STAGE2_TIMESTEPS = 100_000
+
+
+def validation_episodes(text: str) -> int:
+    """argparse type: validation episodes per candidate, 1..MAX_VALIDATION_EPISODES."""
+    value = positive_int(text)
+    if value > MAX_VALIDATION_EPISODES:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_VALIDATION_EPISODES}, got {value}")
+    return value
 
 
 def positive_int(text: str) -> int:
@@ -76,6 +85,14 @@ def evaluate(
             controller.latent_rule = rule
             th.manual_seed(seed)  # the random rule's draws, as `sgpo study` evaluates
             results[rule] = run_episodes(lambda obs: controller.predict(obs, deterministic=True)[0], env_id, episodes, seed)
+        bundle = Path(steer_run) / BUNDLE_FILE
+        if bundle.is_file():  # the controller `sgpo steer` deployed (validated, or the last model)
+            from sgpo_sb3 import SteerGenPO
+
+            deployed = SteerGenPO.load(bundle, device="cpu")
+            results["deployed"] = run_episodes(
+                lambda obs: deployed.predict(obs, deterministic=True)[0], env_id, episodes, seed
+            )
         if ppo_run is not None:
             results["ppo"] = run_episodes(controller_from_run(Path(ppo_run), env_id, "ppo"), env_id, episodes, seed)
     title = f"{env_id}: {episodes} episodes per rule (seeds {seed}..{seed + episodes - 1}), frozen generator {wrapper['base']}"
@@ -130,11 +147,8 @@ def pipeline(args: argparse.Namespace) -> dict:
     common += ["--no-progress"] if args.no_progress else []
     base_run = zoo_train("genpo", args.env, [*common, "-n", str(args.n_timesteps)])
     steer_run = steer(args.env, base_run, [*common, "-n", str(args.steer_timesteps)])
-    loaded = controller_from_steer_run(steer_run, args.env, trust=True)  # the pipeline trained its base itself
-    bundle = steer_run / "steergenpo.zip"
-    loaded[0].save(bundle)
-    print(f"SteerGenPO bundle: {bundle}")
-    return evaluate(args.env, steer_run, args.episodes, args.eval_seed, loaded=loaded)
+    deploy_steer_run(steer_run, args.env, DEFAULT_VALIDATION_EPISODES, trust=True)  # the pipeline trained its base itself
+    return evaluate(args.env, steer_run, args.episodes, args.eval_seed, trust=True)
 
 
 def study_command(args: argparse.Namespace) -> int:
@@ -333,6 +347,19 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         help="continue this steer run folder from its latest checkpoint, with the settings it was started with",
     )
+    selection = steer_parser.add_mutually_exclusive_group()
+    selection.add_argument(
+        "--validation-episodes",
+        type=validation_episodes,
+        default=DEFAULT_VALIDATION_EPISODES,
+        help="validation episodes per candidate (the zero latent and every checkpoint); the best goes into the bundle "
+        f"(default {DEFAULT_VALIDATION_EPISODES})",
+    )
+    selection.add_argument(
+        "--last-checkpoint",
+        action="store_true",
+        help="the paper's recipe: bundle the last model, steered, with no validation and no selection",
+    )
 
     pipe = commands.add_parser("pipeline", help="stage 1 + stage 2 + bundle + evaluation")
     pipe.add_argument("--env", default=DEFAULT_ENV)
@@ -490,7 +517,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "train":
             zoo_train(args.algo, args.env, rest, resume=args.resume)
         elif args.command == "steer":
-            steer(args.env, args.base, rest, resume=args.resume)
+            run = steer(args.env, args.base, rest, resume=args.resume)
+            deploy_steer_run(run, args.env, None if args.last_checkpoint else args.validation_episodes, trust=True)
         elif args.command == "pipeline":
             pipeline(args)
         elif args.command == "eval":

@@ -320,16 +320,15 @@ def test_iqm_only_where_trimming_removes_seeds():
 
 
 @pytest.mark.parametrize("values", [[1.0, 2.0, 4.0], [1.0, 2.0, 3.0, 5.0, 9.0]])
-def test_mean_interval_is_a_seeded_bootstrap_of_the_mean(values):
-    from scipy.stats import bootstrap
+def test_mean_interval_is_the_student_t_interval_of_the_mean(values):
+    from scipy.stats import t
 
     from sgpo_sb3.zoo.study_report import _aggregate, mean_interval
 
     low, high = _aggregate(values)["mean_ci95"]
-    assert min(values) <= low <= np.mean(values) <= high <= max(values)
-    assert mean_interval(values) == (low, high)  # seeded: the same interval on every report
-    reference = bootstrap((np.array(values),), np.mean, n_resamples=2000, method="percentile", rng=np.random.default_rng(0))
-    assert (low, high) == pytest.approx((reference.confidence_interval.low, reference.confidence_interval.high))
+    assert low <= np.mean(values) <= high and mean_interval(values) == (low, high)
+    reference = t.interval(0.95, len(values) - 1, loc=np.mean(values), scale=np.std(values, ddof=1) / np.sqrt(len(values)))
+    assert (low, high) == pytest.approx(reference)
     assert mean_interval(values[:2]) is None and mean_interval([3.0, 3.0, 3.0]) == (3.0, 3.0)
 
 

@@ -284,13 +284,16 @@ class SteerGenPO:
     # ----- deployment -----
 
     def export(self, path: str | Path, format: "ExportFormat" = "onnx") -> Path:
-        """Write the deterministic steered controller a = D(s, mu(s)) as one ONNX or TorchScript file that takes the
-        raw observation (both normalisers, the latent clip, the flow, h and the action clip inside)."""
+        """Write the deterministic controller of the current rule as one ONNX or TorchScript file that takes the raw
+        observation (both normalisers, the latent clip, the flow, h and the action clip inside): a = D(s, mu(s)) for
+        ``"steer"``, a = D(s, 0) for ``"zero"`` (a validated bundle whose stage 2 did not beat its base)."""
         from sgpo_sb3.common.export import export_metadata, write_controller
 
-        controller = self.deployed_controller("steer")
+        if self.latent_rule == LatentRule.RANDOM.value:
+            raise ValueError("the random latent rule is stochastic: export a deterministic rule ('steer' or 'zero')")
+        controller = self.deployed_controller(self.latent_rule)
         return write_controller(
-            controller, export_metadata(controller, self.observation_space, self.action_space, "steer"), path, format
+            controller, export_metadata(controller, self.observation_space, self.action_space, self.latent_rule), path, format
         )
 
     # ----- one self-contained bundle -----

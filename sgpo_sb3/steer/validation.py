@@ -96,7 +96,7 @@ def verdict_line(table: dict[str, Any]) -> str:
     where = f"on {table['episodes']} validation episodes (seeds {table['seeds'][0]}..{table['seeds'][1]})"
     if table["steering_helped"]:
         gain = "" if zero is None else f" by {selected['mean_return'] - zero:+.2f} return"
-        return f"steering beat the zero latent {where}{gain}: the controller deployed is the checkpoint at {selected['steps']} steps"
+        return f"steering beat the zero latent {where}{gain}: the controller deployed is the one at {selected['steps']} steps"
     return (
         f"steering did NOT beat the zero latent {where}: no checkpoint's steered controller scored above "
         f"{selected['mean_return']:.2f}; the controller deployed uses the zero latent (the frozen base)"
@@ -148,7 +148,7 @@ class SteerValidation(BaseCallback):
         steering = latent_env.steering
         return SteerGenPO(
             base=steering.policy,
-            latent=self.model.policy,  # type: ignore[arg-type]  # a Gaussian ActorCriticPolicy: checked by SteerGenPO
+            latent=self.model.policy,  # a Gaussian ActorCriticPolicy: checked by SteerGenPO
             base_normalization=latent_env.base_normalization,
             latent_normalization=self.model.get_vec_normalize_env(),
             latent_bound=steering.latent_bound,

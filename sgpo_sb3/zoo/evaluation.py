@@ -2,7 +2,6 @@
 
 import csv
 import json
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -11,10 +10,9 @@ import numpy as np
 
 import sgpo_envs  # noqa: F401  (registers the project's tasks for gym.make)
 from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
+from sgpo_sb3.steer.validation import Controller, rollout_episodes
 from sgpo_sb3.zoo.configs import algorithm_class
 from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
-
-Controller = Callable[[np.ndarray], np.ndarray]
 
 
 def controller_from_run(run: Path, env_id: str, algo: str) -> Controller:
@@ -46,20 +44,10 @@ def run_episodes(controller: Controller, env_id: str, episodes: int, seed: int) 
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     env = gym.make(env_id)
-    returns, smoothness = [], []
-    for episode in range(episodes):
-        obs, _ = env.reset(seed=seed + episode)
-        total, previous, jumps, done = 0.0, None, [], False
-        while not done:
-            action = controller(obs)
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total += float(reward)
-            if previous is not None:
-                jumps.append(float(np.sum((action - previous) ** 2)))
-            previous, done = action, terminated or truncated
-        returns.append(total)
-        smoothness.append(float(np.mean(jumps)) if jumps else 0.0)
-    env.close()
+    try:
+        returns, smoothness = rollout_episodes(controller, env, episodes, seed)
+    finally:
+        env.close()
     figures: dict[str, Any] = {
         "mean": float(np.mean(returns)),
         "std": float(np.std(returns)),
@@ -86,6 +74,9 @@ def verdict(results: dict[str, dict[str, float]]) -> list[str]:
         gain = results["steer"]["mean"] - results["zero"]["mean"]
         word = "improved on" if gain >= 0 else "did NOT improve on"
         notes.append(f"steer {word} zero by {gain:+.2f} return")
+    if "deployed" in results and "zero" in results:
+        gain = results["deployed"]["mean"] - results["zero"]["mean"]
+        notes.append(f"the deployed controller (steergenpo.zip) is {gain:+.2f} return from zero on these episodes")
     return notes
 
 

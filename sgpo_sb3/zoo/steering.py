@@ -5,9 +5,11 @@ from typing import Any
 
 import yaml
 
+from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.steer.frozen import file_sha256, load_frozen_genpo
 from sgpo_sb3.steer.steer_genpo import SteerGenPO
-from sgpo_sb3.zoo.runs import check_run_env, env_name, run_model, run_vecnormalize
+from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED, validation_entry, validation_table
+from sgpo_sb3.zoo.runs import check_run_env, checkpoints, env_name, run_model, run_vecnormalize
 
 LATENT_WRAPPER = "sgpo_envs.LatentSteerVecEnv"
 # the latent wrapper's arguments that `sgpo steer` adds for one base run (not settings of the method)
@@ -135,3 +137,101 @@ def controller_from_steer_run(steer_run: Path, env_id: str, trust: bool = False)
         device="cpu",
     )
     return controller, wrapper
+
+
+BUNDLE_FILE = "steergenpo.zip"  # in a steer run folder: the controller deployed (the validated one, or the last model)
+
+
+def _latent_controller(controller: SteerGenPO, run: Path, env_id: str, latent_model: Path) -> SteerGenPO:
+    """The steer run's controller with the latent actor of ``latent_model`` (a checkpoint) and its statistics."""
+    return SteerGenPO(
+        base=controller.base_policy,
+        latent=latent_model,
+        base_normalization=controller.generator.normalizer,
+        latent_normalization=run_vecnormalize(run, env_id, latent_model),
+        latent_bound=controller.generator.latent_bound,
+        device="cpu",
+    )
+
+
+def _candidates(steer_run: Path, env_id: str) -> list[tuple[int, Path]]:
+    """(env steps, model) of every checkpoint and of the final model, oldest first."""
+    import json
+    import zipfile
+
+    found = dict(checkpoints(steer_run))
+    final = Path(steer_run) / f"{env_name(env_id)}.zip"
+    if final.is_file():
+        with zipfile.ZipFile(final) as archive:
+            found[int(json.loads(archive.read("data"))["num_timesteps"])] = final
+    return sorted(found.items())
+
+
+def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool = False) -> tuple[dict[str, Any], SteerGenPO]:
+    """Stage 2 checked on validation start states (:mod:`sgpo_sb3.steer.validation`): the zero latent (step 0) and
+    the steered controller of every checkpoint and of the final model, each on the same ``episodes`` episodes.
+    Returns the validation table (also written to ``<run>/validation.json``; a table of the same episodes and models
+    already there is reused) and the winning controller (rule ``"zero"`` when no checkpoint beat the zero latent)."""
+    import json
+
+    import gymnasium as gym
+    import torch as th
+
+    steer_run = Path(steer_run)
+    controller, _ = controller_from_steer_run(steer_run, env_id, trust)
+    candidates = _candidates(steer_run, env_id)
+    protocol = {"episodes": episodes, "seed": VALIDATION_SEED, "models": [[steps, path.name] for steps, path in candidates]}
+    record = steer_run / VALIDATION_FILE
+    table = None
+    if record.is_file():
+        saved = json.loads(record.read_text())
+        table = saved if saved.get("protocol") == protocol else None
+    if table is None:
+        env = gym.make(env_id)
+        controller.latent_rule = "zero"
+        threads = th.get_num_threads()
+        th.set_num_threads(1)  # single-observation inference
+        try:
+            entries = [validation_entry(0, "zero", _deterministic(controller), env, episodes, VALIDATION_SEED)]
+            for steps, model in candidates:
+                steered = _latent_controller(controller, steer_run, env_id, model)
+                entries.append(validation_entry(steps, "steer", _deterministic(steered), env, episodes, VALIDATION_SEED))
+        finally:
+            th.set_num_threads(threads)
+            env.close()
+        table = {**validation_table(entries, episodes, VALIDATION_SEED), "protocol": protocol}
+        atomic_write(record, json.dumps(table, indent=1) + "\n")
+    selected = table["selected"]
+    models = dict(candidates)
+    winner = (
+        controller
+        if selected["rule"] == "zero"
+        else _latent_controller(controller, steer_run, env_id, models[selected["steps"]])
+    )
+    winner.latent_rule = selected["rule"]
+    return table, winner
+
+
+def deploy_steer_run(steer_run: Path, env_id: str, validation_episodes: int | None, trust: bool = False) -> Path:
+    """Write the steer run's controller to ``<run>/steergenpo.zip``: the validated winner (``validate_steer_run``,
+    its table printed with a plain sentence on whether steering beat the zero latent), or with
+    ``validation_episodes=None`` the paper's recipe, the last model steered with no selection. Returns the bundle."""
+    from sgpo_sb3.steer.validation import format_validation, verdict_line
+
+    steer_run = Path(steer_run)
+    if validation_episodes is None:
+        controller = controller_from_steer_run(steer_run, env_id, trust)[0]
+        print(f"{steer_run}: the last model, steered (the paper's recipe: no validation, no selection)")
+    else:
+        table, controller = validate_steer_run(steer_run, env_id, validation_episodes, trust)
+        print(f"{env_id}: stage 2 validated, {steer_run / VALIDATION_FILE}")
+        print(format_validation(table))
+        print(verdict_line(table))
+    bundle = steer_run / BUNDLE_FILE
+    controller.save(bundle)
+    print(f"SteerGenPO bundle: {bundle} (latent rule {controller.latent_rule!r})")
+    return bundle
+
+
+def _deterministic(controller: SteerGenPO):
+    return lambda obs: controller.predict(obs, deterministic=True)[0]

@@ -56,6 +56,8 @@ RULES = {
     "genpo": (LatentRule.RANDOM.value, LatentRule.ZERO.value),
     "steergenpo": LATENT_RULES,
 }
+# a steergenpo cell with methods.steergenpo.validation: the controller selected on validation, evaluated beside the rules
+VALIDATED_RULE = "validated"
 # Named settings that are not plain hyper-parameters of the algorithm.
 WRAPPER_SETTINGS = ("latent_penalty", "latent_bound")  # arguments of the latent wrapper (stage 2)
 POLICY_SETTING = "policy_kwargs."  # prefix: one entry of policy_kwargs, e.g. policy_kwargs.latent_std

@@ -8,6 +8,7 @@ of ``sgpo eval``, so a cell trains exactly as those commands do.
 
 import contextlib
 import fcntl
+import hashlib
 import io
 import json
 import math
@@ -34,6 +35,7 @@ from sgpo_sb3.zoo.runs import (
 )
 from sgpo_sb3.zoo.study import (
     RULES,
+    VALIDATED_RULE,
     Cell,
     Study,
     StudyError,
@@ -145,6 +147,15 @@ def evaluate(cell: Cell, run: Path, study: Study) -> tuple[dict[str, Any], dict[
         for rule in RULES["steergenpo"]:
             controller.latent_rule = rule
             figures[rule] = _rule_figures(lambda obs: controller.predict(obs, deterministic=True)[0], cell, study)
+        if cell.validation_episodes is not None:
+            from sgpo_sb3.zoo.steering import validate_steer_run
+
+            table, winner = validate_steer_run(run, cell.task, cell.validation_episodes, trust=True)
+            figures[VALIDATED_RULE] = {
+                **_rule_figures(lambda obs: winner.predict(obs, deterministic=True)[0], cell, study),
+                "selected": table["selected"],
+                "validation": [[entry["steps"], entry["rule"], round(entry["mean_return"], 4)] for entry in table["entries"]],
+            }
         return figures, {}
     if cell.method == "genpo":
         figures = {
@@ -177,6 +188,8 @@ def cached_evaluation(cell: Cell, run: Path, study: Study) -> tuple[dict[str, An
         "eval_at": list(cell.eval_at),
         "evaluation": EVALUATION_VERSION,
     }
+    if cell.validation_episodes is not None:
+        protocol["validation_episodes"] = cell.validation_episodes
     if record_path.is_file():
         record = json.loads(record_path.read_text())
         if record.get("protocol") == protocol:
@@ -223,11 +236,24 @@ def run_cell(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) 
         "config": {key: value for key, value in effective_config(cell).items() if key != "vec_env_wrapper"}
         | _wrapper_args(run, cell),
         "curve": learning_curve(run, steps_offset, wall_offset),
+        "code": code_revision(),
         "torch_threads": th.get_num_threads(),
         "cpu": os.cpu_count(),
         "cpu_model": cpu_model(),
     }
     return result
+
+
+def code_revision() -> dict[str, str]:
+    """The code a cell ran on: the package version and the SHA-256 of its Python sources and zoo configs (a hash, not
+    ``git describe``: an installed package has no repository)."""
+    from sgpo_sb3.version import __version__
+
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted([*root.rglob("*.py"), *root.rglob("*.yml")]):
+        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    return {"version": __version__, "source_sha256": digest.hexdigest()[:16]}
 
 
 def cpu_model() -> str:

@@ -1,12 +1,14 @@
 """A study's report from its cell result files alone (no run folders needed): summary.json, summary.md, figures.
 
 Every figure is over seeds: a cell's score is the mean return of its evaluation episodes. Tables give mean +/- std
-over seeds (population std) with a seeded 95% bootstrap interval of the mean (``scipy.stats.bootstrap``, from 3
-seeds), and the interquartile mean only where the 25% trimming removes seeds (4 seeds and more: at 3 the IQM is the
-mean). The latent-rule comparison pairs rules on the same frozen base and episodes (steer - zero per seed, its
-bootstrap interval, the share of seeds won); methods are compared by the probability of improvement
-P(X > Y) over pairs of seeds (ties count one half). The paper's orderings are judged by one rule (:func:`verdict`)
-on the interval of their difference (:func:`claims`).
+over seeds (population std) with the 95% Student-t interval of the mean (from 3 seeds), and the interquartile mean
+only where the 25% trimming removes seeds (4 seeds and more: at 3 the IQM is the mean). The latent-rule comparison
+pairs rules on the same frozen base and episodes (steer - zero per seed, its t-interval, the share of seeds won);
+independent methods are compared by Welch's t-interval and the probability of improvement P(X > Y) over pairs of
+seeds (ties count one half). The paper's orderings are judged by one rule (:func:`verdict`) on the interval of their
+difference (:func:`claims`), unadjusted, and beside it after Holm's adjustment over the report's claims. Across
+tasks, rliable's IQM of GenPO-normalised scores and probability of improvement, with stratified bootstrap intervals
+(:func:`aggregate_across_tasks`).
 """
 
 import json
@@ -19,7 +21,7 @@ import numpy as np
 
 from sgpo_sb3.common.extras import require
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES
-from sgpo_sb3.zoo.study import Study, cell_result_path, load_study
+from sgpo_sb3.zoo.study import VALIDATED_RULE, Study, cell_result_path, load_study
 
 INTERVAL_MIN_SEEDS = 3
 IQM_TRIM = 0.25
@@ -92,24 +94,28 @@ def iqm(values: list[float]) -> float | None:
     return float(trim_mean(np.asarray(values, dtype=np.float64), IQM_TRIM))
 
 
+def _t_distribution():
+    return require("scipy.stats", "report", "sgpo study --report").t
+
+
 def mean_interval(values: list[float]) -> tuple[float, float] | None:
-    """95% percentile-bootstrap interval of the mean over seeds (seeded), or None below 3 seeds."""
+    """95% Student-t interval of the mean over seeds, mean ± t(0.975, n - 1) s / sqrt(n) with s the sample std, or None
+    below 3 seeds. Exact for normal scores at every n (the coverage test simulates it); the percentile bootstrap it
+    replaces covers far less than 95% at 3 to 5 seeds (at 3 it is the seeds' own range)."""
     if len(values) < INTERVAL_MIN_SEEDS:
         return None
-    bootstrap = require("scipy.stats", "report", "sgpo study --report").bootstrap
-
     x = np.asarray(values, dtype=np.float64)
-    if np.all(x == x[0]):
-        return float(x[0]), float(x[0])
-    result = bootstrap(
-        (x,),
-        np.mean,
-        n_resamples=BOOTSTRAP_REPS,
-        confidence_level=0.95,
-        method="percentile",
-        rng=np.random.default_rng(BOOTSTRAP_SEED),
-    )
-    return float(result.confidence_interval.low), float(result.confidence_interval.high)
+    half = float(_t_distribution().ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x)))
+    return float(x.mean() - half), float(x.mean() + half)
+
+
+def _welch(x: list[float], y: list[float]) -> tuple[float, float, float]:
+    """(mean(x) - mean(y), its standard error, Welch-Satterthwaite degrees of freedom) for independent samples."""
+    a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    va, vb = a.var(ddof=1) / len(a), b.var(ddof=1) / len(b)
+    se = float(np.sqrt(va + vb))
+    dof = float((va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))) if se > 0 else float(len(a) + len(b) - 2)
+    return float(a.mean() - b.mean()), se, dof
 
 
 def probability_of_improvement(x: list[float], y: list[float]) -> float:
@@ -119,28 +125,40 @@ def probability_of_improvement(x: list[float], y: list[float]) -> float:
 
 
 def difference_interval(x: list[float], y: list[float]) -> tuple[float, float] | None:
-    """95% percentile-bootstrap interval of mean(x) - mean(y) for independent runs (each side resampled on its own,
-    seeded), or None where either side has fewer than 3 seeds."""
+    """95% Welch t-interval of mean(x) - mean(y) for independent runs (unequal variances), or None where either side
+    has fewer than 3 seeds."""
     if min(len(x), len(y)) < INTERVAL_MIN_SEEDS:
         return None
-    bootstrap = require("scipy.stats", "report", "sgpo study --report").bootstrap
+    difference, se, dof = _welch(x, y)
+    half = float(_t_distribution().ppf(0.975, dof) * se)
+    return difference - half, difference + half
 
-    a, b = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
-    if np.all(a == a[0]) and np.all(b == b[0]):
-        return float(a[0] - b[0]), float(a[0] - b[0])
 
-    def difference(u: np.ndarray, v: np.ndarray, axis: int = -1) -> np.ndarray:
-        return np.mean(u, axis=axis) - np.mean(v, axis=axis)
+def p_value(x: list[float], y: list[float] | None = None) -> float | None:
+    """Two-sided p-value of mean(x) = 0 (paired differences: one-sample t-test) or of mean(x) = mean(y) (independent:
+    Welch's test); None below 3 seeds a side. A zero spread gives 0 for a non-zero mean, 1 otherwise."""
+    if len(x) < INTERVAL_MIN_SEEDS or (y is not None and len(y) < INTERVAL_MIN_SEEDS):
+        return None
+    if y is None:
+        a = np.asarray(x, dtype=np.float64)
+        difference, se, dof = float(a.mean()), float(a.std(ddof=1) / np.sqrt(len(a))), float(len(a) - 1)
+    else:
+        difference, se, dof = _welch(x, y)
+    if se == 0:
+        return 0.0 if difference != 0 else 1.0
+    return float(2 * _t_distribution().sf(abs(difference) / se, dof))
 
-    result = bootstrap(
-        (a, b),
-        difference,
-        n_resamples=BOOTSTRAP_REPS,
-        confidence_level=0.95,
-        method="percentile",
-        rng=np.random.default_rng(BOOTSTRAP_SEED),
-    )
-    return float(result.confidence_interval.low), float(result.confidence_interval.high)
+
+def holm(p_values: list[float | None]) -> list[float | None]:
+    """Holm's step-down adjustment of a family of p-values (None entries are left out of the family and stay None):
+    a claim holds at the family-wise 5% level where its adjusted p-value is below 0.05."""
+    indexed = sorted((p, i) for i, p in enumerate(p_values) if p is not None)
+    adjusted: list[float | None] = [None] * len(p_values)
+    running = 0.0
+    for rank, (p, index) in enumerate(indexed):
+        running = max(running, min(1.0, (len(indexed) - rank) * p))
+        adjusted[index] = running
+    return adjusted
 
 
 def verdict(interval: tuple[float, float] | None) -> str:
@@ -188,11 +206,13 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
             interval = mean_interval(gains)
             entry: dict[str, Any] = {"seeds": len(seeds), "wins": int(sum(g > 0 for g in gains))}
             entry["difference"] = float(np.mean(gains))
+            entry["p_value"] = p_value(gains)
         else:
             a, b = list(better.values()), list(worse.values())
             interval = difference_interval(a, b)
             entry = {"seeds": [len(a), len(b)], "difference": float(np.mean(a) - np.mean(b))}
             entry["probability_of_improvement"] = probability_of_improvement(a, b)
+            entry["p_value"] = p_value(a, b)
         found.append(
             {"task": task, "claim": claim, "ordering": ordering, "variant": variant, "paired": paired, **entry}
             | {"ci95": None if interval is None else list(interval), "verdict": verdict(interval)}
@@ -227,6 +247,17 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 True,
                 label,
             )
+            validated = {c["seed"]: c["eval"][VALIDATED_RULE]["mean"] for c in members if VALIDATED_RULE in c["eval"]}
+            if validated:
+                add(
+                    task,
+                    f"{label}: validated > zero",
+                    "validated > zero",
+                    validated,
+                    {c["seed"]: c["eval"]["zero"]["mean"] for c in members},
+                    True,
+                    label,
+                )
         for ppo_method, ppo_name in PPO_NAMES.items():
             ppo = methods.get(ppo_method, [])
             if not ppo:
@@ -250,6 +281,11 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     ordering = f"SteerGenPO > {ppo_name}"
                     claim = f"{label} > {method_label(ppo[0], 'deterministic', steps)}"
                     add(task, claim, ordering, steered[label], at, False, label)
+    for entry, adjusted in zip(found, holm([entry["p_value"] for entry in found])):
+        entry["p_holm"] = adjusted
+        entry["verdict_holm"] = (
+            "too few seeds" if adjusted is None else entry["verdict"] if adjusted < 0.05 else "not shown"
+        )
     return found
 
 
@@ -289,6 +325,84 @@ def latent_rule_pairs(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[s
             entry["final_latent_std"] = float(np.mean(stds)) if len(stds) == len(members) else None
             table[label][task] = entry
     return table
+
+
+AGGREGATE_REPS = 2000  # rliable's stratified bootstrap replications (seeded: a report recomputes to the same digits)
+
+
+def aggregate_across_tasks(cells: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per stage-2 variant, across tasks (rliable, the library of rl-zoo3's ``plots`` extra): the IQM of each latent
+    rule's GenPO-normalised score (0 = the task's GenPO-random mean, 1 = its GenPO-zero mean, over the variant's seeds)
+    and the probability that the steered (and the validated) controller beats the zero latent, each with a 95%
+    stratified bootstrap interval. rliable needs as many seeds on every task: tasks with fewer than the most are left
+    out, and named."""
+    library = require("rliable.library", "report", "sgpo study --report (aggregates across tasks)")
+    metrics = require("rliable.metrics", "report", "sgpo study --report (aggregates across tasks)")
+    grouped: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    for cell in cells:
+        if cell["method"] == "steergenpo":
+            grouped[method_label(cell, "steer")][cell["task"]].append(cell)
+    found: dict[str, Any] = {}
+    for label, tasks in grouped.items():
+        runs = max(len(members) for members in tasks.values())
+        kept = sorted(task for task, members in tasks.items() if len(members) == runs)
+        if len(kept) < 2 or runs < INTERVAL_MIN_SEEDS:
+            continue
+        rules = [rule for rule in (*LATENT_RULES, VALIDATED_RULE) if all(rule in c["eval"] for t in kept for c in tasks[t])]
+        raw = {rule: np.array([[c["eval"][rule]["mean"] for c in tasks[t]] for t in kept]).T for rule in rules}
+        low, high = raw["random"].mean(axis=0), raw["zero"].mean(axis=0)
+        scale = np.where(high != low, high - low, 1.0)
+        normalised = {rule: (scores - low) / scale for rule, scores in raw.items()}
+        state = np.random.RandomState(BOOTSTRAP_SEED)
+        points, intervals = library.get_interval_estimates(
+            normalised, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=AGGREGATE_REPS, random_state=state
+        )
+        pairs = {f"{rule} > zero": (raw[rule], raw["zero"]) for rule in rules if rule in ("steer", VALIDATED_RULE)}
+        poi_points, poi_intervals = library.get_interval_estimates(
+            pairs, metrics.probability_of_improvement, reps=AGGREGATE_REPS, random_state=state
+        )
+        found[label] = {
+            "tasks": kept,
+            "left_out": sorted(set(tasks) - set(kept)),
+            "seeds_per_task": runs,
+            "iqm_normalised": {
+                rule: {"iqm": float(points[rule][0]), "ci95": [float(v) for v in intervals[rule][:, 0]]} for rule in rules
+            },
+            "probability_of_improvement": {
+                pair: {"p": float(np.ravel(poi_points[pair])[0]), "ci95": [float(v) for v in np.ravel(poi_intervals[pair])]}
+                for pair in pairs
+            },
+        }
+    return found
+
+
+def _aggregate_lines(aggregates: dict[str, Any]) -> list[str]:
+    if not aggregates:
+        return []
+    lines = [
+        "",
+        "## Across tasks (rliable)",
+        "",
+        "IQM of GenPO-normalised scores (per task, 0 = GenPO-random's mean, 1 = GenPO-zero's mean) and the probability "
+        "that a controller beats the zero latent on a task (averaged over tasks), with 95% stratified bootstrap intervals "
+        f"({AGGREGATE_REPS} replications, seeded).",
+        "",
+        "| stage 2 | tasks | IQM per rule [95%] | P(rule > zero) [95%] |",
+        "|---|---|---|---|",
+    ]
+    for label, entry in aggregates.items():
+        iqm_text = "; ".join(
+            f"{rule} {v['iqm']:.2f} [{v['ci95'][0]:.2f}, {v['ci95'][1]:.2f}]" for rule, v in entry["iqm_normalised"].items()
+        )
+        poi_text = "; ".join(
+            f"{pair.split(' >')[0]} {v['p']:.2f} [{v['ci95'][0]:.2f}, {v['ci95'][1]:.2f}]"
+            for pair, v in entry["probability_of_improvement"].items()
+        )
+        tasks = ", ".join(entry["tasks"]) + f" ({entry['seeds_per_task']} seeds each)"
+        if entry["left_out"]:
+            tasks += f"; left out (fewer seeds): {', '.join(entry['left_out'])}"
+        lines.append(f"| {label} | {tasks} | {iqm_text} | {poi_text} |")
+    return lines
 
 
 def _std_cell(value: float | None) -> str:
@@ -358,6 +472,7 @@ def summarize(study: Study, cells: list[dict[str, Any]]) -> dict[str, Any]:
         "latent_rules": latent_rule_pairs(cells),
         "probability_of_improvement": improvement,
         "claims": claims(cells),
+        "across_tasks": aggregate_across_tasks(cells),
         "time_to_ppo_return": time_to_reference(cells),
         "wall_s_mean": {method: {task: float(np.mean(v)) for task, v in tasks.items()} for method, tasks in wall.items()},
         "cpu_models": cpu_models(cells),
@@ -484,15 +599,20 @@ def _claim_lines(entries: list[dict[str, Any]]) -> list[str]:
         "Difference = claimed better − worse: paired per seed on one frozen GenPO and the same episodes (mean of the "
         "per-seed differences, wins = seeds where it is > 0), or between independent runs at equal env steps (difference "
         "of the means, P = probability of improvement over pairs of seeds). Verdict by one rule: holds where the 95% "
-        "bootstrap interval lies above 0, reversed where it lies below, not shown where it holds 0, too few seeds below "
-        "3 a side.",
+        "interval (paired: Student t; independent: Welch) lies above 0, reversed where it lies below, not shown where it "
+        "holds 0, too few seeds below 3 a side. The verdicts are unadjusted for the number of claims; the last column "
+        "judges the same claims at the family-wise 5% level (Holm's adjustment over every claim of this table).",
         "",
-        "| task | claim | difference [95% interval] | seeds | wins / P | verdict |",
-        "|---|---|---|---|---|---|",
+        "| task | claim | difference [95% interval] | seeds | wins / P | verdict | p (Holm) | verdict (Holm) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for entry in entries:
         difference, seeds, record = _claim_figures(entry)
-        lines.append(f"| {entry['task']} | {entry['claim']} | {difference} | {seeds} | {record} | {entry['verdict']} |")
+        holm_p = "–" if entry.get("p_holm") is None else f"{entry['p_holm']:.3f}"
+        lines.append(
+            f"| {entry['task']} | {entry['claim']} | {difference} | {seeds} | {record} | {entry['verdict']} | {holm_p} "
+            f"| {entry.get('verdict_holm', '–')} |"
+        )
     return lines
 
 
@@ -523,10 +643,11 @@ def claims_side_by_side(studies: list[tuple[str, list[dict[str, Any]]]]) -> str:
     lines = [
         f"# The paper's orderings: {' beside '.join(f'`{name}`' for name in names)}",
         "",
-        "Each cell: claimed better − worse, its 95% bootstrap interval, seeds and wins (paired) or the probability of "
-        "improvement (independent runs at equal env steps), and the verdict by the one rule of the study reports "
-        "(holds where the interval lies above 0, reversed below, not shown where it holds 0, too few seeds below 3 a "
-        "side). Budgets differ between studies: each study's summary.md gives its own.",
+        "Each cell: claimed better − worse, its 95% interval (paired: Student t; independent runs at equal env steps: "
+        "Welch), seeds and wins (paired) or the probability of improvement (independent), and the verdict by the one rule "
+        "of the study reports (holds where the interval lies above 0, reversed below, not shown where it holds 0, too "
+        "few seeds below 3 a side). The verdicts are unadjusted for multiplicity; each study's summary.md also judges "
+        "its claims after Holm's adjustment. Budgets differ between studies: each study's summary.md gives its own.",
     ]
     keys = list(dict.fromkeys(key for keyed in by_key for key in keyed))
     orderings, tasks = list(dict.fromkeys(k[0] for k in keys)), list(dict.fromkeys(k[1] for k in keys))
@@ -568,9 +689,8 @@ def markdown(summary: dict[str, Any]) -> str:
         "(deterministic rules; "
         "the random rule with torch seeded alike). A cell's score is its mean episode return; the tables give mean ± std over "
         "seeds, "
-        f"from {INTERVAL_MIN_SEEDS} seeds the 95% percentile-bootstrap interval of the mean in brackets ({BOOTSTRAP_REPS} "
-        "resamples, "
-        "seeded), and the IQM where its trimming removes seeds (4 seeds and more).",
+        f"from {INTERVAL_MIN_SEEDS} seeds the 95% Student-t interval of the mean in brackets, and the IQM where its "
+        "trimming removes seeds (4 seeds and more).",
         "",
         "Budgets: "
         + "; ".join(
@@ -637,6 +757,7 @@ def markdown(summary: dict[str, Any]) -> str:
                 )
             lines.append("")
     lines += _claim_lines(summary["claims"])
+    lines += _aggregate_lines(summary.get("across_tasks", {}))
     if summary["time_to_ppo_return"]:
         lines += [
             "",
