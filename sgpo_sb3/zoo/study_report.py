@@ -281,12 +281,16 @@ def claims(cells: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     ordering = f"SteerGenPO > {ppo_name}"
                     claim = f"{label} > {method_label(ppo[0], 'deterministic', steps)}"
                     add(task, claim, ordering, steered[label], at, False, label)
-    for entry, adjusted in zip(found, holm([entry["p_value"] for entry in found])):
+    return with_holm(found)
+
+
+def with_holm(entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each judged claim with its Holm-adjusted p-value (``p_holm``, over the whole list) and the verdict at the
+    family-wise 5% level (``verdict_holm``)."""
+    for entry, adjusted in zip(entries, holm([entry["p_value"] for entry in entries])):
         entry["p_holm"] = adjusted
-        entry["verdict_holm"] = (
-            "too few seeds" if adjusted is None else entry["verdict"] if adjusted < 0.05 else "not shown"
-        )
-    return found
+        entry["verdict_holm"] = "too few seeds" if adjusted is None else entry["verdict"] if adjusted < 0.05 else "not shown"
+    return entries
 
 
 def _aggregate(values: list[float]) -> dict[str, Any]:
