@@ -26,14 +26,14 @@ from sgpo_sb3.common.extras import MissingExtraError, require
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES
 from sgpo_sb3.steer.validation import DEFAULT_VALIDATION_EPISODES, MAX_VALIDATION_EPISODES
 from sgpo_sb3.zoo.configs import ALGORITHMS, RL_ZOO3_TUNED, register_algorithms
-from sgpo_sb3.zoo.evaluation import controller_from_run, format_table, run_episodes, verdict, write_results
+from sgpo_sb3.zoo.evaluation import controller_from_run, format_table, run_episodes, unique_path, verdict, write_results
 from sgpo_sb3.zoo.runs import run_algo, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import BUNDLE_FILE, TRUST_FLAG, controller_from_steer_run, deploy_steer_run
 from sgpo_sb3.zoo.training import command_line, steer, zoo_train
 from sgpo_sb3.zoo.velocity import format_grid, format_tracking, track_command, track_grid, write_tracking
 
 # The README's main job: Hopper-v5, GenPO 100k + stage 2 100k env steps with the zoo configs' defaults, one torch
-# thread (the budgets of studies/paper_tables.yml, whose Hopper seeds all gained from steering).
+# thread: a run of a few minutes that shows both stages and the validated bundle (docs/results/main_job).
 DEFAULT_ENV = "Hopper-v5"
 DEFAULT_STAGE1_TIMESTEPS = 100_000
 DEFAULT_STAGE2_TIMESTEPS = 100_000
@@ -132,8 +132,14 @@ def track(
 
 
 def pipeline(args: argparse.Namespace) -> dict:
-    """Stage 1, stage 2, the SteerGenPO bundle, then the latent-rule evaluation."""
-    # one torch thread and no periodic evaluation: the same training as a `sgpo study` cell of this seed and budget
+    """Stage 1, stage 2, the validated SteerGenPO bundle, then the latent-rule evaluation; everything it printed is also
+    written to ``<log-folder>/pipeline.json`` (settings, each stage's wall time, the validation table, the rules)."""
+    import json
+    import platform
+    import time
+
+    from sgpo_sb3.zoo.study_cell import code_revision, cpu_model
+
     common = [
         "--seed",
         str(args.seed),
@@ -145,10 +151,35 @@ def pipeline(args: argparse.Namespace) -> dict:
         "-1",
     ]
     common += ["--no-progress"] if args.no_progress else []
+    started = time.monotonic()
     base_run = zoo_train("genpo", args.env, [*common, "-n", str(args.n_timesteps)])
+    stage1 = time.monotonic()
     steer_run = steer(args.env, base_run, [*common, "-n", str(args.steer_timesteps)])
+    stage2 = time.monotonic()
     deploy_steer_run(steer_run, args.env, DEFAULT_VALIDATION_EPISODES, trust=True)  # the pipeline trained its base itself
-    return evaluate(args.env, steer_run, args.episodes, args.eval_seed, trust=True)
+    results = evaluate(args.env, steer_run, args.episodes, args.eval_seed, trust=True)
+    record = {
+        "arguments": {key: str(value) if isinstance(value, Path) else value for key, value in vars(args).items()},
+        "base_run": str(base_run),
+        "steer_run": str(steer_run),
+        "wall_s": {
+            "stage1": round(stage1 - started, 1),
+            "stage2": round(stage2 - stage1, 1),
+            "validation_and_evaluation": round(time.monotonic() - stage2, 1),
+        },
+        "validation": json.loads((steer_run / "validation.json").read_text()),
+        "eval_seeds": [args.eval_seed, args.eval_seed + args.episodes - 1],
+        "rules": {
+            rule: {k: figures[k] for k in ("mean", "std", "smoothness", "episodes")} for rule, figures in results.items()
+        },
+        "cpu_model": cpu_model(),
+        "python": platform.python_version(),
+        "code": code_revision(),
+    }
+    written = unique_path(Path(args.log_folder) / "pipeline.json")
+    written.write_text(json.dumps(record, indent=1) + "\n")
+    print(f"wrote {written}")
+    return results
 
 
 def study_command(args: argparse.Namespace) -> int:
