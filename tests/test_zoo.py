@@ -1,5 +1,6 @@
 """rl-zoo3 configs and the sgpo command (tiny budgets)."""
 
+import inspect
 import os
 import pickle
 import shutil
@@ -48,6 +49,17 @@ def test_configs_parse_and_cover_every_env(algo):
         check_hyperparameter_keys(algorithm, hyperparams, f"{algo}:{env_id}")
         assert isinstance(eval(hyperparams["policy_kwargs"]), dict)
         assert hyperparams["batch_size"] <= hyperparams["n_steps"] * hyperparams["n_envs"]
+
+
+def test_every_stage_two_actor_has_its_frozen_genpo_s_activation():
+    from sgpo_sb3.common.flow.policies import GenPOPolicy
+    from sgpo_sb3.zoo.literals import parse_literal
+
+    default = inspect.signature(GenPOPolicy.__init__).parameters["activation_fn"].default
+    genpo = load_config("genpo")
+    for env_id, hyperparams in load_config("steergenpo").items():
+        base = parse_literal(genpo[env_id].get("policy_kwargs") or "dict()").get("activation_fn", default)
+        assert parse_literal(hyperparams["policy_kwargs"])["activation_fn"] is base, env_id
 
 
 def test_ppo_baseline_matches_genpo_budget_and_sizes():

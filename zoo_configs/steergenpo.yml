@@ -4,12 +4,14 @@
 # arguments and records them in the run's config.yml, so rl-zoo3's enjoy re-creates the same env.
 #
 # Values from the paper's "Additional hyperparameters used in SteerGenPO" table: latent actor and
-# critic sizes, ELU (Mish where the frozen GenPO is Mish: LatentWarmStart copies its critic, and SB3's
-# MlpExtractor has one activation for actor and critic, so a saved model rebuilds both with it), initial latent std (log_std_init = ln std), 3 epochs x 4 minibatches, latent
+# critic sizes, initial latent std (log_std_init = ln std), 3 epochs x 4 minibatches, latent
 # learning rate, entropy and value coefficients, desired KL (KLAdaptiveLR callback), latent penalty
 # 0.001. CPU adaptation: 8 envs x 256 steps (batch_size = 2048 / 4), budgets of 1e5 to 1e6 steps.
 # The latent Box is [-3, 3]^(2d) (three prior standard deviations; the paper does not state a bound).
 # The ablation text reports 0.3 as the best initial latent std; the tables use 0.01 / 0.001.
+# One rule for the activation: the latent actor's is its frozen GenPO's (the paper's table says ELU; GenPO's
+# default is Mish): LatentWarmStart copies the GenPO critic, and SB3's MlpExtractor has one activation for actor
+# and critic, so a saved model rebuilds both with it (a test checks every entry).
 
 Pendulum-v1:  # not in the paper; the README's default task
   n_envs: 4
@@ -29,7 +31,7 @@ Pendulum-v1:  # not in the paper; the README's default task
   ent_coef: 0.0
   vf_coef: 1.0
   max_grad_norm: 1.0
-  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.ELU, log_std_init=-1.2)"  # std 0.3 (ablation)
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Mish, log_std_init=-1.2)"  # std 0.3 (ablation)
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
@@ -260,7 +262,7 @@ sgpo_envs/Lift-Cube-Franka-v0:  # table column "Franka Arm"
   ent_coef: 0.008
   vf_coef: 1.0
   max_grad_norm: 1.0
-  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.Mish, log_std_init=-4.605)"  # std 0.01
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.005
@@ -284,7 +286,7 @@ sgpo_envs/Velocity-Flat-Spot-v0:  # table column "Anymal-D" (Spot stands in for 
   ent_coef: 0.005
   vf_coef: 1.0
   max_grad_norm: 1.0
-  policy_kwargs: "dict(net_arch=dict(pi=[128, 128, 128], vf=[128, 128, 128]), activation_fn=nn.ELU, log_std_init=-4.605)"  # std 0.01
+  policy_kwargs: "dict(net_arch=dict(pi=[128, 128, 128], vf=[128, 128, 128]), activation_fn=nn.Mish, log_std_init=-4.605)"  # std 0.01
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.005
@@ -311,7 +313,7 @@ sgpo_envs/Velocity-Rough-Go1-v0:  # table column "Unitree-Go2" (Go1 stands in fo
   ent_coef: 0.008
   vf_coef: 1.0
   max_grad_norm: 1.0
-  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU, log_std_init=-6.908)"  # std 0.001
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.Mish, log_std_init=-6.908)"  # std 0.001
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.005
