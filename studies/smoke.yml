@@ -8,4 +8,4 @@ eval_seed: 1000
 methods:
   ppo: {n_timesteps: 4096, eval_at: [2048]}
   genpo: {n_timesteps: 2048}
-  steergenpo: {n_timesteps: 2048}
+  steergenpo: {n_timesteps: 2048, validation: {episodes: 2}}

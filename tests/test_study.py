@@ -78,6 +78,16 @@ def write_study(folder: Path, **changes) -> Path:
             {"methods": {"ppo_zoo": {"n_timesteps": 10, "settings": {"policy_kwargs.activation_fn": "os.system"}}}},
             "activation",
         ),
+        ({"methods": {"genpo": {"n_timesteps": 10, "validation": {"episodes": 2}}}}, "validation"),
+        (
+            {"methods": {"genpo": {"n_timesteps": 10}, "steergenpo": {"n_timesteps": 10, "validation": {"episodes": 0}}}},
+            "validation.episodes",
+        ),
+        (
+            {"methods": {"genpo": {"n_timesteps": 10}, "steergenpo": {"n_timesteps": 10, "validation": {"runs": 2}}}},
+            "validation",
+        ),
+        ({"eval_seed": 900_005}, "overlaps the validation start states"),
     ],
 )
 def test_bad_study_files_are_refused_naming_the_entry(tmp_path, capsys, changes, named):
@@ -159,7 +169,19 @@ def test_a_study_whose_zoo_config_changed_is_refused_naming_the_cells_and_settin
     assert "Pendulum-v1__genpo__seed1" in str(error.value) and (results / "study.json").read_bytes() == before
 
 
-@pytest.mark.parametrize("name", ["latent_std", "paper_tables", "stage2_recipe", "latent_penalty", "fetch_reach", "heldout"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "latent_std",
+        "paper_tables",
+        "stage2_recipe",
+        "latent_penalty",
+        "fetch_reach",
+        "heldout",
+        "stage2_confirmation",
+        "stage2_diagnosis",
+    ],
+)
 def test_committed_studies_reproduce_their_cells_settings(name):
     """Each committed study file, run on a fresh runs folder, trains its cells with the settings they recorded."""
     from sgpo_sb3.zoo.study import drifted_cells
@@ -262,12 +284,14 @@ def test_smoke_study_resumes_after_a_kill_and_reports(tmp_path):
     assert report.returncode == 0, report.stderr
     summary = json.loads((results / "summary.json").read_text())
     assert summary["study"] == "smoke" and len(summary["cells"]) == 6
-    rules = {"ppo": {"deterministic"}, "genpo": {"random", "zero"}, "steergenpo": {"random", "zero", "steer"}}
+    rules = {"ppo": {"deterministic"}, "genpo": {"random", "zero"}, "steergenpo": {"random", "zero", "steer", "validated"}}
     for cell in summary["cells"]:
         assert set(cell["eval"]) == rules[cell["method"]]
         assert cell["env_steps"] >= 2048 and cell["wall_s"] > 0
         assert all(figures["episodes"] == 2 for figures in cell["eval"].values())
         if cell["method"] == "steergenpo":
+            validated = json.loads((cells / f"{cell['cell']}.json").read_text())["eval"]["validated"]
+            assert validated["selected"]["rule"] in ("zero", "steer") and validated["validation"][0][:2] == [0, "zero"]
             latent_std = cell["final_latent_std"]
             assert 0 < latent_std["min"] <= latent_std["mean"] <= latent_std["max"]
             assert cell["total_env_steps"] == cell["env_steps"] + next(

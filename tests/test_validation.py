@@ -1,0 +1,126 @@
+"""Stage 2 that checks itself: the validation table, the winner in the bundle, and the command's plain sentence."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+
+from sgpo_envs import LatentSteerVecEnv
+from sgpo_sb3 import LatentWarmStart, SteerGenPO
+from sgpo_sb3.cli import main
+from sgpo_sb3.steer.validation import (
+    VALIDATION_SEED,
+    SteerValidation,
+    ValidationEntry,
+    rollout_episodes,
+    select,
+    validation_table,
+    verdict_line,
+)
+
+
+def entry(steps: int, rule: str, value: float) -> ValidationEntry:
+    return ValidationEntry(steps, rule, value, (value,))
+
+
+def test_the_best_candidate_wins_and_the_zero_latent_wins_a_tie():
+    assert select([entry(0, "zero", 1.0), entry(10, "steer", 3.0), entry(20, "steer", 2.0)]).steps == 10
+    assert select([entry(20, "steer", 1.0), entry(0, "zero", 1.0)]).rule == "zero"
+    with pytest.raises(ValueError, match="no validation entries"):
+        select([])
+
+
+def test_the_table_says_plainly_when_steering_did_not_beat_the_zero_latent():
+    lost = validation_table([entry(0, "zero", 5.0), entry(10, "steer", 4.0)], episodes=1, seed=VALIDATION_SEED)
+    assert lost["selected"] == {"steps": 0, "rule": "zero", "mean_return": 5.0} and not lost["steering_helped"]
+    assert "did NOT beat the zero latent" in verdict_line(lost) and "zero latent (the frozen base)" in verdict_line(lost)
+    won = validation_table([entry(0, "zero", 5.0), entry(10, "steer", 7.5)], episodes=1, seed=VALIDATION_SEED)
+    assert won["steering_helped"] and "by +2.50 return" in verdict_line(won) and "at 10 steps" in verdict_line(won)
+
+
+@pytest.fixture(scope="module")
+def steer_run(tmp_path_factory):
+    """A tiny GenPO base on Pendulum and a validated stage 2 on it, both through the sgpo command."""
+    logs = tmp_path_factory.mktemp("validation") / "logs"
+    flags = ["-f", str(logs), "--seed", "0", "--no-progress", "--eval-freq", "-1", "--num-threads", "1"]
+    assert main(["train", "--algo", "genpo", "--env", "Pendulum-v1", "-n", "2048", *flags]) == 0
+    base = logs / "genpo" / "Pendulum-v1_1"
+    steer = ["steer", "--env", "Pendulum-v1", "--base", str(base), "-n", "4096", "--save-freq", "2048", *flags]
+    assert main([*steer, "--validation-episodes", "2"]) == 0
+    return logs, base, logs / "steergenpo" / "Pendulum-v1_1"
+
+
+def test_sgpo_steer_validates_step_zero_and_every_checkpoint_and_bundles_the_winner(steer_run):
+    _, _, run = steer_run
+    table = json.loads((run / "validation.json").read_text())
+    assert [(e["steps"], e["rule"]) for e in table["entries"]] == [(0, "zero"), (2048, "steer"), (4096, "steer")]
+    assert table["episodes"] == 2 and table["seeds"] == [VALIDATION_SEED, VALIDATION_SEED + 1]
+    assert table["zero_latent_return"] == table["entries"][0]["mean_return"]
+    best = max(table["entries"], key=lambda e: e["mean_return"])
+    assert table["selected"]["steps"] == best["steps"] and table["steering_helped"] == (best["rule"] == "steer")
+    bundle = SteerGenPO.load(run / "steergenpo.zip", device="cpu")
+    assert bundle.latent_rule == table["selected"]["rule"]
+    # the bundle, evaluated on the validation start states, scores what the table says it scored
+    env = gym.make("Pendulum-v1")
+    returns, _ = rollout_episodes(lambda obs: bundle.predict(obs, deterministic=True)[0], env, 2, VALIDATION_SEED)
+    assert np.mean(returns) == pytest.approx(table["selected"]["mean_return"], abs=1e-6)
+
+
+def test_sgpo_eval_of_a_validated_run_evaluates_the_deployed_bundle(steer_run, capsys):
+    _, _, run = steer_run
+    table = json.loads((run / "validation.json").read_text())
+    flags = ["--episodes", "2", "--seed", str(VALIDATION_SEED)]
+    assert main(["eval", "--env", "Pendulum-v1", "--run", str(run), *flags]) == 0
+    out = capsys.readouterr().out
+    assert "deployed" in out and "the deployed controller (steergenpo.zip)" in out
+    written = sorted(run.glob("latent_rules*.json"))[-1]
+    assert json.loads(written.read_text())["deployed"]["mean"] == pytest.approx(table["selected"]["mean_return"], abs=1e-6)
+
+
+def test_a_second_validation_of_the_same_run_reuses_its_table(steer_run, capsys):
+    logs, base, run = steer_run
+    before = (run / "validation.json").read_text()
+    steer = ["steer", "--env", "Pendulum-v1", "--base", str(base), "-f", str(logs), "--resume", str(run)]
+    assert main([*steer, "--validation-episodes", "2"]) == 0
+    assert "nothing to resume" in capsys.readouterr().out and (run / "validation.json").read_text() == before
+
+
+def test_the_paper_s_recipe_bundles_the_last_model_steered(steer_run, tmp_path):
+    logs, base, _ = steer_run
+    flags = ["-f", str(tmp_path), "--seed", "1", "--no-progress", "--eval-freq", "-1", "--num-threads", "1"]
+    assert main(["steer", "--env", "Pendulum-v1", "--base", str(base), "-n", "2048", "--last-checkpoint", *flags]) == 0
+    run = tmp_path / "steergenpo" / "Pendulum-v1_1"
+    assert not (run / "validation.json").exists() and SteerGenPO.load(run / "steergenpo.zip").latent_rule == "steer"
+
+
+@pytest.mark.parametrize("episodes", ["0", "1001", "many"])
+def test_bad_validation_episodes_are_refused_before_anything_is_written(steer_run, tmp_path, capsys, episodes):
+    _, base, _ = steer_run
+    command = ["steer", "--env", "Pendulum-v1", "--base", str(base), "-f", str(tmp_path / "logs")]
+    with pytest.raises(SystemExit) as error:
+        main([*command, "--validation-episodes", episodes])
+    assert error.value.code == 2 and "--validation-episodes" in capsys.readouterr().err
+    assert not (tmp_path / "logs").exists()
+
+
+def test_the_callback_validates_live_and_keeps_the_winner(steer_run):
+    _, base, _ = steer_run
+    env = LatentSteerVecEnv(make_vec_env("Pendulum-v1", n_envs=2, seed=0), str(base / "Pendulum-v1.zip"))
+    validation = SteerValidation(lambda: gym.make("Pendulum-v1"), eval_freq=256, episodes=2)
+    mish = dict(activation_fn=th.nn.Mish)  # the GenPO critic's, which the warm start copies
+    latent = PPO("MlpPolicy", env, n_steps=256, batch_size=256, n_epochs=2, seed=0, policy_kwargs=mish)
+    latent.learn(1024, callback=[LatentWarmStart(normalization=False), validation])
+    table = validation.table
+    assert table["entries"][0]["steps"] == 0 and table["entries"][0]["rule"] == "zero"
+    assert [e["steps"] for e in table["entries"][1:]] == [512, 1024]
+    controller = validation.controller()
+    assert controller.latent_rule == table["selected"]["rule"]
+    returns, _ = rollout_episodes(
+        lambda obs: controller.predict(obs, deterministic=True)[0], gym.make("Pendulum-v1"), 2, VALIDATION_SEED
+    )
+    assert np.mean(returns) == pytest.approx(table["selected"]["mean_return"], abs=1e-6)
+    assert latent.policy.training and latent.policy.log_std.requires_grad  # the live policy trains on after validating
