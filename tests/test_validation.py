@@ -90,7 +90,7 @@ def test_a_second_validation_of_the_same_run_reuses_its_table(steer_run, capsys)
 
 
 def test_the_paper_s_recipe_bundles_the_last_model_steered(steer_run, tmp_path):
-    logs, base, _ = steer_run
+    _, base, _ = steer_run
     flags = ["-f", str(tmp_path), "--seed", "1", "--no-progress", "--eval-freq", "-1", "--num-threads", "1"]
     assert main(["steer", "--env", "Pendulum-v1", "--base", str(base), "-n", "2048", "--last-checkpoint", *flags]) == 0
     run = tmp_path / "steergenpo" / "Pendulum-v1_1"
