@@ -8,6 +8,9 @@ LEGGED_VELOCITY_TASKS = {
     "sgpo_envs/Velocity-Flat-G1-Legs-v0": "G1-legs",  # the policy on the 12 leg joints, waist and arms held
     "sgpo_envs/Velocity-Flat-G1-Legs-v1": "G1-legs-isaac-lab",  # the same on Isaac Lab's G1 reward terms
     "sgpo_envs/Velocity-Flat-H1-v0": "H1",
+    # mjlab's observation noise, start poses, foot friction and pushes (sgpo_envs.tasks.robots.mjlab_events)
+    "sgpo_envs/Velocity-Flat-H1-v1": "H1-disturbed",
+    "sgpo_envs/Velocity-Flat-G1-Legs-v2": "G1-legs-isaac-lab-disturbed",
     "sgpo_envs/Velocity-Rough-H1-v0": "H1-rough",
     "sgpo_envs/Velocity-Flat-Spot-v0": "Spot",  # stands in for the paper's ANYmal-D
     "sgpo_envs/Velocity-Rough-Go1-v0": "Go1-rough",  # stands in for the paper's Go2

@@ -165,6 +165,8 @@ class LeggedVelocityEnv(MujocoEnv):
         fixed (set them with ``set_command`` or ``reset(options={"command": (vx, vy, wz)})``)
     :param command_curriculum: follow the generator's ``CommandCurriculum`` (if it has one); False samples its full
         ranges from the start
+    :param events: the names of the spec's events (``sgpo_envs.tasks.events``) to run; None: all of them
+    :param noise_scale: the spec's observation noise ranges times this (0: clean observations)
     :param render_mode: ``"rgb_array"`` works headless with ``MUJOCO_GL=egl``
     """
 
@@ -178,12 +180,23 @@ class LeggedVelocityEnv(MujocoEnv):
         robot: "str | LeggedSpec" = "G1",
         resample_commands: bool = True,
         command_curriculum: bool = True,
+        events: "list[str] | tuple[str, ...] | None" = None,
+        noise_scale: float = 1.0,
         render_mode: str | None = None,
         **kwargs: Any,
     ):
         if isinstance(robot, str) and robot not in ROBOTS:
             raise ValueError(f"unknown robot {robot!r}; choose one of {sorted(ROBOTS)} or pass a LeggedSpec")
         self.robot = ROBOTS[robot]() if isinstance(robot, str) else robot
+        unknown = sorted(set(events or ()) - set(self.robot.events))
+        if unknown:
+            raise ValueError(f"{self.robot.name}: unknown event(s) {unknown}; its events: {sorted(self.robot.events)}")
+        if not (isinstance(noise_scale, (int, float)) and math.isfinite(noise_scale) and noise_scale >= 0):
+            raise ValueError(f"noise_scale must be a finite number >= 0, got {noise_scale!r}")
+        self.events = {name: term for name, term in self.robot.events.items() if events is None or name in events}
+        self.noise_scale = float(noise_scale)
+        self._started = False  # startup events run at the first reset
+        self._event_clock: dict[str, float] = {}  # interval event -> seconds until it fires
         if not command_curriculum:  # the full ranges from the start (stage 2 on a generator trained to them, evaluation)
             self.robot = replace(self.robot, commands=replace(self.robot.commands, curriculum=None))
         self.resample_commands = resample_commands
@@ -285,8 +298,17 @@ class LeggedVelocityEnv(MujocoEnv):
             self.observation_slices[name] = slice(start, start + term.size(self))
             start += term.size(self)
         obs_dim = start
+        unknown = sorted(set(self.robot.observation_noise) - set(self.observation_slices))
+        if unknown:
+            raise ValueError(f"{self.robot.name}: observation noise for terms it does not observe: {unknown}")
+        self.observation_noise = (
+            [(self.observation_slices[name], noise) for name, noise in self.robot.observation_noise.items()]
+            if self.noise_scale > 0
+            else []
+        )
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(obs_dim,), dtype=np.float32)
         self.command = np.zeros(3)
+        self._reset_events: dict[str, Any] = {}
         self.heading_target: float | None = None  # world-frame target heading of a heading command
         self.command_hold_s = self.commands.resample_s[0]  # time the current command is held
         self.last_action = np.zeros(self.n_joints)
@@ -481,8 +503,30 @@ class LeggedVelocityEnv(MujocoEnv):
         return float(z - self.scanner.height_under(x, y))
 
     def _get_obs(self) -> np.ndarray:
-        """The spec's observation terms in order, as one float32 vector."""
-        return np.concatenate([term.func(self) for term in self.observation_terms], dtype=np.float32)
+        """The spec's observation terms in order, as one float32 vector, each noisy term with its noise added."""
+        observation = np.concatenate([term.func(self) for term in self.observation_terms], dtype=np.float32)
+        for where, noise in self.observation_noise:
+            observation[where] += noise.sample(self.np_random, where.stop - where.start, self.noise_scale)
+        return observation
+
+    # ----- events (sgpo_envs.tasks.events) -----
+
+    def _run_events(self, mode: str) -> dict[str, Any]:
+        """Run the events of ``mode`` (interval: those whose clock ran out, each clock then drawn again); their records."""
+        fired = {}
+        for name, term in self.events.items():
+            if term.mode != mode:
+                continue
+            if mode == "interval":
+                self._event_clock[name] -= self.dt
+                if self._event_clock[name] > 0:
+                    continue
+                self._event_clock[name] = term.next_interval(self.np_random)
+            rng = self.np_random
+            if mode == "startup":  # its own stream of the first seed, so later seeded resets replay alike
+                rng = np.random.Generator(np.random.PCG64(self.np_random.bit_generator.seed_seq.spawn(1)[0]))
+            fired[name] = term(self, rng)
+        return fired
 
     def _check_reward_terms(self) -> None:
         """Every term's joint group exists (a typo in a group name would otherwise fail at the first step)."""
@@ -540,12 +584,15 @@ class LeggedVelocityEnv(MujocoEnv):
         state = self.step_state(action, terminated)
         self._update_air_time(state.contacts)  # before the terms: the air-time terms read this step's times
         weighted = {name: term.weight * term(state) * dt for name, term in self.robot.rewards.items()}
+        fired = self._run_events("interval") if self.events else {}
         for term in self.curriculum_earned:
             self.curriculum_earned[term] += weighted[term]
         self.episode_s += dt
         self.last_action = action
         out_of_terrain = not self.scanner.contains(self._base_position[:2])
         info = {**self._info(weighted), "simulation_diverged": diverged, "out_of_terrain": out_of_terrain}
+        if fired:
+            info["events"] = fired
         if self.resample_commands and self.elapsed >= self.command_hold_s:
             self._sample_command()
             self.elapsed = 0.0
@@ -568,6 +615,16 @@ class LeggedVelocityEnv(MujocoEnv):
         qpos[self.qpos_index] += self.np_random.uniform(-0.05, 0.05, size=self.n_joints)
         qpos[2] += self.start_lift  # start above the terrain
         self.set_state(qpos, np.zeros(self.model.nv))
+        self._reset_events = {}
+        if self.events:
+            if not self._started:
+                self._reset_events.update(self._run_events("startup"))
+            self._reset_events.update(self._run_events("reset"))
+            mujoco.mj_forward(self.model, self.data)  # the reset events moved the base
+            self._event_clock = {
+                name: term.next_interval(self.np_random) for name, term in self.events.items() if term.mode == "interval"
+            }
+        self._started = True
         self.data.ctrl[:] = self.default_ctrl
         self.last_action = np.zeros(self.n_joints)
         self.phase, self.elapsed = 0.0, 0.0
@@ -582,4 +639,7 @@ class LeggedVelocityEnv(MujocoEnv):
         obs, _info = super().reset(seed=seed, options=options)
         if options and "command" in options:
             obs = self.set_command(*options["command"])
-        return obs, self._info()
+        info = self._info()
+        if self._reset_events:
+            info["events"] = self._reset_events
+        return obs, info

@@ -1,12 +1,20 @@
 """The legged robots of the velocity tasks: one LeggedSpec per robot (every robot-specific constant in one place) and
 its reward as one RewardTerm per term (function, weight, params), as Isaac Lab's manager-based tasks write them."""
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.assets import PLAYGROUND_LOCOMOTION, asset_file, playground_humanoid_scene
 from sgpo_envs.tasks.commands import CommandCurriculum, VelocityCommands
+from sgpo_envs.tasks.events import (
+    EventTerm,
+    UniformNoise,
+    push_by_adding_velocity,
+    randomize_foot_friction,
+    reset_base_pose,
+)
 from sgpo_envs.tasks.observations import ROUGH_VELOCITY_OBSERVATIONS, VELOCITY_OBSERVATIONS, ObservationTerm
 from sgpo_envs.tasks.rewards import RewardTerm
 from sgpo_envs.tasks.terrain import RoughTerrain
@@ -97,6 +105,9 @@ class LeggedSpec:
     # PD gains (kp, kd) of the position actuators, per joint-name substring (the first that matches), in place of the
     # model's: kp on the actuator, kd as the joint's damping (which MuJoCo integrates implicitly). Empty: the model's
     actuator_gains: dict[str, tuple[float, float]] = field(default_factory=dict)
+    # events (pushes, start poses, friction) and additive noise per observation term (sgpo_envs.tasks.events)
+    events: dict[str, EventTerm] = field(default_factory=dict)
+    observation_noise: dict[str, UniformNoise] = field(default_factory=dict)
 
 
 def g1_flat_spec() -> LeggedSpec:
@@ -358,12 +369,61 @@ def go1_rough_spec() -> LeggedSpec:
     )
 
 
+# mjlab's velocity task (mjlab/tasks/velocity/velocity_env_cfg.py) with its G1 flat overrides, the values of the
+# disturbed tasks: uniform noise on the policy's proprioceptive terms (the command, the previous action and the gait
+# phase stay clean)
+MJLAB_OBSERVATION_NOISE = {
+    "base_ang_vel": UniformNoise(-0.2, 0.2),  # rad/s
+    "projected_gravity": UniformNoise(-0.05, 0.05),
+    "base_lin_vel": UniformNoise(-0.1, 0.1),  # m/s
+    "joint_pos": UniformNoise(-0.01, 0.01),  # rad
+    "joint_vel": UniformNoise(-1.5, 1.5),  # rad/s
+}
+
+
+def mjlab_events(foot_geoms: tuple[str, ...]) -> dict[str, EventTerm]:
+    """mjlab's velocity-task events: foot friction 0.3-1.2 at start-up, the base reset at x, y in +-0.5 m and any yaw,
+    and a push every 1-3 s adding up to +-0.5 m/s to the base's x and y velocity (its G1 flat value; rough: +-1.0)."""
+    return {
+        "foot_friction": EventTerm(
+            randomize_foot_friction, "startup", params={"geoms": foot_geoms, "friction_range": (0.3, 1.2)}
+        ),
+        "reset_base": EventTerm(
+            reset_base_pose, "reset", params={"pose_range": {"x": (-0.5, 0.5), "y": (-0.5, 0.5), "yaw": (-math.pi, math.pi)}}
+        ),
+        "push_robot": EventTerm(
+            push_by_adding_velocity, "interval", (1.0, 3.0), {"velocity_range": {"x": (-0.5, 0.5), "y": (-0.5, 0.5)}}
+        ),
+    }
+
+
+def h1_disturbed_spec() -> LeggedSpec:
+    """H1 flat with mjlab's G1-flat noise, reset, friction and push terms (its own six foot geoms)."""
+    feet = tuple(f"{side}_foot{k}" for side in ("left", "right") for k in (1, 2, 3))
+    return replace(
+        h1_flat_spec(), name="H1-disturbed", events=mjlab_events(feet), observation_noise=dict(MJLAB_OBSERVATION_NOISE)
+    )
+
+
+def g1_legs_disturbed_spec() -> LeggedSpec:
+    """The legs-only G1 on Isaac Lab's terms (G1-legs-isaac-lab) with mjlab's G1-flat noise, reset, friction and push
+    terms."""
+    return replace(
+        g1_legs_isaac_lab_flat_spec(),
+        name="G1-legs-isaac-lab-disturbed",
+        events=mjlab_events(("left_foot", "right_foot")),
+        observation_noise=dict(MJLAB_OBSERVATION_NOISE),
+    )
+
+
 ROBOTS = {
     "G1": g1_flat_spec,
     "G1-legs": g1_legs_flat_spec,
     "G1-legs-isaac-lab": g1_legs_isaac_lab_flat_spec,
     "H1": h1_flat_spec,
     "H1-rough": h1_rough_spec,
+    "H1-disturbed": h1_disturbed_spec,
+    "G1-legs-isaac-lab-disturbed": g1_legs_disturbed_spec,
     "Spot": spot_flat_spec,
     "Go1-rough": go1_rough_spec,
 }
