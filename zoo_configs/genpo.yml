@@ -196,6 +196,16 @@ sgpo_envs/Velocity-Flat-G1-Legs-v1:  # the legs-only G1 on Isaac Lab's G1 reward
   callback:
     - sgpo_sb3.MirrorAugmentation
 
+sgpo_envs/Velocity-Flat-H1-v1:  # H1 with mjlab's noise, start poses, foot friction and pushes
+  <<: *h1_genpo
+  callback:
+    - sgpo_sb3.MirrorAugmentation
+
+sgpo_envs/Velocity-Flat-G1-Legs-v2:  # the legs-only G1 of -v1 with mjlab's noise, start poses, foot friction and pushes
+  <<: *h1_genpo
+  callback:
+    - sgpo_sb3.MirrorAugmentation
+
 sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
   n_envs: 8
   n_timesteps: !!float 1e6

@@ -173,6 +173,12 @@ sgpo_envs/Velocity-Flat-G1-Legs-v0:  # this project's G1 with the policy on the 
 sgpo_envs/Velocity-Flat-G1-Legs-v1:  # the legs-only G1 on Isaac Lab's G1 reward terms and H1's commands
   <<: *h1_ppo
 
+sgpo_envs/Velocity-Flat-H1-v1:  # H1 with mjlab's noise, start poses, foot friction and pushes
+  <<: *h1_ppo
+
+sgpo_envs/Velocity-Flat-G1-Legs-v2:  # the legs-only G1 of -v1 with mjlab's noise, start poses, foot friction and pushes
+  <<: *h1_ppo
+
 sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
   n_envs: 8
   n_timesteps: !!float 1e6

@@ -88,7 +88,7 @@ def apply_push(env: Any, delta: list[float]) -> dict[str, Any]:
     """Add ``delta`` (m/s, world frame, 3 entries) to the base's linear velocity; the record has both velocities."""
     before = env.data.qvel[0:3].tolist()
     env.data.qvel[0:3] += np.asarray(delta, dtype=np.float64)
-    return {"delta": [round(v, 6) for v in delta], "before": before, "after": env.data.qvel[0:3].tolist()}
+    return {"delta": [float(v) for v in delta], "before": before, "after": env.data.qvel[0:3].tolist()}
 
 
 def reset_base_pose(env: Any, rng: np.random.Generator, pose_range: dict[str, tuple[float, float]]) -> dict[str, Any]:
@@ -108,13 +108,17 @@ def randomize_foot_friction(
     env: Any, rng: np.random.Generator, geoms: tuple[str, ...], friction_range: tuple[float, float]
 ) -> dict[str, Any]:
     """Give each named geom its own sliding friction f ~ U(friction_range) (mjlab's ``geom_friction`` startup event on
-    the feet): ``geom_friction[geom, 0]``, and the two tangential entries of every explicit contact pair the geom is
-    in (``pair_friction``: scenes such as G1's feet-only one collide through pairs, which ignore geom_friction)."""
+    the feet): ``geom_friction[geom, 0]``, and the two tangential entries of every explicit contact pair of the geom with
+    the ground (``pair_friction``: scenes such as G1's feet-only one collide through pairs, which ignore geom_friction;
+    a pair of two feet keeps its own)."""
     model, found = env.model, {}
     for name in geoms:
         geom = model.geom(name).id
         friction = found[name] = float(rng.uniform(*friction_range))
         model.geom_friction[geom, 0] = friction
-        pairs = (model.pair_geom1 == geom) | (model.pair_geom2 == geom)
+        ground = model.geom_bodyid == 0
+        pairs = ((model.pair_geom1 == geom) & ground[model.pair_geom2]) | (
+            (model.pair_geom2 == geom) & ground[model.pair_geom1]
+        )
         model.pair_friction[pairs, 0:2] = friction
     return {"friction": found}
