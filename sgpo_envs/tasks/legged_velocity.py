@@ -524,7 +524,9 @@ class LeggedVelocityEnv(MujocoEnv):
                 self._event_clock[name] = term.next_interval(self.np_random)
             rng = self.np_random
             if mode == "startup":  # its own stream of the first seed, so later seeded resets replay alike
-                rng = np.random.Generator(np.random.PCG64(self.np_random.bit_generator.seed_seq.spawn(1)[0]))
+                seeds = self.np_random.bit_generator.seed_seq
+                assert isinstance(seeds, np.random.SeedSequence)  # Gymnasium seeds its generator with one
+                rng = np.random.Generator(np.random.PCG64(seeds.spawn(1)[0]))
             fired[name] = term(self, rng)
         return fired
 
