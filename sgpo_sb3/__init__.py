@@ -14,7 +14,7 @@ from sgpo_sb3.common.kl_adaptive import KLAdaptiveLR, kl_adaptive_learning_rate
 from sgpo_sb3.common.normalization import ObservationNormalizer
 from sgpo_sb3.common.symmetry import MirrorAugmentation
 from sgpo_sb3.genpo import GenPO
-from sgpo_sb3.steer import LatentRule, LatentSteering, LatentWarmStart, SteerGenPO, load_frozen_genpo
+from sgpo_sb3.steer import LatentRule, LatentSteering, LatentWarmStart, SteerGenPO, SteerValidation, load_frozen_genpo
 from sgpo_sb3.version import __version__
 
 __all__ = [
@@ -34,6 +34,7 @@ __all__ = [
     "MultiInputGenPOPolicy",
     "ObservationNormalizer",
     "SteerGenPO",
+    "SteerValidation",
     "__version__",
     "export_genpo",
     "kl_adaptive_learning_rate",

@@ -49,3 +49,23 @@ def test_the_readme_headline_table_is_the_heldout_summary():
     landed = re.search(r"\((\d+) of (\d+) so far\)", readme)
     if landed is not None:
         assert [int(landed.group(1)), int(landed.group(2))] == [summary["cells_done"], summary["cells_total"]]
+
+
+def test_the_readme_main_job_output_is_its_committed_pipeline_json():
+    """The main job's printed rules, validation sentence and wall times in the README are what `sgpo pipeline` wrote."""
+    from sgpo_sb3.steer.validation import verdict_line
+
+    record = json.loads((ROOT / "docs" / "results" / "main_job" / "pipeline.json").read_text())
+    readme = (ROOT / "README.md").read_text()
+    block = readme[readme.index("## The main job") : readme.index("## Python quick start")]
+    for rule, figures in record["rules"].items():
+        line = f"{rule:<8} {figures['mean']:>12.2f} {figures['std']:>11.2f} {figures['smoothness']:>18.4f}"
+        assert line in block, rule
+    rows = re.findall(r"^(random|zero|steer|deployed) ", block, flags=re.MULTILINE)
+    assert rows == list(record["rules"])
+    assert verdict_line(record["validation"]) in block
+    wall = record["wall_s"]
+    assert (
+        f"{wall['stage1'] / 60:.1f} min for stage 1, {wall['stage2'] / 60:.1f} for stage 2, "
+        f"{wall['validation_and_evaluation'] / 60:.1f} for validation and evaluation"
+    ) in block.replace("\n", " ")

@@ -1,5 +1,6 @@
 from sgpo_sb3.steer.frozen import LatentSteering, load_frozen_genpo
 from sgpo_sb3.steer.steer_genpo import LatentRule, SteerGenPO
+from sgpo_sb3.steer.validation import SteerValidation
 from sgpo_sb3.steer.warm_start import LatentWarmStart
 
-__all__ = ["LatentRule", "LatentSteering", "LatentWarmStart", "SteerGenPO", "load_frozen_genpo"]
+__all__ = ["LatentRule", "LatentSteering", "LatentWarmStart", "SteerGenPO", "SteerValidation", "load_frozen_genpo"]
