@@ -8,6 +8,7 @@ sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (veloci
 sgpo study STUDY.yml [--workers N | --executor ray [--address ADDR]] [--report]   (cells: tasks x methods x seeds x settings)
 sgpo export RUN_DIR|MODEL.zip|BUNDLE.zip [--env ENV] --format onnx|torchscript -o FILE
 sgpo paths --env ENV --run RUN_DIR [--run ...] [--paths NAME ...] [--path-file F] [--episodes K] [-o DIR] [--record]
+sgpo robustness --env ENV --run RUN_DIR [--run ...] [--pushes M ...] [--noise-scales K ...] [--paths] [-o DIR]
 sgpo plot --algo ALGO --env ENV [--env ...] -f LOG_DIR [-x steps|episodes|time] [-y reward|length|success] [-o PNG]
 sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo runs)
 """
@@ -27,6 +28,7 @@ from sgpo_sb3.steer.steer_genpo import LATENT_RULES
 from sgpo_sb3.steer.validation import DEFAULT_VALIDATION_EPISODES, MAX_VALIDATION_EPISODES
 from sgpo_sb3.zoo.configs import ALGORITHMS, RL_ZOO3_TUNED, register_algorithms
 from sgpo_sb3.zoo.evaluation import controller_from_run, format_table, run_episodes, unique_path, verdict, write_results
+from sgpo_sb3.zoo.robustness import FRICTIONS, NOISE_SCALES, PAYLOADS_KG, PUSH_DIRECTIONS, PUSH_MAGNITUDES
 from sgpo_sb3.zoo.runs import run_algo, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import BUNDLE_FILE, TRUST_FLAG, controller_from_steer_run, deploy_steer_run
 from sgpo_sb3.zoo.training import command_line, steer, zoo_train
@@ -39,12 +41,19 @@ DEFAULT_STAGE1_TIMESTEPS = 100_000
 DEFAULT_STAGE2_TIMESTEPS = 100_000
 
 
-def validation_episodes(text: str) -> int:
-    """argparse type: validation episodes per candidate, 1..MAX_VALIDATION_EPISODES."""
-    value = positive_int(text)
-    if value > MAX_VALIDATION_EPISODES:
-        raise argparse.ArgumentTypeError(f"must be at most {MAX_VALIDATION_EPISODES}, got {value}")
-    return value
+def bounded_int(low: int, high: int):
+    """argparse type: an integer in [low, high]."""
+
+    def parse(text: str) -> int:
+        value = positive_int(text) if low >= 1 else int(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"must be in [{low}, {high}], got {value}")
+        return value
+
+    return parse
+
+
+validation_episodes = bounded_int(1, MAX_VALIDATION_EPISODES)  # validation episodes per candidate
 
 
 def positive_int(text: str) -> int:
@@ -265,7 +274,7 @@ def export_command(args: argparse.Namespace) -> Path:
 def paths_command(args: argparse.Namespace) -> dict:
     """``sgpo paths``: every controller of the given runs on every path; the table printed, results written."""
     from sgpo_envs.planning import load_path_file, reference_paths
-    from sgpo_sb3.zoo.paths import format_path_table, path_study, run_controllers, velocity_env, write_path_results
+    from sgpo_sb3.zoo.paths import controllers_of_runs, format_path_table, path_study, velocity_env, write_path_results
 
     known = reference_paths()
     names = list(known) if args.paths is None and not args.path_file else list(args.paths or [])
@@ -277,18 +286,57 @@ def paths_command(args: argparse.Namespace) -> dict:
         path = load_path_file(file)
         selected[path.name] = path
     velocity_env(args.env, 1.0).close()  # a non-velocity task fails here, before any model is loaded
-    controllers = {}
-    for run in args.runs:
-        for label, controller in run_controllers(run, args.env, args.trust_pickles).items():
-            controllers[label if label not in controllers else f"{label} ({run.name})"] = controller
+    controllers, sources = controllers_of_runs(args.runs, args.env, args.trust_pickles)
     from sgpo_envs.planning import PlannerParams
 
     params = PlannerParams(turn_speed=args.turn_speed)
     results = path_study(
         controllers, args.env, selected, args.episodes, args.seed, record=args.output if args.record else None, params=params
     )
+    results["runs"] = sources  # the run folder of each controller
     print(format_path_table(results))
     for written in write_path_results(results, args.output):
+        print(f"wrote {written}")
+    return results
+
+
+def robustness_command(args: argparse.Namespace) -> dict:
+    """``sgpo robustness``: push recovery, sensor noise, friction, payload (and the paths under the training pushes and
+    noise) for every controller of the runs; the table printed, JSON, CSV and figure written."""
+    from sgpo_sb3.zoo.paths import controllers_of_runs
+    from sgpo_sb3.zoo.robustness import check_values, disturbed_robot, format_robustness, robustness, write_robustness
+    from sgpo_sb3.zoo.velocity import velocity_task
+
+    for name, allow_zero in (("pushes", False), ("noise_scales", True), ("frictions", False), ("payloads", True)):
+        check_values(name, getattr(args, name), allow_zero)
+    if args.seed < 0:
+        raise ValueError(f"--seed {args.seed}: must be >= 0")
+    import gymnasium as gym
+
+    velocity_task(gym.make(args.env), args.env)  # a task without velocity commands fails here, before any model loads
+    disturbed_robot(args.env)
+    controllers, sources = controllers_of_runs(args.runs, args.env, args.trust_pickles)
+    paths = None
+    if args.paths:
+        from sgpo_envs.planning import reference_paths
+
+        paths = reference_paths()
+    results = robustness(
+        controllers,
+        args.env,
+        args.seed,
+        args.episodes,
+        args.pushes,
+        args.directions,
+        args.trials,
+        args.noise_scales,
+        args.frictions,
+        args.payloads,
+        paths,
+    )
+    results["runs"] = sources
+    print(format_robustness(results))
+    for written in write_robustness(results, args.output):
         print(f"wrote {written}")
     return results
 
@@ -524,6 +572,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--results-folder", type=Path, default=None, help="cell results and summaries (default: docs/results/<study>)"
     )
 
+    robust = commands.add_parser(
+        "robustness", help="push recovery, sensor noise, friction, payload and disturbed paths on a velocity task"
+    )
+    robust.add_argument("--env", required=True, help="a velocity task with a disturbed version (H1, legs-only G1)")
+    robust.add_argument("--run", dest="runs", required=True, type=Path, action="append", help="a run folder (repeatable)")
+    robust.add_argument("--pushes", type=float, nargs="+", default=list(PUSH_MAGNITUDES), help="push magnitudes (m/s)")
+    robust.add_argument("--directions", type=bounded_int(1, 64), default=PUSH_DIRECTIONS, help="push directions")
+    robust.add_argument("--trials", type=bounded_int(1, 100), default=1, help="trials per magnitude and direction")
+    robust.add_argument(
+        "--noise-scales", type=float, nargs="+", default=list(NOISE_SCALES), help="observation noise, x the training ranges"
+    )
+    robust.add_argument("--frictions", type=float, nargs="+", default=list(FRICTIONS), help="foot friction values")
+    robust.add_argument("--payloads", type=float, nargs="+", default=list(PAYLOADS_KG), help="mass added to the base (kg)")
+    robust.add_argument("--paths", action="store_true", help="also the five paths under the training pushes and noise")
+    robust.add_argument("--episodes", type=positive_int, default=3, help="episodes per noise / friction / payload value")
+    robust.add_argument("--seed", type=int, default=3000)
+    robust.add_argument("-o", "--output", type=Path, default=Path("robustness"), help="folder for the JSON, CSV and figure")
+    robust.add_argument(TRUST_FLAG, dest="trust_pickles", action="store_true", help=TRUST_HELP)
+
     plot = commands.add_parser("plot", help="training curves of runs (rl-zoo3's plot_train) written to a PNG")
     plot.add_argument("--algo", required=True, choices=sorted({"ppo", *ALGORITHMS}))
     plot.add_argument("--env", dest="envs", required=True, nargs="+")
@@ -542,7 +609,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     args, rest = parser.parse_known_args(argv)
-    if rest and args.command in ("pipeline", "eval", "track", "study", "paths", "export", "plot"):
+    if rest and args.command in ("pipeline", "eval", "track", "study", "paths", "export", "plot", "robustness"):
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     try:
         if args.command == "train":
@@ -571,6 +638,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"wrote {export_command(args)}")
         elif args.command == "plot":
             print(f"wrote {plot_command(args)}")
+        elif args.command == "robustness":
+            robustness_command(args)
         else:
             _passthrough("rl_zoo3.enjoy" if args.command == "enjoy" else "rl_zoo3.record_video", rest)
     except (

@@ -427,3 +427,5 @@ ROBOTS = {
     "Spot": spot_flat_spec,
     "Go1-rough": go1_rough_spec,
 }
+# each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction
+DISTURBED_ROBOTS = {"H1": "H1-disturbed", "G1-legs-isaac-lab": "G1-legs-isaac-lab-disturbed"}

@@ -73,11 +73,23 @@ def run_controllers(run: Path, env_id: str, trust: bool = False) -> dict[str, Co
     }
 
 
-def velocity_env(env_id: str, time_limit_s: float, render: bool = False) -> gym.Env:
+def controllers_of_runs(runs: list[Path], env_id: str, trust: bool = False) -> tuple[dict[str, Controller], dict[str, str]]:
+    """Every controller of every run (``run_controllers``), a label taken twice named with its run folder; and the run
+    folder of each label (what a result file records)."""
+    controllers: dict[str, Controller] = {}
+    sources: dict[str, str] = {}
+    for run in runs:
+        for label, controller in run_controllers(run, env_id, trust).items():
+            label = label if label not in controllers else f"{label} ({Path(run).name})"
+            controllers[label], sources[label] = controller, str(run)
+    return controllers, sources
+
+
+def velocity_env(env_id: str, time_limit_s: float, render: bool = False, **env_kwargs: Any) -> gym.Env:
     """The task with commands held (the planner sets them) and the path's time limit as its episode length;
-    ``render``: rgb_array frames of VIDEO_SIZE (headless with MUJOCO_GL=egl)."""
+    ``render``: rgb_array frames of VIDEO_SIZE (headless with MUJOCO_GL=egl); ``env_kwargs`` go to the task."""
     video = dict(render_mode="rgb_array", width=VIDEO_SIZE[0], height=VIDEO_SIZE[1]) if render else {}
-    return velocity_task_env(env_id, time_limit_s, **video)
+    return velocity_task_env(env_id, time_limit_s, **video, **env_kwargs)
 
 
 def power_above(actions: np.ndarray, dt: float, frequency: float = HIGH_FREQUENCY_HZ) -> float:
@@ -183,8 +195,11 @@ def path_study(
     seed: int,
     record: Path | None = None,
     params: PlannerParams | None = None,
+    env_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Every controller on every path, ``episodes`` each from the same start states, with one planner (``params``).
+
+    :param env_kwargs: arguments of the task (e.g. the disturbed robot, its events and noise scale), recorded
 
     :param record: a folder: the first episode of every controller on every path is also written there as a video
         (``<path>_<controller>.mp4``, never overwriting)
@@ -202,13 +217,15 @@ def path_study(
         "paths": {name: p.to_json() for name, p in paths.items()},
         "episodes": episodes,
         "seeds": [seed, seed + episodes - 1],
+        "env_kwargs": dict(env_kwargs or {}),
         "results": {},
     }
     threads = th.get_num_threads()
     th.set_num_threads(1)
     try:
         for path_name, path in paths.items():
-            env = velocity_env(env_id, path.time_limit_s, render=record is not None)  # one env per path, reset per episode
+            # one env per path, reset per episode
+            env = velocity_env(env_id, path.time_limit_s, render=record is not None, **(env_kwargs or {}))
             for label, controller in controllers.items():
                 frames: list[np.ndarray] | None = [] if record is not None else None
                 runs = [

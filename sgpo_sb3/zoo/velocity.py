@@ -12,6 +12,7 @@ from standing; ``*_step`` are the same errors per policy step (mjlab's metric, s
 
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Protocol, cast
 
@@ -65,12 +66,20 @@ def velocity_task_env(env_id: str, time_limit_s: float | None = None, **kwargs) 
 
 
 def track_command(
-    controller: Controller, env_id: str, command: tuple[float, float, float], episodes: int, seed: int
+    controller: Controller,
+    env_id: str,
+    command: tuple[float, float, float],
+    episodes: int,
+    seed: int,
+    make_env: "Callable[[], gym.Env] | None" = None,
 ) -> dict[str, Any]:
-    """Return, length, falls and the base's mean heading-frame velocity (v_forward, v_lateral, w_z) under a held command."""
+    """Return, length, falls and the base's mean heading-frame velocity (v_forward, v_lateral, w_z) under a held command.
+
+    :param make_env: builds the task (commands held); by default ``velocity_task_env(env_id)``
+    """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
-    env = velocity_task_env(env_id)
+    env = velocity_task_env(env_id) if make_env is None else make_env()
     dt = velocity_task(env, env_id).dt
     settle_steps, window = round(SETTLE_S / dt), round(WINDOW_S / dt)
     returns, lengths, falls, velocities, step_errors, window_errors = [], [], 0, [], [], []
