@@ -127,14 +127,14 @@ def push_trial(controller: Controller, env: gym.Env, magnitude: float, direction
         if terminated or truncated:
             fell_before, fell_after = (step < settle_steps, step >= settle_steps) if terminated else (False, False)
             break
-    error = float("nan")
+    error: float | None = None  # not measured: the robot fell
     if not (fell_before or fell_after) and len(positions) > window:
         (start, start_yaw), (end, _) = positions[0], positions[-1]
         heading = np.array([math.cos(start_yaw), math.sin(start_yaw)])
         moved = (end - start) / (window * task.dt)
         forward, lateral = moved @ heading, heading[0] * moved[1] - heading[1] * moved[0]
         error = float(math.hypot(forward - PUSH_COMMAND[0], lateral - PUSH_COMMAND[1]))
-    success = not (fell_before or fell_after) and error < RECOVERY_ERROR
+    success = error is not None and error < RECOVERY_ERROR
     return {
         "magnitude": magnitude,
         "direction_rad": direction,
