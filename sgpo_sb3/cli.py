@@ -14,6 +14,7 @@ sgpo enjoy | record-video [rl-zoo3 flags]      (for ppo, genpo and steergenpo ru
 """
 
 import argparse
+import os
 import runpy
 import sys
 import zipfile
@@ -396,6 +397,11 @@ def _passthrough(module: str, rest: list[str]) -> None:
             runpy.run_module(module, run_name="__main__")
 
 
+TRUST_PACKAGE_FLAG = "--trust-package"
+TRUST_PACKAGE_HELP = (
+    "a package whose classes -params and configs may name (callbacks, wrappers, policies, buffers) besides sgpo's, SB3's, "
+    "Gymnasium's and rl-zoo3's (repeatable; its modules are imported)"
+)
 TRUST_HELP = "load SB3 model zips a run folder leads to although their origin is not checked (unpickling can run code)"
 
 
@@ -418,6 +424,11 @@ def build_parser() -> argparse.ArgumentParser:
         "started with (-n sets a new total budget)",
     )
 
+    for trainer in (train,):
+        trainer.add_argument(
+            TRUST_PACKAGE_FLAG, dest="trust_packages", action="append", default=[], metavar="PACKAGE", help=TRUST_PACKAGE_HELP
+        )
+
     steer_parser = commands.add_parser("steer", help="stage 2: stock PPO on the latent wrapper around a frozen run")
     steer_parser.add_argument("--env", required=True)
     steer_parser.add_argument("--base", required=True, type=Path, help="run folder of the frozen GenPO")
@@ -425,6 +436,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--resume",
         type=Path,
         help="continue this steer run folder from its latest checkpoint, with the settings it was started with",
+    )
+    steer_parser.add_argument(
+        TRUST_PACKAGE_FLAG, dest="trust_packages", action="append", default=[], metavar="PACKAGE", help=TRUST_PACKAGE_HELP
     )
     selection = steer_parser.add_mutually_exclusive_group()
     selection.add_argument(
@@ -605,43 +619,54 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def trust_packages(names: list[str]) -> None:
+    """``--trust-package`` names, checked, for the name checks of this process (``sgpo_sb3.zoo.names``)."""
+    from sgpo_sb3.zoo.names import TRUST_VARIABLE
+
+    for package in names:
+        if not package.isidentifier():
+            raise ValueError(f"{TRUST_PACKAGE_FLAG} {package!r}: not a package name")
+    if names:
+        os.environ[TRUST_VARIABLE] = ",".join(names)
+
+
+def steer_command(args: argparse.Namespace, rest: list[str]) -> None:
+    run = steer(args.env, args.base, rest, resume=args.resume)
+    deploy_steer_run(run, args.env, None if args.last_checkpoint else args.validation_episodes, trust=True)
+
+
+def track_command_line(args: argparse.Namespace) -> None:
+    command = None if args.grid else tuple(args.velocity_command)
+    track(args.env, args.run, command, args.episodes, args.seed, args.trust_pickles)
+
+
+# command -> what runs it (its return value: an exit code where it is an int)
+COMMANDS = {
+    "train": lambda args, rest: zoo_train(args.algo, args.env, rest, resume=args.resume),
+    "steer": steer_command,
+    "pipeline": lambda args, rest: pipeline(args),
+    "eval": lambda args, rest: evaluate(args.env, args.run, args.episodes, args.seed, args.ppo_run, trust=args.trust_pickles),
+    "track": lambda args, rest: track_command_line(args),
+    "study": lambda args, rest: study_command(args),
+    "paths": lambda args, rest: paths_command(args),
+    "export": lambda args, rest: print(f"wrote {export_command(args)}"),
+    "plot": lambda args, rest: print(f"wrote {plot_command(args)}"),
+    "robustness": lambda args, rest: robustness_command(args),
+    "enjoy": lambda args, rest: _passthrough("rl_zoo3.enjoy", rest),
+    "record-video": lambda args, rest: _passthrough("rl_zoo3.record_video", rest),
+}
+TAKES_ZOO_FLAGS = ("train", "steer", "enjoy", "record-video")  # the others refuse arguments they do not know
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser()
     args, rest = parser.parse_known_args(argv)
-    if rest and args.command in ("pipeline", "eval", "track", "study", "paths", "export", "plot", "robustness"):
+    if rest and args.command not in TAKES_ZOO_FLAGS:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     try:
-        if args.command == "train":
-            zoo_train(args.algo, args.env, rest, resume=args.resume)
-        elif args.command == "steer":
-            run = steer(args.env, args.base, rest, resume=args.resume)
-            deploy_steer_run(run, args.env, None if args.last_checkpoint else args.validation_episodes, trust=True)
-        elif args.command == "pipeline":
-            pipeline(args)
-        elif args.command == "eval":
-            evaluate(args.env, args.run, args.episodes, args.seed, args.ppo_run, trust=args.trust_pickles)
-        elif args.command == "track":
-            track(
-                args.env,
-                args.run,
-                None if args.grid else tuple(args.velocity_command),
-                args.episodes,
-                args.seed,
-                args.trust_pickles,
-            )
-        elif args.command == "study":
-            return study_command(args)
-        elif args.command == "paths":
-            paths_command(args)
-        elif args.command == "export":
-            print(f"wrote {export_command(args)}")
-        elif args.command == "plot":
-            print(f"wrote {plot_command(args)}")
-        elif args.command == "robustness":
-            robustness_command(args)
-        else:
-            _passthrough("rl_zoo3.enjoy" if args.command == "enjoy" else "rl_zoo3.record_video", rest)
+        trust_packages(getattr(args, "trust_packages", []))
+        code = COMMANDS[args.command](args, rest)
     except (
         ValueError,
         OSError,
@@ -651,7 +676,7 @@ def main(argv: list[str] | None = None) -> int:
     ) as error:  # bad input, files, extras: rc 2
         print(f"sgpo {args.command}: error: {error}", file=sys.stderr)
         return 2
-    return 0
+    return code if isinstance(code, int) else 0
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.genpo import GenPO
 from sgpo_sb3.zoo.literals import LiteralError, finite_numbers, parse_literal
+from sgpo_sb3.zoo.names import check_names
 
 # algo name (rl-zoo3 --algo) -> (algorithm class, config file). steergenpo is stock PPO on the
 # latent wrapper; its own name keeps its runs apart from the PPO baseline's in logs/.
@@ -123,6 +124,7 @@ def check_params(algo: str, params: list[str]) -> None:
         if not finite_numbers(kwargs):
             raise ValueError(f"-params {entry!r}: numbers must be finite")
         check_hyperparameter_value(key, kwargs, f"-params {entry!r}")
+        check_names({key: kwargs}, f"-params {entry!r}")
         if key == "policy_kwargs":
             if not isinstance(kwargs, dict):
                 raise ValueError(f"-params {entry!r}: policy_kwargs must be a dict, got {type(kwargs).__name__}")

@@ -22,6 +22,7 @@ from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.common.normalization import NormalizerStatistics, statistics_npz
 from sgpo_sb3.zoo.configs import LITERAL_KEYS, check_hyperparameter_value
 from sgpo_sb3.zoo.literals import LiteralError, parse_literal
+from sgpo_sb3.zoo.names import check_names
 from sgpo_sb3.zoo.runs import (
     checkpoint_curriculum,
     checkpoint_manifest,
@@ -252,7 +253,9 @@ class SgpoExperimentManager(ExperimentManager):
 
     def _preprocess_hyperparams(self, hyperparams: dict[str, Any]):
         self._config_vec_env_wrapper = hyperparams.get("vec_env_wrapper")  # kept: -optimize rebuilds it per trial
-        hyperparams = literal_hyperparams(hyperparams, f"{self.config} [{self.env_name.gym_id}]")
+        where = f"{self.config} [{self.env_name.gym_id}]" if self._resume_from is None else f"{self.params_path}/config.yml"
+        check_names(hyperparams, where)  # before rl-zoo3 imports and calls them
+        hyperparams = literal_hyperparams(hyperparams, where)
         processed = super()._preprocess_hyperparams(hyperparams)
         if self._resume_from is not None:
             self.monitor_kwargs = {**self.monitor_kwargs, "override_existing": False}

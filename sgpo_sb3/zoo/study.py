@@ -30,6 +30,7 @@ import hashlib
 import inspect
 import json
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -218,12 +219,21 @@ def _check_policy_setting(path: Path, method: str, key: str, value: Any) -> None
         raise _fail(path, f"unknown setting {key!r} for {method}: {name!r} is not an argument of {policy_class.__name__}")
     if name == "activation_fn" and not (isinstance(value, str) and value in ACTIVATIONS):
         raise _fail(path, f"setting {key} names a torch.nn activation, one of {sorted(ACTIVATIONS)}; got {value!r}")
+    if name.endswith("_class"):  # features_extractor_class, optimizer_class: classes, which a study file cannot give
+        raise _fail(path, f"setting {key}: a class cannot be set from a study file (set it in a zoo config you trust)")
+
+
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")  # a number, or rl-zoo3's "lin_<number>" schedule
+DEVICES = ("auto", "cpu", "cuda", "mps")
 
 
 def _check_algorithm_setting(path: Path, method: str, key: str, value: Any) -> None:
-    """A constructor argument of the method's algorithm, with the value checks of the zoo configs."""
+    """A constructor argument of the method's algorithm, with the value checks of the zoo configs and the training
+    commands: names only of trusted classes of their kind, schedules as numbers or ``lin_<number>``, a device this
+    machine has, a writable TensorBoard folder; so every setting a study accepts trains."""
     algorithm = algorithm_class(method)
     known = set(inspect.signature(algorithm).parameters) - {"env", "policy", "_init_setup_model", "seed"}
+    _check_setting_value(path, key, value)
     if key in LITERAL_KEYS and isinstance(value, str):
         try:
             parse_literal(value)
@@ -239,6 +249,42 @@ def _check_algorithm_setting(path: Path, method: str, key: str, value: Any) -> N
             f"unknown setting {key!r} for {method} ({algorithm.__name__}); known: {sorted(known)} and "
             f"{sorted({LATENT_INIT_STD, WARM_START, *WRAPPER_SETTINGS, POLICY_SETTING + '<name>'})}",
         )
+
+
+def _check_setting_value(path: Path, key: str, value: Any) -> None:
+    from sgpo_sb3.zoo.names import check_names
+
+    if key == "policy_kwargs" and not isinstance(value, str):
+        raise _fail(path, 'setting policy_kwargs is a string ("dict(...)"), or set entries as policy_kwargs.<name>')
+    try:
+        check_names({key: value}, f"setting {key}")
+    except ValueError as error:
+        raise _fail(path, str(error)) from None
+    if key in SCHEDULE_KEYS and isinstance(value, str):
+        number = value[4:] if value.startswith("lin_") else None
+        try:
+            ok = number is not None and math.isfinite(float(number)) and float(number) > 0
+        except ValueError:
+            ok = False
+        if not ok:
+            raise _fail(path, f"setting {key} is a number or rl-zoo3's schedule 'lin_<number>', got {value!r}")
+    if key == "device":
+        _check_device(path, value)
+    if key == "tensorboard_log" and value is not None:
+        folder = Path(str(value))
+        parent = next((p for p in (folder, *folder.parents) if p.exists()), Path("."))
+        if not (parent.is_dir() and os.access(parent, os.W_OK)) or str(folder).startswith(("/proc", "/sys", "/dev")):
+            raise _fail(path, f"setting tensorboard_log {value!r} is not a folder sgpo can write")
+
+
+def _check_device(path: Path, value: Any) -> None:
+    import torch as th
+
+    name, _, index = str(value).partition(":")
+    if name not in DEVICES or (index and not index.isdigit()):
+        raise _fail(path, f"setting device {value!r}: one of {DEVICES}, or cuda:<index>")
+    if name == "cuda" and index and int(index) >= th.cuda.device_count():
+        raise _fail(path, f"setting device {value!r}: this machine has {th.cuda.device_count()} CUDA device(s)")
 
 
 def load_study(path: Path) -> Study:

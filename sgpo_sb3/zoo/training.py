@@ -93,6 +93,19 @@ def _entries(entries: Sequence[str], flag: str) -> dict:
     return parsed
 
 
+def check_env_kwargs(env_id: str, kwargs: dict) -> None:
+    """A ValueError naming ``--env-kwargs`` when the env cannot be made with ``kwargs`` (an argument it does not take, a
+    value it refuses), before any run folder exists."""
+    import gymnasium as gym
+
+    import sgpo_envs  # noqa: F401  (registers the project's tasks)
+
+    try:
+        gym.make(env_id, **kwargs).close()
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"--env-kwargs {kwargs}: {env_id} refuses them: {error}") from None
+
+
 def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = None, extra_params: Sequence[str] = ()) -> Path:
     """Run rl_zoo3.train for ``algo`` on ``env_id`` with the project's defaults; returns the run folder.
 
@@ -108,6 +121,8 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
     flags, passthrough = _zoo_flags(rest)
     params = [*flags.hyperparams, *extra_params]
     check_params(algo, flags.hyperparams)
+    if flags.env_kwargs:  # rl-zoo3 evaluates them: each must be a plain literal, and an argument the env takes
+        check_env_kwargs(env_id, _entries(flags.env_kwargs, "--env-kwargs"))
     if resume is not None:
         check_resumable(Path(resume), algo, env_name(env_id))
         finished = finished_model(Path(resume), env_name(env_id))
