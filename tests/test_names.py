@@ -118,3 +118,23 @@ def test_rl_zoo3_schedules_stay_accepted(here):
     path = here / "ok.yml"
     path.write_text(yaml.safe_dump(spec))
     assert load_study(path).cells and not os.environ.get("PWNED")
+
+
+def test_base_statistics_outside_the_log_folder_are_not_unpickled_untrusted(here, capsys):
+    from conftest import payload
+
+    budgets = ["--n-timesteps", "512", "--steer-timesteps", "512", "--episodes", "1", "--no-progress"]
+    assert main(["pipeline", "--env", "Pendulum-v1", *budgets, "--log-folder", "logs"]) == 0
+    config = here / "logs" / "steergenpo" / "Pendulum-v1_1" / "Pendulum-v1" / "config.yml"
+    assert "base_normalization: null" in config.read_text()
+    foreign = here / "elsewhere" / "vecnormalize.pkl"
+    foreign.parent.mkdir()
+    foreign.write_bytes(payload(here / "PWNED"))
+    config.write_text(config.read_text().replace("base_normalization: null", f"base_normalization: {foreign}"))
+    capsys.readouterr()
+    run = str(config.parent.parent)
+    for command in (["eval", "--env", "Pendulum-v1", "--run", run], ["export", run, "--env", "Pendulum-v1", "-o", "c.onnx"]):
+        assert main(command) == 2
+        err = capsys.readouterr().err
+        assert "base statistics" in err and "--trust-pickles" in err
+    assert not (here / "PWNED").exists() and not (here / "c.onnx").exists()

@@ -47,18 +47,19 @@ TRUST_FLAG = "--trust-pickles"
 
 
 def check_trusted_base(steer_run: Path, wrapper: dict[str, Any], trust: bool) -> None:
-    """Refuse (a ValueError naming ``TRUST_FLAG``) a steer run's base that could be any file: one outside the steer run's
-    log folder (``<log>`` of ``<log>/steergenpo/<ENV>_<id>``) or one without a recorded SHA-256. SB3 model zips are
-    unpickled, so a run folder must not lead sgpo to a file it was not trained on."""
+    """Refuse (a ValueError naming ``TRUST_FLAG``) a steer run's base that could be any file: a base model or base
+    statistics outside the steer run's log folder (``<log>`` of ``<log>/steergenpo/<ENV>_<id>``), or a base without a
+    recorded SHA-256. SB3 model zips and VecNormalize pickles are unpickled, so a run folder must not lead sgpo to a
+    file it was not trained on."""
     if trust:
         return
-    base = Path(wrapper["base"]).resolve()
     log_folder = Path(steer_run).resolve().parent.parent
-    if not base.is_relative_to(log_folder):
-        raise ValueError(
-            f"{steer_run}: its base {wrapper['base']} lies outside its log folder {log_folder}; SB3 model zips can run code "
-            f"when loaded: pass {TRUST_FLAG} if you trust it"
-        )
+    for key, what in (("base", "base"), ("base_normalization", "base statistics")):
+        if wrapper.get(key) is not None and not Path(wrapper[key]).resolve().is_relative_to(log_folder):
+            raise ValueError(
+                f"{steer_run}: its {what} {wrapper[key]} lies outside its log folder {log_folder}; SB3 model zips and "
+                f"VecNormalize pickles can run code when loaded: pass {TRUST_FLAG} if you trust it"
+            )
     if not wrapper.get("base_sha256"):
         raise ValueError(
             f"{steer_run}: its config.yml records no SHA-256 of its base {wrapper['base']} (a run from before sgpo recorded "
