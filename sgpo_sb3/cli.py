@@ -317,11 +317,9 @@ def robustness_command(args: argparse.Namespace) -> dict:
     velocity_task(gym.make(args.env), args.env)  # a task without velocity commands fails here, before any model loads
     disturbed_robot(args.env)
     controllers, sources = controllers_of_runs(args.runs, args.env, args.trust_pickles)
-    paths = None
-    if args.paths:
-        from sgpo_envs.planning import reference_paths
+    from sgpo_envs.planning import PlannerParams, reference_paths
 
-        paths = reference_paths()
+    paths = reference_paths() if args.paths else None
     results = robustness(
         controllers,
         args.env,
@@ -334,6 +332,7 @@ def robustness_command(args: argparse.Namespace) -> dict:
         args.frictions,
         args.payloads,
         paths,
+        PlannerParams(turn_speed=args.turn_speed),
     )
     results["runs"] = sources
     print(format_robustness(results))
@@ -600,6 +599,7 @@ def build_parser() -> argparse.ArgumentParser:
     robust.add_argument("--frictions", type=float, nargs="+", default=list(FRICTIONS), help="foot friction values")
     robust.add_argument("--payloads", type=float, nargs="+", default=list(PAYLOADS_KG), help="mass added to the base (kg)")
     robust.add_argument("--paths", action="store_true", help="also the five paths under the training pushes and noise")
+    robust.add_argument("--turn-speed", type=float, default=0.0, help="--paths: the planner's forward speed while turning")
     robust.add_argument("--episodes", type=positive_int, default=3, help="episodes per noise / friction / payload value")
     robust.add_argument("--seed", type=int, default=3000)
     robust.add_argument("-o", "--output", type=Path, default=Path("robustness"), help="folder for the JSON, CSV and figure")

@@ -195,8 +195,10 @@ def robustness(
     frictions: Sequence[float] = FRICTIONS,
     payloads: Sequence[float] = PAYLOADS_KG,
     paths: dict[str, Any] | None = None,
+    planner: Any = None,
 ) -> dict[str, Any]:
-    """Every measurement of the module docstring for every controller, on the same trials."""
+    """Every measurement of the module docstring for every controller, on the same trials (``planner``: the
+    ``PlannerParams`` of the paths)."""
     robot = disturbed_robot(env_id)
     results: dict[str, Any] = {
         "env": env_id,
@@ -224,9 +226,10 @@ def robustness(
             from sgpo_sb3.zoo.paths import path_study
 
             disturbed = {"robot": robot, "events": ["push_robot"], "noise_scale": 1.0}
-            study = path_study(controllers, env_id, paths, episodes, seed, env_kwargs=disturbed)
+            study = path_study(controllers, env_id, paths, episodes, seed, params=planner, env_kwargs=disturbed)
             results["paths"] = {
                 "env_kwargs": disturbed,
+                "planner": study["planner"],
                 "summary": {
                     path: {label: entry["summary"] for label, entry in per_path.items()}
                     for path, per_path in study["results"].items()
