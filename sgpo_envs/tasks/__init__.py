@@ -1,6 +1,12 @@
 """Benchmark tasks on MuJoCo, registered under the ``sgpo_envs/`` namespace."""
 
+import warnings
+
 from gymnasium.envs.registration import register
+
+# the noise-free versions stay on purpose (their shipped controllers and results): Gymnasium's "out of date" note on
+# making them is not for these tasks
+warnings.filterwarnings("ignore", message=r".*sgpo_envs/.* is out of date", category=DeprecationWarning)
 
 # Velocity tracking, 20 s at 50 Hz: env id -> robot spec name in legged_velocity.ROBOTS
 LEGGED_VELOCITY_TASKS = {
