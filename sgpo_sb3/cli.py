@@ -55,6 +55,7 @@ def bounded_int(low: int, high: int):
 
 
 validation_episodes = bounded_int(1, MAX_VALIDATION_EPISODES)  # validation episodes per candidate
+seed_int = bounded_int(0, 2**32 - 1)  # a reset seed: numpy's SeedSequence takes no negative one
 
 
 def positive_int(text: str) -> int:
@@ -310,8 +311,6 @@ def robustness_command(args: argparse.Namespace) -> dict:
 
     for name, allow_zero in (("pushes", False), ("noise_scales", True), ("frictions", False), ("payloads", True)):
         check_values(name, getattr(args, name), allow_zero)
-    if args.seed < 0:
-        raise ValueError(f"--seed {args.seed}: must be >= 0")
     import gymnasium as gym
 
     velocity_task(gym.make(args.env), args.env)  # a task without velocity commands fails here, before any model loads
@@ -455,14 +454,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     pipe = commands.add_parser("pipeline", help="stage 1 + stage 2 + bundle + evaluation")
     pipe.add_argument("--env", default=DEFAULT_ENV)
-    pipe.add_argument("--seed", type=int, default=0)
+    pipe.add_argument("--seed", type=seed_int, default=0)
     pipe.add_argument("--n-timesteps", type=int, default=DEFAULT_STAGE1_TIMESTEPS, help="stage-1 budget (-1: genpo.yml's)")
     pipe.add_argument(
         "--steer-timesteps", type=int, default=DEFAULT_STAGE2_TIMESTEPS, help="stage-2 budget (-1: steergenpo.yml's)"
     )
     pipe.add_argument("--log-folder", type=Path, default=Path("logs"))
     pipe.add_argument("--episodes", type=positive_int, default=10)
-    pipe.add_argument("--eval-seed", type=int, default=1000)
+    pipe.add_argument("--eval-seed", type=seed_int, default=1000)
     pipe.add_argument("--num-threads", type=positive_int, default=1, help="torch threads for training (1: as the studies ran)")
     pipe.add_argument("--no-progress", action="store_true")
 
@@ -470,7 +469,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluation.add_argument("--env", required=True)
     evaluation.add_argument("--run", required=True, type=Path, help="a steer run folder")
     evaluation.add_argument("--episodes", type=positive_int, default=10)
-    evaluation.add_argument("--seed", type=int, default=1000)
+    evaluation.add_argument("--seed", type=seed_int, default=1000)
     evaluation.add_argument("--ppo-run", type=Path, default=None)
     evaluation.add_argument(TRUST_FLAG, dest="trust_pickles", action="store_true", help=TRUST_HELP)
 
@@ -487,7 +486,7 @@ def build_parser() -> argparse.ArgumentParser:
         "standing): per command |v_xy| and |w_z| errors and falls, to command_grid.json",
     )
     tracking.add_argument("--episodes", type=positive_int, default=5)
-    tracking.add_argument("--seed", type=int, default=1000)
+    tracking.add_argument("--seed", type=seed_int, default=1000)
     tracking.add_argument(TRUST_FLAG, dest="trust_pickles", action="store_true", help=TRUST_HELP)
 
     paths = commands.add_parser("paths", help="closed-loop path following with the shared planner, every run on every path")
@@ -505,7 +504,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--path-file", type=Path, action="append", default=[], help="a path of your own (JSON: name, points, time_limit_s)"
     )
     paths.add_argument("--episodes", type=positive_int, default=3)
-    paths.add_argument("--seed", type=int, default=1000)
+    paths.add_argument("--seed", type=seed_int, default=1000)
     paths.add_argument("-o", "--output", type=Path, default=Path("path_following"), help="folder for the JSON, CSV and figure")
     paths.add_argument(
         "--turn-speed",
@@ -601,7 +600,7 @@ def build_parser() -> argparse.ArgumentParser:
     robust.add_argument("--paths", action="store_true", help="also the five paths under the training pushes and noise")
     robust.add_argument("--turn-speed", type=float, default=0.0, help="--paths: the planner's forward speed while turning")
     robust.add_argument("--episodes", type=positive_int, default=3, help="episodes per noise / friction / payload value")
-    robust.add_argument("--seed", type=int, default=3000)
+    robust.add_argument("--seed", type=seed_int, default=3000)
     robust.add_argument("-o", "--output", type=Path, default=Path("robustness"), help="folder for the JSON, CSV and figure")
     robust.add_argument(TRUST_FLAG, dest="trust_pickles", action="store_true", help=TRUST_HELP)
 

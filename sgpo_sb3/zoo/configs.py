@@ -167,11 +167,36 @@ NUMBER_RANGES: dict[str, tuple[float, float]] = {
 }
 
 
+SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")  # a number, or rl-zoo3's "lin_<number>" schedule
+MAX_LAYER_WIDTH = 65_536  # units of one hidden layer: wider is a typo (and gigabytes of parameters)
+
+
+def check_net_arch(net_arch: Any, where: str) -> None:
+    """A ValueError naming ``where`` for a ``net_arch`` that is not a list (or ``{pi: [...], vf: [...]}``) of layer widths
+    in [1, MAX_LAYER_WIDTH]."""
+    layers = [*net_arch.get("pi", []), *net_arch.get("vf", [])] if isinstance(net_arch, dict) else net_arch
+    if not isinstance(layers, (list, tuple)) or not all(
+        isinstance(width, int) and not isinstance(width, bool) and 1 <= width <= MAX_LAYER_WIDTH for width in layers
+    ):
+        raise ValueError(f"{where}: net_arch must list layer widths in [1, {MAX_LAYER_WIDTH}], got {net_arch!r}")
+
+
 def check_hyperparameter_value(key: str, value: Any, where: str) -> None:
-    """A ValueError naming ``where`` for an integer setting that is not a whole number in its range, or a bounded
-    number out of its range (strings, such as rl-zoo3's ``lin_<value>`` schedules, are left to rl-zoo3)."""
+    """A ValueError naming ``where`` for an integer setting that is not a whole number in its range, a bounded number
+    out of its range, a schedule that is neither a number nor rl-zoo3's ``lin_<number>``, or a policy_kwargs net_arch
+    of widths out of range."""
     if isinstance(value, bool):
         return
+    if key in SCHEDULE_KEYS and isinstance(value, str):
+        try:
+            rate = float(value[4:]) if value.startswith("lin_") else None
+        except ValueError:
+            rate = None
+        if rate is None or not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"{where}: {key} is a number or rl-zoo3's schedule 'lin_<number>', got {value!r}")
+        return
+    if key == "policy_kwargs" and isinstance(value, dict) and "net_arch" in value:
+        check_net_arch(value["net_arch"], where)
     if key in INTEGER_RANGES:
         if isinstance(value, float) and value.is_integer():
             value = int(value)

@@ -41,7 +41,14 @@ import yaml
 from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES, LatentRule
 from sgpo_sb3.steer.validation import MAX_VALIDATION_EPISODES, VALIDATION_SEED
-from sgpo_sb3.zoo.configs import LITERAL_KEYS, MAX_TIMESTEPS, algorithm_class, check_hyperparameter_value, env_config
+from sgpo_sb3.zoo.configs import (
+    LITERAL_KEYS,
+    MAX_TIMESTEPS,
+    algorithm_class,
+    check_hyperparameter_value,
+    check_net_arch,
+    env_config,
+)
 from sgpo_sb3.zoo.literals import ACTIVATIONS, LiteralError, parse_literal
 from sgpo_sb3.zoo.runs import env_name
 
@@ -219,11 +226,15 @@ def _check_policy_setting(path: Path, method: str, key: str, value: Any) -> None
         raise _fail(path, f"unknown setting {key!r} for {method}: {name!r} is not an argument of {policy_class.__name__}")
     if name == "activation_fn" and not (isinstance(value, str) and value in ACTIVATIONS):
         raise _fail(path, f"setting {key} names a torch.nn activation, one of {sorted(ACTIVATIONS)}; got {value!r}")
+    if name == "net_arch":
+        try:
+            check_net_arch(value, f"setting {key}")
+        except ValueError as error:
+            raise _fail(path, str(error)) from None
     if name.endswith("_class"):  # features_extractor_class, optimizer_class: classes, which a study file cannot give
         raise _fail(path, f"setting {key}: a class cannot be set from a study file (set it in a zoo config you trust)")
 
 
-SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")  # a number, or rl-zoo3's "lin_<number>" schedule
 DEVICES = ("auto", "cpu", "cuda", "mps")
 
 
@@ -260,14 +271,6 @@ def _check_setting_value(path: Path, key: str, value: Any) -> None:
         check_names({key: value}, f"setting {key}")
     except ValueError as error:
         raise _fail(path, str(error)) from None
-    if key in SCHEDULE_KEYS and isinstance(value, str):
-        number = value[4:] if value.startswith("lin_") else None
-        try:
-            ok = number is not None and math.isfinite(float(number)) and float(number) > 0
-        except ValueError:
-            ok = False
-        if not ok:
-            raise _fail(path, f"setting {key} is a number or rl-zoo3's schedule 'lin_<number>', got {value!r}")
     if key == "device":
         _check_device(path, value)
     if key == "tensorboard_log" and value is not None:

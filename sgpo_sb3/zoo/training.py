@@ -10,7 +10,7 @@ from pathlib import Path
 from sgpo_sb3.steer.frozen import load_frozen_genpo
 from sgpo_sb3.zoo.configs import MAX_TIMESTEPS, check_params, config_path, env_config, register_algorithms
 from sgpo_sb3.zoo.literals import LiteralError, parse_literal, render_literal
-from sgpo_sb3.zoo.runs import env_name, recorded_run, run_model, run_vecnormalize
+from sgpo_sb3.zoo.runs import env_name, latest_complete_checkpoint, recorded_run, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import latent_wrapper_with, saved_latent_wrapper, wrappers_with_base
 
 
@@ -25,9 +25,9 @@ def command_line(argv: list[str]):
         sys.argv = saved
 
 
-def _zoo_flags(rest: list[str]) -> tuple[argparse.Namespace, list[str]]:
+def _zoo_flags(rest: list[str], command: str = "train") -> tuple[argparse.Namespace, list[str]]:
     """The rl-zoo3 train flags sgpo sets defaults for; everything else passes through untouched."""
-    parser = argparse.ArgumentParser(add_help=False)
+    parser = argparse.ArgumentParser(prog=f"sgpo {command}", add_help=False)
     parser.add_argument("-f", "--log-folder", default="logs")
     parser.add_argument("-n", "--n-timesteps", type=int, default=-1)
     parser.add_argument("-tb", "--tensorboard-log", default=None)
@@ -93,6 +93,12 @@ def _entries(entries: Sequence[str], flag: str) -> dict:
     return parsed
 
 
+def latest_trained_steps(run: Path) -> int | None:
+    """The env steps of a run's newest complete checkpoint (None without one)."""
+    checkpoint = latest_complete_checkpoint(run)
+    return None if checkpoint is None else checkpoint[1]
+
+
 def check_env_kwargs(env_id: str, kwargs: dict) -> None:
     """A ValueError naming ``--env-kwargs`` when the env cannot be made with ``kwargs`` (an argument it does not take, a
     value it refuses), before any run folder exists."""
@@ -118,7 +124,7 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
     from sgpo_sb3.zoo.experiment import SgpoExperimentManager, check_resumable, finished_model
 
     register_algorithms()
-    flags, passthrough = _zoo_flags(rest)
+    flags, passthrough = _zoo_flags(rest, "steer" if algo == "steergenpo" else "train")
     params = [*flags.hyperparams, *extra_params]
     check_params(algo, flags.hyperparams)
     if flags.env_kwargs:  # rl-zoo3 evaluates them: each must be a plain literal, and an argument the env takes
@@ -137,6 +143,14 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
         )
     config = env_config(algo, env_id)  # clear error for an env without hyper-parameters
     budget = flags.n_timesteps if flags.n_timesteps > 0 else int(float(config["n_timesteps"]))
+    if flags.save_freq is not None and flags.save_freq < 1:
+        raise ValueError(
+            f"--save-freq {flags.save_freq}: checkpoints every N >= 1 env steps (a run without them cannot resume)"
+        )
+    if resume is not None:
+        trained = latest_trained_steps(Path(resume))
+        if trained is not None and budget < trained:
+            raise ValueError(f"-n {budget}: {resume} has trained {trained} env steps already; give a total budget >= that")
     save_freq = flags.save_freq if flags.save_freq is not None else max(budget // 10, 1)
     argv = ["sgpo", "--algo", algo, "--env", env_id, "--conf-file", str(config_path(algo)), "--gym-packages", "sgpo_envs"]
     argv += ["-f", flags.log_folder, "-n", str(flags.n_timesteps), "--save-freq", str(save_freq)]

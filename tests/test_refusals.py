@@ -1,0 +1,50 @@
+"""Inputs that used to train wrong, write first or end in a traceback: each an rc-2 `sgpo <command>: error:` line
+naming the input, before anything is written."""
+
+import pytest
+
+from sgpo_sb3.cli import main
+
+TRAIN = ["train", "--algo", "ppo", "--env", "Pendulum-v1", "--no-progress", "--eval-freq", "-1"]
+
+
+@pytest.mark.parametrize(
+    "flags, named",
+    [
+        (["-n", "512", "-params", "learning_rate:'abc'"], "learning_rate is a number or rl-zoo3's schedule"),
+        (["-n", "512", "-params", "clip_range:'lin_x'"], "clip_range"),
+        (["-n", "512", "-params", "policy_kwargs:dict(net_arch=[-5])"], "net_arch must list layer widths"),
+        (["-n", "512", "-params", "policy_kwargs:dict(net_arch=dict(pi=[100000], vf=[64]))"], "net_arch"),
+        (["-n", "512", "--save-freq", "-3"], "--save-freq -3"),
+        (["-n", "512", "--save-freq", "0"], "--save-freq 0"),
+    ],
+)
+def test_bad_training_settings_are_refused_before_a_run_folder_exists(tmp_path, capsys, flags, named):
+    assert main([*TRAIN, "-f", str(tmp_path / "logs"), *flags]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sgpo train: error:") and named in err and not (tmp_path / "logs").exists()
+
+
+def test_a_budget_that_is_not_a_number_names_the_command(tmp_path, capsys):
+    with pytest.raises(SystemExit) as error:
+        main([*TRAIN, "-n", "1e300", "-f", str(tmp_path / "logs")])
+    assert error.value.code == 2 and capsys.readouterr().err.count("sgpo train: error:") == 1
+
+
+@pytest.mark.parametrize("command", ["eval", "track", "paths", "robustness"])
+def test_negative_seeds_are_refused(capsys, command):
+    with pytest.raises(SystemExit) as error:
+        main([command, "--env", "Pendulum-v1", "--run", "x", "--seed", "-1"])
+    assert error.value.code == 2 and "--seed: must be in [0, 4294967295]" in capsys.readouterr().err
+
+
+def test_a_resume_below_what_the_run_trained_is_refused_untouched(tmp_path, capsys):
+    logs = tmp_path / "logs"
+    assert main([*TRAIN, "-n", "2048", "--save-freq", "1024", "-f", str(logs)]) == 0
+    run = logs / "ppo" / "Pendulum-v1_1"
+    for done in [run / "Pendulum-v1.zip", *run.glob("rl_model*_2048_steps*")]:
+        done.unlink()
+    before = {p.name: p.stat().st_mtime_ns for p in run.rglob("*")}
+    assert main(["train", "--algo", "ppo", "--env", "Pendulum-v1", "--resume", str(run), "-n", "1000"]) == 2
+    assert "has trained 1024 env steps already" in capsys.readouterr().err
+    assert {p.name: p.stat().st_mtime_ns for p in run.rglob("*")} == before
