@@ -48,3 +48,17 @@ def test_a_resume_below_what_the_run_trained_is_refused_untouched(tmp_path, caps
     assert main(["train", "--algo", "ppo", "--env", "Pendulum-v1", "--resume", str(run), "-n", "1000"]) == 2
     assert "has trained 1024 env steps already" in capsys.readouterr().err
     assert {p.name: p.stat().st_mtime_ns for p in run.rglob("*")} == before
+
+
+def test_yaml_aliases_are_refused_in_study_files_and_run_configs(tmp_path, capsys):
+    from sgpo_sb3.zoo.steering import read_run_config
+
+    laughs = "a: &a [x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]\nc: [*b, *b, *b, *b, *b]\n"
+    study = tmp_path / "laughs.yml"
+    study.write_text("study: laughs\ntasks: [Pendulum-v1]\nseeds: [0]\nmethods: {genpo: {n_timesteps: 512}}\n" + laughs)
+    assert main(["study", str(study), "--runs-folder", str(tmp_path / "r"), "--results-folder", str(tmp_path / "s")]) == 2
+    assert "YAML aliases" in capsys.readouterr().err and not (tmp_path / "r").exists()
+    config = tmp_path / "config.yml"
+    config.write_text(laughs)
+    with pytest.raises(ValueError, match="YAML aliases"):
+        read_run_config(config)

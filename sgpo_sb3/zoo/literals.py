@@ -142,3 +142,16 @@ def render_literal(value: Any) -> str:
     if isinstance(value, tuple):
         return "(" + "".join(f"{render_literal(element)}, " for element in value).rstrip() + ")"
     return repr(value)
+
+
+class NoAliases:
+    """A YAML loader mixin that refuses aliases (``*name``): a file of nested aliases (a "billion laughs") expands to
+    gigabytes when its values are rendered, and no file sgpo reads from others needs one."""
+
+    def compose_node(self, parent, index):
+        import yaml
+
+        if self.check_event(yaml.AliasEvent):  # a method of the yaml loader it is mixed into
+            mark = self.peek_event().start_mark
+            raise yaml.composer.ComposerError(None, None, "YAML aliases (*name) are not read in this file", mark)
+        return super().compose_node(parent, index)

@@ -9,6 +9,7 @@ from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.steer.frozen import file_sha256, load_frozen_genpo
 from sgpo_sb3.steer.steer_genpo import SteerGenPO
 from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED, validation_entry, validation_table
+from sgpo_sb3.zoo.literals import NoAliases
 from sgpo_sb3.zoo.runs import check_run_env, checkpoints, env_name, run_model, run_vecnormalize
 
 LATENT_WRAPPER = "sgpo_envs.LatentSteerVecEnv"
@@ -67,9 +68,9 @@ def check_trusted_base(steer_run: Path, wrapper: dict[str, Any], trust: bool) ->
         )
 
 
-class RunConfigLoader(yaml.SafeLoader):
+class RunConfigLoader(NoAliases, yaml.SafeLoader):
     """yaml.safe_load plus the one Python tag rl-zoo3 writes into a run's config.yml (an OrderedDict, read as a
-    dict); any other Python tag is refused, so reading a run folder runs no code."""
+    dict); any other Python tag is refused, so reading a run folder runs no code; aliases are refused."""
 
 
 def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict:

@@ -49,7 +49,7 @@ from sgpo_sb3.zoo.configs import (
     check_net_arch,
     env_config,
 )
-from sgpo_sb3.zoo.literals import ACTIVATIONS, LiteralError, parse_literal
+from sgpo_sb3.zoo.literals import ACTIVATIONS, LiteralError, NoAliases, parse_literal
 from sgpo_sb3.zoo.runs import env_name
 
 # In the order a task and seed's cells run: the GenPO base first (the longest run, which its steergenpo cell waits
@@ -160,8 +160,9 @@ def _positive_budget(path: Path, where: str, value: Any) -> int:
     return value
 
 
-class StudyLoader(yaml.SafeLoader):
-    """yaml.safe_load that refuses a mapping with a key given twice (YAML would keep the last one silently)."""
+class StudyLoader(NoAliases, yaml.SafeLoader):
+    """yaml.safe_load that refuses a mapping with a key given twice (YAML would keep the last one silently) and
+    aliases."""
 
     def construct_mapping(self, node, deep=False):
         seen = set()
