@@ -62,3 +62,16 @@ def test_yaml_aliases_are_refused_in_study_files_and_run_configs(tmp_path, capsy
     config.write_text(laughs)
     with pytest.raises(ValueError, match="YAML aliases"):
         read_run_config(config)
+
+
+def test_a_second_resume_of_one_run_folder_is_refused_while_the_first_holds_it(tmp_path, capsys):
+    from sgpo_sb3.zoo.runs import run_lock
+
+    logs = tmp_path / "logs"
+    assert main([*TRAIN, "-n", "2048", "--save-freq", "1024", "-f", str(logs)]) == 0
+    run = logs / "ppo" / "Pendulum-v1_1"
+    for done in [run / "Pendulum-v1.zip", *run.glob("rl_model*_2048_steps*")]:
+        done.unlink()
+    with run_lock(run, holder="the first resume"):  # as a first `sgpo train --resume` holds it
+        assert main(["train", "--algo", "ppo", "--env", "Pendulum-v1", "--resume", str(run), "--no-progress"]) == 2
+    assert "in use by another sgpo train or steer" in capsys.readouterr().err and not (run / "Pendulum-v1.zip").exists()

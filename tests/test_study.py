@@ -542,3 +542,36 @@ def test_latent_rules_give_the_final_latent_std_only_where_every_seed_recorded_i
     cells += [steer_cell("B", 0, {"mean": 0.2}), steer_cell("B", 1, None)]  # a cell from before it was recorded
     (table,) = latent_rule_pairs(cells).values()
     assert table["A"]["final_latent_std"] == pytest.approx(0.3) and table["B"]["final_latent_std"] is None
+
+
+@pytest.mark.slow
+def test_a_cell_another_study_holds_is_waited_for_not_failed(tmp_path, monkeypatch, capsys):
+    """A second study meets a cell the first holds (its lock): it waits and tries again, and the stage-2 cell on that
+    base is not skipped."""
+    import threading
+
+    from sgpo_sb3.zoo import scheduler
+    from sgpo_sb3.zoo.study import cell_result_path
+    from sgpo_sb3.zoo.study_cell import cell_lock
+
+    monkeypatch.setattr(scheduler, "IN_USE_RETRY_S", 0.5)
+    study = load_study(SMOKE)
+    base = next(c for c in study.cells if c.method == "genpo" and c.seed == 0)
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    held, release = threading.Event(), threading.Event()
+
+    def hold() -> None:
+        with cell_lock(base.run_folder(runs)):
+            held.set()
+            release.wait(60)
+
+    holder = threading.Thread(target=hold)
+    holder.start()
+    held.wait(10)
+    threading.Timer(4.0, release.set).start()  # the "other study" lets go after a few tries
+    failed = scheduler.run_study(SMOKE, 1, runs, results, only=["Pendulum-v1__steergenpo__seed0"])
+    holder.join()
+    out = capsys.readouterr().out
+    assert failed == 0 and "is in use by another study; trying again" in out and "skipped" not in out
+    assert cell_result_path(results, base).is_file()
+    assert cell_result_path(results, next(c for c in study.cells if c.base == base)).is_file()

@@ -1,7 +1,10 @@
 """Where things live in an rl-zoo3 run folder (``<log>/<algo>/<ENV>_<id>/``)."""
 
+import contextlib
+import fcntl
 import hashlib
 import json
+import os
 import pickletools
 import re
 import warnings
@@ -205,3 +208,26 @@ def latest_run(log_folder: Path, algo: str, env_id: str) -> Path | None:
     pattern = re.compile(rf"^{re.escape(env_name(env_id))}_(\d+)$")
     runs = [(int(m.group(1)), p) for p in (Path(log_folder) / algo).glob("*") if (m := pattern.match(p.name)) and p.is_dir()]
     return max(runs)[1] if runs else None
+
+
+class RunInUse(ValueError):
+    """Another process holds a run folder's lock."""
+
+
+@contextlib.contextmanager
+def run_lock(folder: Path, lock_name: str = "run.lock", holder: str = "another process"):
+    """Hold an exclusive lock on ``folder`` while a process trains (or evaluates) in it: a second one refuses to start
+    instead of writing the same files (a ``RunInUse`` naming ``holder``). The lock is the kernel's (flock): it ends with
+    the process that holds it, however that process ends."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    with (folder / lock_name).open("a+") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunInUse(f"{folder} is in use by {holder} (it holds {folder / lock_name}); nothing was changed") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{os.getpid()}\n")
+        handle.flush()
+        yield

@@ -14,7 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
-from sgpo_sb3.zoo.study import Cell, Study, StudyError, cell_result_path, claim_results_folder, load_study
+from sgpo_sb3.zoo.study import IN_USE_EXIT, Cell, Study, StudyError, cell_result_path, claim_results_folder, load_study
+
+IN_USE_RETRY_S = 60.0  # how long a study waits before it tries a cell another study holds again
 
 PR_SET_PDEATHSIG = 1  # prctl option (linux/prctl.h)
 DEFAULT_MAX_RETRIES = 3  # retries of a cell whose worker died (a signal, a lost node), each resuming its checkpoint
@@ -59,6 +61,7 @@ class Outcome:
     ok: bool
     seconds: float
     error: str = ""
+    in_use: bool = False  # another study holds the cell: it is tried again later, not failed
 
 
 class Executor(Protocol):
@@ -154,8 +157,13 @@ def _schedule(
     )
     failed: set[Cell] = set()
     running: set[Cell] = set()
+    waiting: dict[Cell, float] = {}  # cells another study holds -> when to try again
     eta = _Eta()
-    while pending or running:
+    while pending or running or waiting:
+        for cell, when in list(waiting.items()):
+            if time.monotonic() >= when:
+                del waiting[cell]
+                pending.append(cell)
         for cell in [c for c in pending if c.base is not None and c.base in failed]:
             pending.remove(cell)
             failed.add(cell)
@@ -179,6 +187,9 @@ def _schedule(
                     f"{format_duration(outcome.seconds)}",
                     flush=True,
                 )
+            elif outcome.in_use:
+                waiting[outcome.cell] = time.monotonic() + IN_USE_RETRY_S
+                print(f"  waiting: {outcome.cell.name} is in use by another study; trying again in {IN_USE_RETRY_S:.0f} s")
             else:
                 failed.add(outcome.cell)
                 print(f"[{len(done)}/{total} done] FAILED {outcome.cell.name}: {outcome.error}", flush=True)
@@ -231,6 +242,8 @@ class LocalExecutor:
                     flush=True,
                 )
                 self.submit(cell, attempt + 1, started)
+            elif process.returncode == IN_USE_EXIT:
+                ended.append(Outcome(cell, False, seconds, "in use by another study", in_use=True))
             else:
                 ended.append(Outcome(cell, False, seconds, f"exit {process.returncode}; see {log}"))
         return ended

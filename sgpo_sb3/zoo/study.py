@@ -75,6 +75,9 @@ WARM_START_CALLBACK = "sgpo_sb3.LatentWarmStart"
 MAX_LATENT_PENALTY = 1e6
 
 
+IN_USE_EXIT = 75  # a cell worker's exit code when another study holds its cell (EX_TEMPFAIL: try again later)
+
+
 class StudyError(ValueError):
     """A study file or results folder that cannot be run; the message names the offending entry."""
 

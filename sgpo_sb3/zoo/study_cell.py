@@ -7,7 +7,6 @@ of ``sgpo eval``, so a cell trains exactly as those commands do.
 """
 
 import contextlib
-import fcntl
 import hashlib
 import io
 import json
@@ -26,14 +25,17 @@ import torch as th
 from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.zoo.evaluation import controller_from_model, run_episodes
 from sgpo_sb3.zoo.runs import (
+    RunInUse,
     checkpoint_wall_s,
     checkpoints,
     env_name,
     latest_complete_checkpoint,
     latest_run,
+    run_lock,
     run_vecnormalize,
 )
 from sgpo_sb3.zoo.study import (
+    IN_USE_EXIT,
     RULES,
     VALIDATED_RULE,
     Cell,
@@ -284,22 +286,13 @@ class CellInUse(StudyError):
 
 @contextlib.contextmanager
 def cell_lock(folder: Path):
-    """Hold an exclusive lock on the cell's run folder while it trains and evaluates: a second worker on the same cell
-    (say, of a study restarted while an orphaned worker still ran) refuses to start instead of training beside it. The
-    lock is the kernel's (flock): it ends with the process that holds it, however that process ends."""
-    folder.mkdir(parents=True, exist_ok=True)
-    with (folder / LOCK_FILE).open("a+") as handle:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            raise CellInUse(
-                f"{folder} is in use by another worker (it holds {folder / LOCK_FILE}); nothing was changed"
-            ) from None
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"{os.getpid()}\n")
-        handle.flush()
-        yield
+    """Hold an exclusive lock on the cell's run folder while it trains and evaluates (``run_lock``): a second worker on
+    the same cell (say, of another study on the same runs folder) refuses to start instead of training beside it."""
+    try:
+        with run_lock(folder, LOCK_FILE, "another worker"):
+            yield
+    except RunInUse as error:
+        raise CellInUse(str(error)) from None
 
 
 def write_result(path: Path, result: dict[str, Any]) -> None:
@@ -333,8 +326,12 @@ def main(argv: list[str]) -> int:
     if path.is_file():
         print(f"{cell_name}: already done ({path})")
         return 0
-    with cell_lock(cell.run_folder(Path(runs_folder))):
-        execute_cell(study, cell, Path(runs_folder), Path(results_folder))
+    try:
+        with cell_lock(cell.run_folder(Path(runs_folder))):
+            execute_cell(study, cell, Path(runs_folder), Path(results_folder))
+    except CellInUse as error:
+        print(f"{cell_name}: {error}", flush=True)
+        return IN_USE_EXIT
     return 0
 
 

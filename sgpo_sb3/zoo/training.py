@@ -2,6 +2,7 @@
 ``sgpo train`` / ``sgpo steer`` commands, the pipeline and the study cells share."""
 
 import argparse
+import contextlib
 import sys
 from collections.abc import Sequence
 from contextlib import contextmanager
@@ -10,7 +11,7 @@ from pathlib import Path
 from sgpo_sb3.steer.frozen import load_frozen_genpo
 from sgpo_sb3.zoo.configs import MAX_TIMESTEPS, check_params, config_path, env_config, register_algorithms
 from sgpo_sb3.zoo.literals import LiteralError, parse_literal, render_literal
-from sgpo_sb3.zoo.runs import env_name, latest_complete_checkpoint, recorded_run, run_model, run_vecnormalize
+from sgpo_sb3.zoo.runs import env_name, latest_complete_checkpoint, recorded_run, run_lock, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import latent_wrapper_with, saved_latent_wrapper, wrappers_with_base
 
 
@@ -168,8 +169,9 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
     SgpoExperimentManager.resume_dir = None if resume is None else Path(resume)
     saved_manager = rl_zoo3.train.ExperimentManager
     rl_zoo3.train.ExperimentManager = SgpoExperimentManager  # type: ignore[misc]  # rl-zoo3's train() builds this name
+    lock = contextlib.nullcontext() if resume is None else run_lock(Path(resume), holder="another sgpo train or steer")
     try:
-        with command_line(argv):
+        with lock, command_line(argv):
             rl_zoo3.train.train()
     finally:
         rl_zoo3.train.ExperimentManager = saved_manager  # type: ignore[misc]
