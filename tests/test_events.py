@@ -89,6 +89,7 @@ def test_foot_friction_lands_in_the_model(task, geoms):
     for name in geoms:
         geom = model.geom(name).id
         assert 0.3 <= drawn[name] <= 1.2 and model.geom_friction[geom, 0] == pytest.approx(drawn[name])
+        assert model.geom_priority[geom] > model.geom_priority[model.geom("floor").id]  # the foot's friction is the contact's
         floor = model.geom("floor").id
         pairs = ((model.pair_geom1 == geom) & (model.pair_geom2 == floor)) | (
             (model.pair_geom2 == geom) & (model.pair_geom1 == floor)

@@ -108,14 +108,16 @@ def randomize_foot_friction(
     env: Any, rng: np.random.Generator, geoms: tuple[str, ...], friction_range: tuple[float, float]
 ) -> dict[str, Any]:
     """Give each named geom its own sliding friction f ~ U(friction_range) (mjlab's ``geom_friction`` startup event on
-    the feet): ``geom_friction[geom, 0]``, and the two tangential entries of every explicit contact pair of the geom with
-    the ground (``pair_friction``: scenes such as G1's feet-only one collide through pairs, which ignore geom_friction;
-    a pair of two feet keeps its own)."""
+    the feet): ``geom_friction[geom, 0]`` with the geom's priority raised above the ground's (MuJoCo otherwise takes
+    the larger of the two geoms' frictions, so a foot below the floor's 1.0 would change nothing), and the two
+    tangential entries of every explicit contact pair of the geom with the ground (``pair_friction``: scenes such as
+    G1's feet-only one collide through pairs, which ignore geom_friction; a pair of two feet keeps its own)."""
     model, found = env.model, {}
     for name in geoms:
         geom = model.geom(name).id
         friction = found[name] = float(rng.uniform(*friction_range))
         model.geom_friction[geom, 0] = friction
+        model.geom_priority[geom] = model.geom_priority[model.geom_bodyid == 0].max(initial=0) + 1
         ground = model.geom_bodyid == 0
         pairs = ((model.pair_geom1 == geom) & ground[model.pair_geom2]) | (
             (model.pair_geom2 == geom) & ground[model.pair_geom1]
