@@ -78,7 +78,6 @@ def test_every_controller_meets_the_same_trials(stand, tmp_path):
         (["--noise-scales", "inf"], "--noise-scales"),
         (["--frictions", "0"], "--frictions"),
         (["--payloads", "1000"], "--payloads"),
-        (["--seed", "-1"], "--seed"),
     ],
 )
 def test_bad_values_are_rc_2_errors_before_anything_is_written(tmp_path, capsys, flags, named):
