@@ -144,7 +144,7 @@ def controller_from_steer_run(steer_run: Path, env_id: str, trust: bool = False)
 BUNDLE_FILE = "steergenpo.zip"  # in a steer run folder: the controller deployed (the validated one, or the last model)
 
 
-def _latent_controller(controller: SteerGenPO, run: Path, env_id: str, latent_model: Path) -> SteerGenPO:
+def checkpoint_controller(controller: SteerGenPO, run: Path, env_id: str, latent_model: Path) -> SteerGenPO:
     """The steer run's controller with the latent actor of ``latent_model`` (a checkpoint) and its statistics."""
     return SteerGenPO(
         base=controller.base_policy,
@@ -196,7 +196,7 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
         try:
             entries = [validation_entry(0, "zero", _deterministic(controller), env, episodes, VALIDATION_SEED)]
             for steps, model in candidates:
-                steered = _latent_controller(controller, steer_run, env_id, model)
+                steered = checkpoint_controller(controller, steer_run, env_id, model)
                 entries.append(validation_entry(steps, "steer", _deterministic(steered), env, episodes, VALIDATION_SEED))
         finally:
             th.set_num_threads(threads)
@@ -208,7 +208,7 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
     winner = (
         controller
         if selected["rule"] == "zero"
-        else _latent_controller(controller, steer_run, env_id, models[selected["steps"]])
+        else checkpoint_controller(controller, steer_run, env_id, models[selected["steps"]])
     )
     winner.latent_rule = selected["rule"]
     return table, winner
