@@ -27,6 +27,13 @@ import numpy as np
 CORNER_ANGLE = math.radians(30.0)  # a vertex turning more than this is a corner: the look-ahead stops at it
 
 
+# a path file's bounds, checked before anything is built from it (a planner step walks the points)
+MAX_PATH_POINTS = 10_000
+MAX_PATH_COORDINATE = 1_000.0  # m
+MAX_PATH_TIME_S = 3_600.0
+MAX_PATH_FILE_BYTES = 2_000_000
+
+
 @dataclass(frozen=True)
 class ReferencePath:
     """A reference path: waypoints (n, 2) in metres and the time allowed to follow it.
@@ -42,16 +49,22 @@ class ReferencePath:
 
     def __post_init__(self):
         points = np.asarray(self.points, dtype=np.float64)
-        if points.ndim != 2 or points.shape[1] != 2 or len(points) < 2:
-            raise ValueError(f"path {self.name!r}: points must be at least two (x, y) pairs, got shape {points.shape}")
+        if points.ndim != 2 or points.shape[1] != 2 or not 2 <= len(points) <= MAX_PATH_POINTS:
+            raise ValueError(
+                f"path {self.name!r}: points must be 2 to {MAX_PATH_POINTS} (x, y) pairs, got shape {points.shape}"
+            )
         if not np.all(np.isfinite(points)):
             raise ValueError(f"path {self.name!r}: points contain NaN or inf")
+        if np.abs(points).max() > MAX_PATH_COORDINATE:
+            raise ValueError(f"path {self.name!r}: points must lie within +-{MAX_PATH_COORDINATE:g} m of the start")
         keep = np.concatenate([[True], np.linalg.norm(np.diff(points, axis=0), axis=1) > 1e-9])
         points = points[keep]
         if len(points) < 2:
             raise ValueError(f"path {self.name!r}: all points coincide")
-        if not (math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
-            raise ValueError(f"path {self.name!r}: time_limit_s must be positive, got {self.time_limit_s}")
+        if not (math.isfinite(self.time_limit_s) and 0 < self.time_limit_s <= MAX_PATH_TIME_S):
+            raise ValueError(
+                f"path {self.name!r}: time_limit_s must be in (0, {MAX_PATH_TIME_S:g}] s, got {self.time_limit_s}"
+            )
         object.__setattr__(self, "points", points)
 
     @property
@@ -160,6 +173,8 @@ def reference_paths(size: float = 2.0, speed: float = 0.5) -> dict[str, Referenc
 def load_path_file(path: Path) -> ReferencePath:
     """A user's path: JSON ``{"name": ..., "points": [[x, y], ...], "time_limit_s": ...}`` (clear errors)."""
     path = Path(path)
+    if path.is_file() and path.stat().st_size > MAX_PATH_FILE_BYTES:
+        raise ValueError(f"path file {path}: larger than {MAX_PATH_FILE_BYTES:,} bytes")
     try:
         data = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as error:

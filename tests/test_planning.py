@@ -35,10 +35,10 @@ def test_projection_follows_a_self_crossing_path_forward():
 @pytest.mark.parametrize(
     "points, message",
     [
-        ([[0.0, 0.0]], "at least two"),
+        ([[0.0, 0.0]], "points must be 2 to"),
         ([[0.0, 0.0], [1.0, float("nan")]], "NaN"),
         ([[1.0, 1.0], [1.0, 1.0]], "coincide"),
-        ([1, 2, 3], "at least two"),
+        ([1, 2, 3], "points must be 2 to"),
     ],
 )
 def test_bad_paths_are_refused(points, message, tmp_path):

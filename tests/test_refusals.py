@@ -75,3 +75,38 @@ def test_a_second_resume_of_one_run_folder_is_refused_while_the_first_holds_it(t
     with run_lock(run, holder="the first resume"):  # as a first `sgpo train --resume` holds it
         assert main(["train", "--algo", "ppo", "--env", "Pendulum-v1", "--resume", str(run), "--no-progress"]) == 2
     assert "in use by another sgpo train or steer" in capsys.readouterr().err and not (run / "Pendulum-v1.zip").exists()
+
+
+@pytest.mark.parametrize(
+    "points, named",
+    [
+        ([[0.0, 0.0]] + [[float(i), 0.0] for i in range(1, 20_001)], "points must be 2 to"),
+        ([[0.0, 0.0], [1e300, 0.0]], "within"),
+    ],
+)
+def test_path_files_beyond_their_bounds_are_refused(tmp_path, points, named):
+    import json
+
+    from sgpo_envs.planning import load_path_file
+
+    path = tmp_path / "path.json"
+    path.write_text(json.dumps({"name": "big", "points": points, "time_limit_s": 10}))
+    with pytest.raises(ValueError, match=named):
+        load_path_file(path)
+
+
+def test_statistics_whose_header_claims_too_many_entries_are_refused_before_allocating(tmp_path):
+    import io
+    import zipfile
+
+    import numpy as np
+
+    from sgpo_sb3.common.normalization import NormalizerStatistics
+
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, {"descr": "<f8", "fortran_order": False, "shape": (10**12,)})
+    path = tmp_path / "vecnormalize.npz"
+    with zipfile.ZipFile(path, "w") as archive:
+        archive.writestr("obs_mean.npy", header.getvalue())  # the header alone: no data behind its claim
+    with pytest.raises(ValueError, match="claims"):
+        NormalizerStatistics.load(path)

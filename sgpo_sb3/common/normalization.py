@@ -177,6 +177,21 @@ STATISTICS_KEYS = (
 )
 
 
+MAX_STATISTICS_ELEMENTS = 10_000_000  # entries of one statistics array: an observation of more is not sgpo's
+
+
+def _bounded_member(data, key: str) -> np.ndarray:
+    """``data[key]`` of an open npz, its size read from the member's header first: a header claiming more than
+    MAX_STATISTICS_ELEMENTS entries is refused before anything is allocated."""
+    with data.zip.open(f"{key}.npy") as member:
+        version = np.lib.format.read_magic(member)
+        header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        shape, _, _ = header(member)
+    if int(np.prod(shape, dtype=np.float64)) > MAX_STATISTICS_ELEMENTS:
+        raise ValueError(f"{key} claims {shape} entries, more than {MAX_STATISTICS_ELEMENTS:,}")
+    return np.array(data[key])
+
+
 @dataclass
 class NormalizerStatistics:
     """A VecNormalize's running statistics and settings without its env, saved as npz: read back without pickle.
@@ -245,7 +260,7 @@ class NormalizerStatistics:
                 keys = [str(key) for key in data["obs_keys"]] if "obs_keys" in data else None
                 wanted = [key for key in STATISTICS_KEYS if keys is None or not key.startswith("obs_")]
                 wanted += [f"obs_{name}_{i}" for i in range(len(keys or [])) for name in ("mean", "var", "count")]
-                arrays = {key: np.array(data[key]) for key in wanted}
+                arrays = {key: _bounded_member(data, key) for key in wanted}
 
                 def rms(prefix: str, suffix: str = "") -> RunningMeanStd:
                     mean, var, count = (arrays[f"{prefix}_{name}{suffix}"] for name in ("mean", "var", "count"))
