@@ -110,3 +110,25 @@ def test_statistics_whose_header_claims_too_many_entries_are_refused_before_allo
         archive.writestr("obs_mean.npy", header.getvalue())  # the header alone: no data behind its claim
     with pytest.raises(ValueError, match="claims"):
         NormalizerStatistics.load(path)
+
+
+def test_a_resume_removes_what_a_killed_write_left_behind(tmp_path):
+    logs = tmp_path / "logs"
+    assert main([*TRAIN, "-n", "2048", "--save-freq", "1024", "-f", str(logs)]) == 0
+    run = logs / "ppo" / "Pendulum-v1_1"
+    for done in [run / "Pendulum-v1.zip", *run.glob("rl_model*_2048_steps*")]:
+        done.unlink()
+    stale = run / ".rl_model_2048_steps.zip.999999999.tmp"  # no process has that pid
+    stale.write_bytes(b"half a checkpoint")
+    assert main(["train", "--algo", "ppo", "--env", "Pendulum-v1", "--resume", str(run), "--no-progress"]) == 0
+    assert not stale.exists() and (run / "Pendulum-v1.zip").is_file()
+
+
+def test_a_steer_run_on_unreadable_base_statistics_writes_nothing(tmp_path, capsys):
+    logs = tmp_path / "logs"
+    assert main(["train", "--algo", "genpo", "--env", "Hopper-v5", "-n", "512", "--no-progress", "-f", str(logs)]) == 0
+    base = logs / "genpo" / "Hopper-v5_1"
+    for statistics in base.rglob("vecnormalize.*"):
+        statistics.write_bytes(b"not statistics")
+    assert main(["steer", "--env", "Hopper-v5", "--base", str(base), "-n", "512", "-f", str(logs)]) == 2
+    assert "statistics" in capsys.readouterr().err and not (logs / "steergenpo").exists()

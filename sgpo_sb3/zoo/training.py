@@ -94,6 +94,22 @@ def _entries(entries: Sequence[str], flag: str) -> dict:
     return parsed
 
 
+def remove_stale_temporaries(run: Path) -> None:
+    """Remove the ``.<name>.<pid>.tmp`` files a killed write left in a run folder (``sgpo_sb3.common.files``), those of
+    processes that no longer run."""
+    import os
+
+    for temporary in Path(run).rglob(".*.tmp"):
+        pid = temporary.name.rsplit(".", 2)[-2]
+        if pid.isdigit() and int(pid) != os.getpid():
+            try:
+                os.kill(int(pid), 0)
+            except ProcessLookupError:
+                temporary.unlink(missing_ok=True)
+            except PermissionError:  # another user's live process
+                pass
+
+
 def latest_trained_steps(run: Path) -> int | None:
     """The env steps of a run's newest complete checkpoint (None without one)."""
     checkpoint = latest_complete_checkpoint(run)
@@ -132,6 +148,7 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
         check_env_kwargs(env_id, _entries(flags.env_kwargs, "--env-kwargs"))
     if resume is not None:
         check_resumable(Path(resume), algo, env_name(env_id))
+        remove_stale_temporaries(Path(resume))
         finished = finished_model(Path(resume), env_name(env_id))
         if finished is not None:
             print(f"{resume} finished training ({finished.name} is its final model): nothing to resume, nothing changed")
@@ -195,6 +212,10 @@ def steer(
         if steered is not None and (Path(resume) / steered).resolve() != base_model:  # shipped runs record it relative
             raise ValueError(f"cannot resume {resume} with --base {base_run}: it steers {steered}")
     statistics = run_vecnormalize(Path(base_run), env_id, base_model)
+    if statistics is not None:  # unreadable statistics fail here, before a run folder exists
+        from sgpo_sb3.common.normalization import ObservationNormalizer
+
+        ObservationNormalizer.from_vecnormalize(statistics)
     wrappers = latent_wrapper_with(env_config("steergenpo", env_id).get("vec_env_wrapper"), wrapper_settings or {})
     wrappers = wrappers_with_base(wrappers, base_model, statistics and statistics.resolve())
     return zoo_train("steergenpo", env_id, rest, resume=resume, extra_params=[f"vec_env_wrapper:{wrappers!r}"])
