@@ -14,6 +14,11 @@ again here).
     python benchmarks/fault_injection.py --kills 20            # GenPO on Pendulum-v1
     python benchmarks/fault_injection.py --kills 5 --algo ppo --env Hopper-v5 --timesteps 60000 --save-freq 4096
     python benchmarks/fault_injection.py --study studies/smoke.yml --kills 6
+    python benchmarks/fault_injection.py --payloads     # hostile inputs: rc, files written, seconds, peak memory
+
+``--payloads``: each input of :data:`PAYLOADS` (names from strings, evaluated env kwargs, YAML aliases, oversized
+files, budgets and frequencies out of range) in a fresh folder, as a stranger would pass it; each must end with rc 2
+and an ``sgpo <command>: error:`` line, create no ``PWNED`` file and write nothing, in seconds and little memory.
 """
 
 import argparse
@@ -29,6 +34,60 @@ import warnings
 from pathlib import Path
 
 from sgpo_sb3.zoo.runs import env_name, latest_complete_checkpoint
+
+TRAIN = ["train", "--algo", "ppo", "--env", "Pendulum-v1", "-n", "512", "-f", "logs"]
+LAUGHS = "a: &a [x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]\nc: &c [*b, *b, *b, *b, *b, *b]\n"
+# name -> (the sgpo arguments, files to write first {name: text})
+PAYLOADS: dict[str, tuple[list[str], dict[str, str]]] = {
+    "callback os.system": ([*TRAIN, "-params", "callback:[{'os.system': {'command': 'touch PWNED'}}]"], {}),
+    "env_wrapper pydoc.pipepager": ([*TRAIN, "-params", "env_wrapper:[{'pydoc.pipepager': {'cmd': 'touch PWNED'}}]"], {}),
+    "vec_env_wrapper cmd.Cmd": ([*TRAIN, "-params", "vec_env_wrapper:['cmd.Cmd']"], {}),
+    "policy os.system": ([*TRAIN, "-params", "policy:'os.system'"], {}),
+    "env-kwargs eval": ([*TRAIN, "--env-kwargs", "g:__import__('os').system('touch PWNED') or 10.0"], {}),
+    "env-kwargs unknown": ([*TRAIN, "--env-kwargs", "bogus:1"], {}),
+    "learning_rate string": ([*TRAIN, "-params", "learning_rate:'abc'"], {}),
+    "negative net_arch": ([*TRAIN, "-params", "policy_kwargs:dict(net_arch=[-5])"], {}),
+    "save-freq -3": ([*TRAIN, "--save-freq", "-3"], {}),
+    "study billion laughs": (
+        ["study", "laughs.yml", "--runs-folder", "runs", "--results-folder", "results"],
+        {"laughs.yml": "study: laughs\ntasks: [Pendulum-v1]\nseeds: [0]\nmethods: {genpo: {n_timesteps: 512}}\n" + LAUGHS},
+    ),
+    "study rollout_buffer_class": (
+        ["study", "bad.yml", "--runs-folder", "runs", "--results-folder", "results"],
+        {
+            "bad.yml": "study: bad\ntasks: [Pendulum-v1]\nseeds: [0]\nmethods: {ppo: {n_timesteps: 512, settings: "
+            "{rollout_buffer_class: os.system}}}\n"
+        },
+    ),
+    "path file of 20k points": (
+        ["paths", "--env", "sgpo_envs/Velocity-Flat-H1-v0", "--run", "x", "--path-file", "big.json", "-o", "out"],
+        {"big.json": json.dumps({"name": "big", "points": [[float(i), 0.0] for i in range(20_001)], "time_limit_s": 9})},
+    ),
+    "robustness push nan": (["robustness", "--env", "sgpo_envs/Velocity-Flat-H1-v0", "--run", "x", "--pushes", "nan"], {}),
+}
+
+
+def payload_faults() -> None:
+    """Run every input of PAYLOADS and print what each did."""
+    import resource
+
+    print(f"{'input':<30} {'rc':>3} {'error line':>10} {'PWNED':>6} {'written':>8} {'s':>6} {'peak MB':>8}")
+    for name, (argv, files) in PAYLOADS.items():
+        with tempfile.TemporaryDirectory() as folder:
+            for file, text in files.items():
+                (Path(folder) / file).write_text(text)
+            before = {p.name for p in Path(folder).iterdir()}
+            started = time.monotonic()
+            done = subprocess.run(
+                [sys.executable, "-m", "sgpo_sb3.cli", *argv], cwd=folder, capture_output=True, text=True, timeout=300
+            )
+            seconds = time.monotonic() - started
+            peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+            written = sorted({p.name for p in Path(folder).iterdir()} - before)
+            command = argv[0]
+            error = f"sgpo {command}: error:" in done.stderr or "sgpo: error:" in done.stderr
+            pwned = (Path(folder) / "PWNED").exists()
+            print(f"{name:<30} {done.returncode:>3} {error!s:>10} {pwned!s:>6} {len(written):>8} {seconds:6.1f} {peak:8.0f}")
 
 
 def undisturbed_steps(budget: int, rollout: int) -> int:
@@ -56,7 +115,11 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--folder", type=Path, default=None, help="log folder (default: a temporary one)")
     parser.add_argument("--study", type=Path, default=None, help="kill and rerun this study instead of one run")
+    parser.add_argument("--payloads", action="store_true", help="run the hostile inputs instead (see the docstring)")
     args = parser.parse_args()
+    if args.payloads:
+        payload_faults()
+        return
     random.seed(args.seed)
     folder = args.folder or Path(tempfile.mkdtemp(prefix="sgpo_faults_"))
     if args.study is not None:
