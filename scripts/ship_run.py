@@ -96,7 +96,7 @@ def _portable(config: Path, pretrained_root: Path, target: Path, algo: str, base
     or the folder of the trained-on base's name under the same pretrained/ root), with that file's SHA-256, once its
     contents are checked to be the trained-on base's; the config file to ``zoo_configs/<algo>.yml``. ``name``: the
     env's folder name (``<ENV>``) in both runs."""
-    from sgpo_sb3.steer.frozen import file_sha256
+    from sgpo_sb3.common.files import file_sha256
 
     lines = config.read_text().splitlines()
     for index, line in enumerate(lines):

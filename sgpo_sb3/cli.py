@@ -36,7 +36,7 @@ from sgpo_sb3.zoo.training import command_line, steer, zoo_train
 from sgpo_sb3.zoo.velocity import format_grid, format_tracking, track_command, track_grid, write_tracking
 
 # The README's main job: Hopper-v5, GenPO 100k + stage 2 100k env steps with the zoo configs' defaults, one torch
-# thread: a run of a few minutes that shows both stages and the validated bundle (docs/results/main_job).
+# thread: a short run that shows both stages and the validated bundle (its wall time: docs/results/main_job).
 DEFAULT_ENV = "Hopper-v5"
 DEFAULT_STAGE1_TIMESTEPS = 100_000
 DEFAULT_STAGE2_TIMESTEPS = 100_000

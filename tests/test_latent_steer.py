@@ -488,7 +488,7 @@ def test_step_wait_before_step_async_says_so(bases):
 
 
 def test_a_frozen_base_whose_file_changed_is_refused(bases, tmp_path):
-    from sgpo_sb3.steer.frozen import file_sha256
+    from sgpo_sb3.common.files import file_sha256
 
     model, _ = bases["Hopper-v5"]
     model.save(tmp_path / "base.zip")

@@ -74,7 +74,7 @@ class GenPO(PPO):
     :param compress_norm: ``"l2"`` (reference code) or ``"squared"`` (paper's formula)
     :param compress_batch_size: fresh samples per minibatch for the compression loss; None (the
         reference code) uses the whole minibatch. The sample costs as much as the likelihood's inverse
-        pass, so a fraction of the minibatch makes an update up to ~2x cheaper
+        pass, so a fraction of the minibatch makes an update cheaper (docs/benchmarks.md)
     :param desired_kl: KL target of the adaptive learning rate, or None to disable it
     """
 

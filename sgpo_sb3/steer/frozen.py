@@ -11,6 +11,7 @@ from stable_baselines3.common.save_util import load_from_zip_file
 from stable_baselines3.common.utils import get_device
 from stable_baselines3.common.vec_env import VecNormalize
 
+from sgpo_sb3.common.files import file_sha256
 from sgpo_sb3.common.flow.policies import GenPOPolicy
 from sgpo_sb3.common.normalization import Normalizer, ObservationNormalizer, check_normalizer_fits, normalize_observation
 
@@ -19,17 +20,6 @@ DEFAULT_LATENT_PENALTY = 0.001  # lambda_z, the paper's benchmarks (G1: 0.03)
 DEFAULT_LATENT_BOUND = 3.0  # three prior standard deviations (the paper states no bound)
 MAX_LATENT_PENALTY = 1e6  # lambda_z above this makes the penalty, not the task, the whole reward
 MAX_LATENT_BOUND = 1e3
-
-
-def file_sha256(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    import hashlib
-
-    digest = hashlib.sha256()
-    with Path(path).open("rb") as file:
-        for block in iter(lambda: file.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def zip_path(path: str | Path) -> Path:

@@ -2,7 +2,6 @@
 
 import contextlib
 import fcntl
-import hashlib
 import json
 import os
 import pickletools
@@ -14,7 +13,7 @@ from typing import Any
 
 from huggingface_sb3 import EnvironmentName
 
-from sgpo_sb3.common.files import atomic_write
+from sgpo_sb3.common.files import atomic_write, file_sha256
 
 CHECKPOINT_PATTERN = re.compile(r"rl_model_(\d+)_steps\.zip$")
 
@@ -65,11 +64,8 @@ def checkpoint_manifest(run_dir: Path, steps: int) -> Path:
 
 
 def file_digest(path: Path) -> dict[str, Any]:
-    digest = hashlib.sha256()
-    with open(path, "rb") as file:
-        for block in iter(lambda: file.read(1 << 20), b""):
-            digest.update(block)
-    return {"size": path.stat().st_size, "sha256": digest.hexdigest()}
+    """A checkpoint manifest's record of a file: its size and SHA-256."""
+    return {"size": path.stat().st_size, "sha256": file_sha256(path)}
 
 
 def write_manifest(

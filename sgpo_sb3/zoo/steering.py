@@ -5,8 +5,8 @@ from typing import Any
 
 import yaml
 
-from sgpo_sb3.common.files import atomic_write
-from sgpo_sb3.steer.frozen import file_sha256, load_frozen_genpo
+from sgpo_sb3.common.files import atomic_write, file_sha256
+from sgpo_sb3.steer.frozen import load_frozen_genpo
 from sgpo_sb3.steer.steer_genpo import SteerGenPO
 from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED, validation_entry, validation_table
 from sgpo_sb3.zoo.literals import NoAliases

@@ -39,6 +39,7 @@ from typing import Any
 import yaml
 
 from sgpo_sb3.common.files import atomic_write
+from sgpo_sb3.steer.frozen import MAX_LATENT_PENALTY
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES, LatentRule
 from sgpo_sb3.steer.validation import MAX_VALIDATION_EPISODES, VALIDATION_SEED
 from sgpo_sb3.zoo.configs import (
@@ -72,7 +73,6 @@ POLICY_SETTING = "policy_kwargs."  # prefix: one entry of policy_kwargs, e.g. po
 LATENT_INIT_STD = "latent_init_std"  # stage 2's initial latent std: policy_kwargs log_std_init = ln(std)
 WARM_START = "warm_start"  # true: stage 2 starts from the frozen GenPO (the sgpo_sb3.LatentWarmStart callback)
 WARM_START_CALLBACK = "sgpo_sb3.LatentWarmStart"
-MAX_LATENT_PENALTY = 1e6
 
 
 IN_USE_EXIT = 75  # a cell worker's exit code when another study holds its cell (EX_TEMPFAIL: try again later)

@@ -72,7 +72,7 @@ class MishExpForm(nn.Module):
 
 class Mish(nn.Module):
     """Mish, x tanh(softplus(x)), written out: the same function as ``nn.Mish`` to float32 round-off, and on CPU
-    its forward and backward cost ~0.6x of ATen's fused mish kernel (``benchmarks/profile_genpo.py``).
+    cheaper forward and backward than ATen's fused mish kernel (the figure: ``benchmarks/profile_genpo.py``).
 
     Under ``torch.compile`` it is :func:`mish_exp_form`, which inductor fuses into one kernel each way without the
     slow vectorised log1p and tanh; in eager mode it stays the three-operation form (six operations would be six
@@ -120,7 +120,7 @@ class CoupledFlow(nn.Module):
     :param latent_std: standard deviation ``sigma`` of the latent ``z ~ N(0, sigma^2 I)`` (paper: 1)
     :param compile_flow: run ``generate`` and ``invert`` through ``torch.compile`` (dynamic batch size) when
         gradients are on, i.e. in the update: each map's elementwise work fuses into a few kernels. The same maps to
-        float32 round-off; the first update pays the compilation (minutes on a 2-core CPU, which needs a C++ compiler).
+        float32 round-off; the first update pays the compilation (docs/benchmarks.md; a CPU needs a C++ compiler).
         The attribute may change between runs (``GenPOPolicy.compile_for_run``); so may ``eager_on_compile_error``,
         which turns a failed compilation into a warning and the written form instead of an error (the error is kept
         in ``compile_error``, so a later run does not try again)

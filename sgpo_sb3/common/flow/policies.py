@@ -298,8 +298,8 @@ class GenPOPolicy(ActorCriticPolicy):
         :class:`~sgpo_sb3.common.flow.deployment.DeploymentFlow` (``predict``, ``decode``); ``"rollout"``, a~ = F(s, z)
         and V(s) as a :class:`~sgpo_sb3.common.flow.deployment.RolloutStep` (``forward`` in a rollout). Rebuilt whenever
         a parameter it reads was replaced or changed in place (an optimiser step, ``load_state_dict``): their
-        identities and version counters are its key, so a rollout after an update traces once (tens of milliseconds)
-        and its calls then cost a fraction of the written form's."""
+        identities and version counters are its key, so a rollout after an update traces once and its calls then cost
+        a fraction of the written form's (docs/benchmarks.md)."""
         modules = (self.flow,) if graph == "action" else (self.flow, self.value_net)
         key = tuple((id(parameter), parameter._version) for module in modules for parameter in module.parameters())
         traced = _TRACED_GRAPHS.setdefault(self, {})
@@ -319,8 +319,8 @@ class GenPOPolicy(ActorCriticPolicy):
     def compile_for_run(self, timesteps: int) -> bool:
         """Whether a training run of ``timesteps`` env steps updates through the compiled flow; sets the flow's
         ``compile_flow`` accordingly and returns it. ``compile_flow`` True or False holds for every run; ``"auto"``
-        compiles for runs of at least ``AUTO_COMPILE_TIMESTEPS`` steps on a CPU with a C++ compiler (a cold
-        compilation's minutes were won back within ~200k steps at the paper's sizes; CUDA is not measured),
+        compiles for runs of at least ``AUTO_COMPILE_TIMESTEPS`` steps on a CPU with a C++ compiler (long enough to
+        win a cold compilation back: docs/benchmarks.md),
         warning and going on with the written form if the compilation fails, and not trying again after that."""
         if self.compile_flow == "auto":
             long_run = timesteps >= AUTO_COMPILE_TIMESTEPS and self.device.type == "cpu"
