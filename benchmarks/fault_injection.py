@@ -216,7 +216,7 @@ def saved_steps(model: Path) -> int:
 
 def rollout_size(run: Path) -> int:
     """n_steps x n_envs of a run, from its config.yml."""
-    from sgpo_sb3.zoo.steering import read_run_config
+    from sgpo_sb3.zoo.runs import read_run_config
 
     config = read_run_config(next(run.glob("*/config.yml")))
     return int(config.get("n_steps", 2048)) * int(config.get("n_envs", 1))

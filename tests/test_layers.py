@@ -68,3 +68,32 @@ def test_importing_a_layer_loads_nothing_above_it(module, absent):
     code = f"import sys, {module}; print(sorted(m for m in sys.modules if m.split('.')[0] in {roots}))"
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert not [name for name in absent if f"'{name}'" in loaded or f"'{name}." in loaded], loaded
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Each module of sgpo_sb3 and sgpo_envs -> the project modules it imports (at its top or inside functions)."""
+    modules = {}
+    for file in python_files(ROOT / "sgpo_sb3", ROOT / "sgpo_envs"):
+        parts = file.relative_to(ROOT).with_suffix("").parts
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = file
+    return {name: {m for m in imported_modules(file) if m in modules and m != name} for name, file in modules.items()}
+
+
+def test_no_import_circle():
+    """No module reaches itself through the imports of others: each depends on the ones below it only."""
+    graph = import_graph()
+    circles, state = [], {}
+
+    def visit(module: str, path: list[str]) -> None:
+        state[module] = "open"
+        for imported in sorted(graph[module]):
+            if state.get(imported) == "open":
+                circles.append(" -> ".join([*path[path.index(imported) :], imported]))
+            elif imported not in state:
+                visit(imported, [*path, imported])
+        state[module] = "done"
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module, [module])
+    assert not circles, "import circles:\n" + "\n".join(circles)

@@ -51,7 +51,7 @@ def test_a_resume_below_what_the_run_trained_is_refused_untouched(tmp_path, caps
 
 
 def test_yaml_aliases_are_refused_in_study_files_and_run_configs(tmp_path, capsys):
-    from sgpo_sb3.zoo.steering import read_run_config
+    from sgpo_sb3.zoo.runs import read_run_config
 
     laughs = "a: &a [x, x, x, x, x, x, x, x, x]\nb: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]\nc: [*b, *b, *b, *b, *b]\n"
     study = tmp_path / "laughs.yml"

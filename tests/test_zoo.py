@@ -325,7 +325,7 @@ def test_eval_refuses_a_ppo_run_that_is_not_one(tmp_path, capsys):
 
 
 def test_run_configs_are_read_without_running_code(tmp_path):
-    from sgpo_sb3.zoo.steering import read_run_config
+    from sgpo_sb3.zoo.runs import read_run_config
 
     sentinel = tmp_path / "code_ran"
     evil = tmp_path / "config.yml"
@@ -627,7 +627,7 @@ def test_inputs_that_used_to_end_in_tracebacks_are_rc_2_errors(tmp_path, capsys)
 
 
 def test_a_run_config_with_a_misused_tag_is_refused_unread(tmp_path):
-    from sgpo_sb3.zoo.steering import read_run_config
+    from sgpo_sb3.zoo.runs import read_run_config
 
     for text in (
         "!!python/object/apply:collections.OrderedDict 5\n",

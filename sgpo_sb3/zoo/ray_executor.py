@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from sgpo_sb3.common.extras import require
-from sgpo_sb3.zoo.scheduler import Outcome
+from sgpo_sb3.zoo.executor import Outcome
 from sgpo_sb3.zoo.study import Cell, Study, StudyError, cell_result_path
 from sgpo_sb3.zoo.study_cell import write_result
 

@@ -11,9 +11,11 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+import yaml
 from huggingface_sb3 import EnvironmentName
 
 from sgpo_sb3.common.files import atomic_write, file_sha256
+from sgpo_sb3.zoo.literals import NoAliases
 
 CHECKPOINT_PATTERN = re.compile(r"rl_model_(\d+)_steps\.zip$")
 
@@ -180,10 +182,42 @@ def run_vecnormalize(run_dir: Path, env_id: str, model_path: Path) -> Path | Non
     return None
 
 
+class RunConfigLoader(NoAliases, yaml.SafeLoader):
+    """yaml.safe_load plus the one Python tag rl-zoo3 writes into a run's config.yml (an OrderedDict, read as a
+    dict); any other Python tag is refused, so reading a run folder runs no code; aliases are refused."""
+
+
+def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict:
+    """rl-zoo3's ``!!python/object/apply:collections.OrderedDict [[[key, value], ...]]`` as a dict; any other shape under
+    the tag is refused."""
+    if not (isinstance(node, yaml.SequenceNode) and len(node.value) == 1 and isinstance(node.value[0], yaml.SequenceNode)):
+        raise yaml.constructor.ConstructorError(
+            None, None, "an OrderedDict tag must hold one list of [key, value] pairs", node.start_mark
+        )
+    pairs = loader.construct_sequence(node.value[0], deep=True)
+    if not all(isinstance(pair, list) and len(pair) == 2 for pair in pairs):
+        raise yaml.constructor.ConstructorError(None, None, "an OrderedDict tag must hold [key, value] pairs", node.start_mark)
+    return dict(pairs)
+
+
+RunConfigLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
+
+
+def read_run_config(config_file: Path) -> dict[str, Any]:
+    """A run's ``config.yml`` as a dict, read without executing anything (clear error otherwise)."""
+    try:
+        with Path(config_file).open() as file:
+            config = yaml.load(file, Loader=RunConfigLoader)
+    except yaml.YAMLError as error:
+        raise ValueError(f"{config_file} is not a config this sgpo reads safely: {error}") from None
+    if not isinstance(config, dict):
+        raise ValueError(f"{config_file} does not hold a mapping of hyper-parameters")
+    return config
+
+
 def recorded_run(run_dir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """The ``args.yml`` (the command's flags) and ``config.yml`` (the hyper-parameters, ``-params`` applied) a run
     was started with, read without running anything; {} for a file the run lacks."""
-    from sgpo_sb3.zoo.steering import read_run_config
 
     def read(name: str) -> dict[str, Any]:
         found = sorted(Path(run_dir).glob(f"*/{name}"))
@@ -211,19 +245,24 @@ class RunInUse(ValueError):
 
 
 @contextlib.contextmanager
-def run_lock(folder: Path, lock_name: str = "run.lock", holder: str = "another process"):
+def run_lock(folder: Path, lock_name: str | None = None, holder: str = "another process"):
     """Hold an exclusive lock on ``folder`` while a process trains (or evaluates) in it: a second one refuses to start
     instead of writing the same files (a ``RunInUse`` naming ``holder``). The lock is the kernel's (flock): it ends with
-    the process that holds it, however that process ends."""
+    the process that holds it, however that process ends. It is taken on the folder itself (nothing is written), or on
+    ``lock_name`` inside it, which then records the holder's pid."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    with (folder / lock_name).open("a+") as handle:
+    target = folder if lock_name is None else folder / lock_name
+    descriptor = os.open(target, os.O_RDONLY if lock_name is None else os.O_RDWR | os.O_CREAT, 0o644)
+    try:
         try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(descriptor, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise RunInUse(f"{folder} is in use by {holder} (it holds {folder / lock_name}); nothing was changed") from None
-        handle.seek(0)
-        handle.truncate()
-        handle.write(f"{os.getpid()}\n")
-        handle.flush()
+            held = f" (it holds {target})" if lock_name is not None else ""
+            raise RunInUse(f"{folder} is in use by {holder}{held}; nothing was changed") from None
+        if lock_name is not None:
+            os.ftruncate(descriptor, 0)
+            os.write(descriptor, f"{os.getpid()}\n".encode())
         yield
+    finally:
+        os.close(descriptor)

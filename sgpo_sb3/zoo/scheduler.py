@@ -10,10 +10,9 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
 
+from sgpo_sb3.zoo.executor import Executor, Outcome
 from sgpo_sb3.zoo.study import IN_USE_EXIT, Cell, Study, StudyError, cell_result_path, claim_results_folder, load_study
 
 IN_USE_RETRY_S = 60.0  # how long a study waits before it tries a cell another study holds again
@@ -51,30 +50,6 @@ class _Eta:
             rates = self.rates.get((cell.task, cell.method))
             total += cell.n_timesteps * (sum(rates) / len(rates) if rates else fallback)
         return total / max(workers, 1)
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """A cell that ended: ``ok`` when its result file is written, else ``error`` says why (its last attempt's)."""
-
-    cell: Cell
-    ok: bool
-    seconds: float
-    error: str = ""
-    in_use: bool = False  # another study holds the cell: it is tried again later, not failed
-
-
-class Executor(Protocol):
-    """Where cells run. ``capacity`` cells at a time; ``submit`` starts one (its result file written when it ends
-    well); ``finished`` returns the cells that ended since the last call, after retrying those whose worker died."""
-
-    def capacity(self) -> int: ...
-
-    def submit(self, cell: Cell) -> str: ...
-
-    def finished(self) -> list[Outcome]: ...
-
-    def shutdown(self) -> None: ...
 
 
 def select_cells(study: Study, only: Sequence[str]) -> list[Cell]:

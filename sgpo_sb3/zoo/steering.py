@@ -3,14 +3,11 @@
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from sgpo_sb3.common.files import atomic_write, file_sha256
 from sgpo_sb3.steer.frozen import load_frozen_genpo
 from sgpo_sb3.steer.steer_genpo import SteerGenPO
 from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED, validation_entry, validation_table
-from sgpo_sb3.zoo.literals import NoAliases
-from sgpo_sb3.zoo.runs import check_run_env, checkpoints, env_name, run_model, run_vecnormalize
+from sgpo_sb3.zoo.runs import check_run_env, checkpoints, env_name, read_run_config, run_model, run_vecnormalize
 
 LATENT_WRAPPER = "sgpo_envs.LatentSteerVecEnv"
 # the latent wrapper's arguments that `sgpo steer` adds for one base run (not settings of the method)
@@ -66,39 +63,6 @@ def check_trusted_base(steer_run: Path, wrapper: dict[str, Any], trust: bool) ->
             f"{steer_run}: its config.yml records no SHA-256 of its base {wrapper['base']} (a run from before sgpo recorded "
             f"it); pass {TRUST_FLAG} if you trust the run folder"
         )
-
-
-class RunConfigLoader(NoAliases, yaml.SafeLoader):
-    """yaml.safe_load plus the one Python tag rl-zoo3 writes into a run's config.yml (an OrderedDict, read as a
-    dict); any other Python tag is refused, so reading a run folder runs no code; aliases are refused."""
-
-
-def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict:
-    """rl-zoo3's ``!!python/object/apply:collections.OrderedDict [[[key, value], ...]]`` as a dict; any other shape under
-    the tag is refused."""
-    if not (isinstance(node, yaml.SequenceNode) and len(node.value) == 1 and isinstance(node.value[0], yaml.SequenceNode)):
-        raise yaml.constructor.ConstructorError(
-            None, None, "an OrderedDict tag must hold one list of [key, value] pairs", node.start_mark
-        )
-    pairs = loader.construct_sequence(node.value[0], deep=True)
-    if not all(isinstance(pair, list) and len(pair) == 2 for pair in pairs):
-        raise yaml.constructor.ConstructorError(None, None, "an OrderedDict tag must hold [key, value] pairs", node.start_mark)
-    return dict(pairs)
-
-
-RunConfigLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
-
-
-def read_run_config(config_file: Path) -> dict[str, Any]:
-    """A run's ``config.yml`` as a dict, read without executing anything (clear error otherwise)."""
-    try:
-        with Path(config_file).open() as file:
-            config = yaml.load(file, Loader=RunConfigLoader)
-    except yaml.YAMLError as error:
-        raise ValueError(f"{config_file} is not a config this sgpo reads safely: {error}") from None
-    if not isinstance(config, dict):
-        raise ValueError(f"{config_file} does not hold a mapping of hyper-parameters")
-    return config
 
 
 def saved_latent_wrapper(steer_run: Path, env_id: str) -> dict[str, Any]:
