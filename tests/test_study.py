@@ -227,17 +227,14 @@ def test_killing_the_study_process_kills_its_workers(tmp_path):
     results, runs = tmp_path / "results", tmp_path / "runs"
     command = smoke_study(results, runs)
     first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    started = time.monotonic()
     while len(list(runs.rglob("cell.lock"))) < 2 or any(not lock.read_text().strip() for lock in runs.rglob("cell.lock")):
-        assert first.poll() is None and time.monotonic() - started < 120
+        assert first.poll() is None  # the per-test timeout bounds the wait
         time.sleep(0.1)
     workers = [int(lock.read_text()) for lock in runs.rglob("cell.lock")]
     first.kill()
     first.wait()
-    deadline = time.monotonic() + 20
-    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+    while any(_alive(pid) for pid in workers):  # each dies of its parent-death signal; a survivor times the test out
         time.sleep(0.1)
-    assert not any(_alive(pid) for pid in workers), "a worker outlived the study process"
     rerun = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stdout + rerun.stderr
     for path in (results / "cells").glob("*.json"):
@@ -259,12 +256,10 @@ def _alive(pid: int) -> bool:
 def test_smoke_study_resumes_after_a_kill_and_reports(tmp_path):
     results, runs = tmp_path / "results", tmp_path / "runs"
     command = smoke_study(results, runs)
-    started = time.monotonic()
     first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     cells = results / "cells"
     while not (cells.is_dir() and len(list(cells.glob("*.json"))) >= 2):
         assert first.poll() is None, "the study ended before it could be interrupted"
-        assert time.monotonic() - started < 120
         time.sleep(0.2)
     os.killpg(first.pid, signal.SIGKILL)  # the scheduler and its workers, mid-run
     first.wait()

@@ -117,8 +117,7 @@ def local_results(tmp_path_factory):
 
 def _kill_a_worker_after_its_checkpoint(process: subprocess.Popen, runs: Path, results: Path) -> str:
     """SIGKILL the worker of a cell that has written a checkpoint but no result; returns the cell's run folder name."""
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline:
+    while True:  # the per-test timeout bounds the wait
         assert process.poll() is None, "the study ended before a worker could be killed"
         for checkpoint in runs.rglob("rl_model_*_steps.manifest.json"):
             folder = checkpoint.parents[2]  # <runs>/<task>/<method>/<seed>-<key>/<algo>/<ENV>_<id>/
@@ -134,7 +133,6 @@ def _kill_a_worker_after_its_checkpoint(process: subprocess.Popen, runs: Path, r
                     continue
                 return folder.name
         time.sleep(0.05)
-    raise AssertionError("no worker was caught between its checkpoint and its result")
 
 
 @pytest.mark.e2e
@@ -185,9 +183,8 @@ def test_ray_executor_without_a_shared_filesystem_matches_local_through_a_killed
     results, runs = tmp_path / "results", tmp_path / "runs"
     command = _study(results, runs, "--executor", "ray", "--address", address, "--no-shared-fs")
     first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    started = time.monotonic()
     while not (results / "cells").is_dir() or not list((results / "cells").glob("*genpo*.json")):
-        assert first.poll() is None and time.monotonic() - started < 300
+        assert first.poll() is None  # the per-test timeout bounds the wait
         time.sleep(0.1)
     first.kill()  # the driver, mid-study: Ray ends its tasks
     first.wait()

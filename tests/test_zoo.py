@@ -122,8 +122,7 @@ def test_resume_continues_killed_run(tmp_path):
     command += ["--save-freq", "1536", "--seed", "0", "--no-progress"]
     run = tmp_path / "genpo" / "Pendulum-v1_1"
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 240
-    while not (run / "rl_model_3072_steps.zip").is_file() and process.poll() is None and time.time() < deadline:
+    while not (run / "rl_model_3072_steps.zip").is_file() and process.poll() is None:  # the per-test timeout bounds it
         time.sleep(0.2)
     process.send_signal(signal.SIGKILL)
     process.wait()
