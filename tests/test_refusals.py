@@ -132,3 +132,9 @@ def test_a_steer_run_on_unreadable_base_statistics_writes_nothing(tmp_path, caps
         statistics.write_bytes(b"not statistics")
     assert main(["steer", "--env", "Hopper-v5", "--base", str(base), "-n", "512", "-f", str(logs)]) == 2
     assert "statistics" in capsys.readouterr().err and not (logs / "steergenpo").exists()
+
+
+def test_a_rollout_far_above_the_budget_is_refused_before_it_writes_a_flood_of_checkpoints(tmp_path, capsys):
+    assert main([*TRAIN, "-n", "512", "-params", "n_steps:10000000", "-f", str(tmp_path / "logs")]) == 2
+    err = capsys.readouterr().err
+    assert "would write 784313" in err and "at most 1000" in err and not (tmp_path / "logs").exists()

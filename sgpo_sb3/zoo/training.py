@@ -110,6 +110,24 @@ def remove_stale_temporaries(run: Path) -> None:
                 pass
 
 
+MAX_CHECKPOINTS = 1000  # checkpoints one run may write: more fills a disk (each holds the model and its statistics)
+
+
+def check_checkpoint_count(config: dict, params: dict, budget: int, save_freq: int) -> None:
+    """A ValueError when the run would write more than MAX_CHECKPOINTS checkpoints: SB3 trains whole rollouts, so
+    one rollout (n_steps x n_envs, after ``-params``) far above the budget runs past it, a checkpoint every
+    ``save_freq`` steps."""
+    n_steps = int(params.get("n_steps", config.get("n_steps", 2048)))
+    n_envs = int(params.get("n_envs", config.get("n_envs", 1)))
+    steps = max(budget, n_steps * n_envs)
+    if steps // save_freq > MAX_CHECKPOINTS:
+        raise ValueError(
+            f"one rollout is {n_steps} x {n_envs} = {n_steps * n_envs} env steps against a budget of {budget}: with a "
+            f"checkpoint every {save_freq} steps the run would write {steps // save_freq} (at most {MAX_CHECKPOINTS}); "
+            "lower n_steps or raise --save-freq"
+        )
+
+
 def latest_trained_steps(run: Path) -> int | None:
     """The env steps of a run's newest complete checkpoint (None without one)."""
     checkpoint = latest_complete_checkpoint(run)
@@ -170,6 +188,7 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
         if trained is not None and budget < trained:
             raise ValueError(f"-n {budget}: {resume} has trained {trained} env steps already; give a total budget >= that")
     save_freq = flags.save_freq if flags.save_freq is not None else max(budget // 10, 1)
+    check_checkpoint_count(config, _entries(params, "-params"), budget, save_freq)
     argv = ["sgpo", "--algo", algo, "--env", env_id, "--conf-file", str(config_path(algo)), "--gym-packages", "sgpo_envs"]
     argv += ["-f", flags.log_folder, "-n", str(flags.n_timesteps), "--save-freq", str(save_freq)]
     argv += ["-tb", flags.tensorboard_log or str(Path(flags.log_folder) / "tensorboard")]
