@@ -570,3 +570,28 @@ def test_a_cell_another_study_holds_is_waited_for_not_failed(tmp_path, monkeypat
     assert failed == 0 and "is in use by another study; trying again" in out and "skipped" not in out
     assert cell_result_path(results, base).is_file()
     assert cell_result_path(results, next(c for c in study.cells if c.base == base)).is_file()
+
+
+def test_the_validated_stage_two_is_paired_with_its_zero_latent_and_judged_beside_the_last_model():
+    from sgpo_sb3.zoo.study_report import _validated_lines, claims, latent_rule_pairs
+
+    cells = []
+    for seed, (zero, steer, validated) in enumerate([(10.0, 8.0, 10.0), (20.0, 25.0, 26.0), (30.0, 31.0, 33.0)]):
+        cell = _cell(
+            "steergenpo",
+            seed,
+            500,
+            {"random": 0.0, "zero": zero, "steer": steer, "validated": validated},
+            base_n_timesteps=1000,
+        )
+        for rule in cell["eval"]:
+            cell["eval"][rule]["std"] = 1.0
+        cell["eval"]["validated"]["selected"] = {"steps": 0, "rule": "zero"} if seed == 0 else {"steps": 400, "rule": "steer"}
+        cells.append(cell)
+    entry = latent_rule_pairs(cells)["SteerGenPO (1k+0.5k)"]["T"]
+    assert entry["validated_minus_zero"]["per_seed"] == {"0": 0.0, "1": 6.0, "2": 3.0}
+    assert entry["validated_minus_zero"]["wins"] == 2 and entry["validated"]["mean"] == pytest.approx(23.0)
+    orderings = [c["ordering"] for c in claims(cells)]
+    assert orderings.count("validated > zero") == 1 and orderings.count("steer > zero") == 1
+    lines = "\n".join(_validated_lines({"latent_rules": latent_rule_pairs(cells)}, ["T"]))
+    assert "0: zero, 1: 0.4k, 2: 0.4k" in lines and "| 2/3 |" in lines

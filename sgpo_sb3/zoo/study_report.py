@@ -53,7 +53,7 @@ def method_label(cell: dict[str, Any], rule: str, steps: int | None = None) -> s
         return f"GenPO-{rule} ({_steps(budget)}){settings}"
     base_budget = int(cell.get("base_n_timesteps") or cell["total_env_steps"] - cell["env_steps"])
     budgets = f"{_steps(base_budget)}+{_steps(budget)}"
-    name = "SteerGenPO" if rule == "steer" else f"base GenPO-{rule}"
+    name = {"steer": "SteerGenPO", VALIDATED_RULE: "SteerGenPO validated"}.get(rule, f"base GenPO-{rule}")
     return f"{name} ({budgets}){settings}"
 
 
@@ -81,7 +81,9 @@ def _final_scores(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[int, 
             for rule in ("zero", "random"):
                 scores[method_label(cell, rule)][cell["task"]][cell["seed"]] = cell["eval"][rule]["mean"]
         else:
-            scores[method_label(cell, "steer")][cell["task"]][cell["seed"]] = cell["eval"]["steer"]["mean"]
+            for rule in ("steer", VALIDATED_RULE):
+                if rule in cell["eval"]:
+                    scores[method_label(cell, rule)][cell["task"]][cell["seed"]] = cell["eval"][rule]["mean"]
     return scores
 
 
@@ -324,6 +326,15 @@ def latent_rule_pairs(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[s
                 "zero_episode_std": float(np.mean([c["eval"]["zero"]["std"] for c in members])),
                 "steer_episode_std": float(np.mean([c["eval"]["steer"]["std"] for c in members])),
             }
+            if all(VALIDATED_RULE in c["eval"] for c in members):  # the controller selected on validation, paired alike
+                entry[VALIDATED_RULE] = _aggregate([c["eval"][VALIDATED_RULE]["mean"] for c in members])
+                gains = [c["eval"][VALIDATED_RULE]["mean"] - c["eval"]["zero"]["mean"] for c in members]
+                entry["validated_minus_zero"] = {
+                    **_aggregate(gains),
+                    "per_seed": {str(c["seed"]): round(g, 4) for c, g in zip(members, gains)},
+                    "wins": int(sum(g > 0 for g in gains)),
+                    "selected": {str(c["seed"]): c["eval"][VALIDATED_RULE]["selected"] for c in members},
+                }
             # the actor's latent std at the end of stage 2, mean over seeds (cells from before it was recorded: None)
             stds = [c["final_latent_std"]["mean"] for c in members if c.get("final_latent_std")]
             entry["final_latent_std"] = float(np.mean(stds)) if len(stds) == len(members) else None
@@ -378,6 +389,41 @@ def aggregate_across_tasks(cells: list[dict[str, Any]]) -> dict[str, Any]:
             },
         }
     return found
+
+
+def _validated_lines(summary: dict[str, Any], tasks: list[str]) -> list[str]:
+    """summary.md's table of the stage 2 selected on validation (``methods.steergenpo.validation``), where cells have it."""
+    rows = []
+    for label, per_task in summary["latent_rules"].items():
+        for task in tasks:
+            entry = per_task.get(task, {})
+            if "validated_minus_zero" not in entry:
+                continue
+            gain, d = entry["validated_minus_zero"], _decimals(entry["zero"]["mean"])
+            interval = " [{:+.{d}f}, {:+.{d}f}]".format(*gain["mean_ci95"], d=d) if "mean_ci95" in gain else ""
+            picks = ", ".join(
+                f"{seed}: {'zero' if pick['rule'] == 'zero' else _steps(pick['steps'])}"
+                for seed, pick in gain["selected"].items()
+            )
+            figures = " | ".join(_figure_text(entry[rule]) for rule in ("zero", "steer", VALIDATED_RULE))
+            rows.append(
+                f"| {label} | {task} | {figures} | {_spread_text(gain, d, '+')}{interval} | {gain['wins']}/{gain['seeds']} "
+                f"| {picks} |"
+            )
+    if not rows:
+        return []
+    return [
+        "",
+        "## Stage 2 selected on validation",
+        "",
+        "validated: the controller `sgpo steer` deploys, the best of the zero latent (step 0) and every checkpoint on the "
+        "validation episodes (reset seeds 900000 + i), evaluated on the study's own episodes; steer: the last model (the "
+        "paper's recipe). validated − zero is paired per seed; selected: the checkpoint each seed's validation chose.",
+        "",
+        "| stage 2 | task | zero | steer (last) | validated | validated − zero [95% interval] | wins | selected |",
+        "|---|---|---|---|---|---|---|---|",
+        *rows,
+    ]
 
 
 def _aggregate_lines(aggregates: dict[str, Any]) -> list[str]:
@@ -741,6 +787,7 @@ def markdown(summary: dict[str, Any]) -> str:
                     f"{gain['zero_episode_std']:.{d}f} / {gain['steer_episode_std']:.{d}f} |"
                     + (_std_cell(entry.get("final_latent_std")) if with_std else "")
                 )
+    lines += _validated_lines(summary, tasks)
     if summary["probability_of_improvement"]:
         lines += [
             "",
