@@ -226,6 +226,8 @@ def run_cell(study: Study, cell: Cell, runs_folder: Path, results_folder: Path) 
         "total_env_steps": env_steps + steps_offset,  # a steergenpo cell: stage 1 + stage 2
         "total_wall_s": round(record["wall_s"] + wall_offset, 2),
         "resumed_from_steps": record["resumed_from_steps"],
+        # a resumed run's envs are reseeded with its seed plus the checkpoint's steps (the episodes are not replayed)
+        "resumed_env_seed": None if record["resumed_from_steps"] is None else cell.seed + record["resumed_from_steps"],
         "eval_wall_s": round(time.monotonic() - started, 2),
         "episodes": study.episodes,
         "eval_seeds": [study.eval_seed, study.eval_seed + study.episodes - 1],
