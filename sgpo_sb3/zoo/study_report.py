@@ -342,6 +342,7 @@ def latent_rule_pairs(cells: list[dict[str, Any]]) -> dict[str, dict[str, dict[s
     return table
 
 
+REPORT_MODULES = ("scipy.stats", "matplotlib", "rliable")  # what a report needs: the `report` extra
 AGGREGATE_REPS = 2000  # rliable's stratified bootstrap replications (seeded: a report recomputes to the same digits)
 
 
@@ -961,6 +962,8 @@ def write_report(study_path: Path, results_folder: Path | None = None, beside: l
     ``beside``: other study files (their results in ``docs/results/<study>``) whose cells judge the same orderings,
     written beside this study's in ``claims.md``.
     """
+    for module in REPORT_MODULES:  # the report extra, named before any file is read
+        require(module, "report", "sgpo study --report")
     study, results_folder, cells = _finished_cells(study_path, results_folder)
     others = [_finished_cells(path, None) for path in beside or []]
     summary = summarize(study, cells)
