@@ -188,8 +188,8 @@ def test_g1_single_env_holds_the_commanded_velocity():
 
 
 def quiet_zoo_flags(folder, steps: int) -> list[str]:
-    """rl-zoo3 flags of a tiny one-thread run in ``folder``: no evaluations, checkpoints or progress bar."""
-    flags = ["--seed", "0", "-f", str(folder), "--num-threads", "1", "--eval-freq", "-1", "--save-freq", "0"]
+    """rl-zoo3 flags of a tiny one-thread run in ``folder``: no evaluations or progress bar, one checkpoint at its end."""
+    flags = ["--seed", "0", "-f", str(folder), "--num-threads", "1", "--eval-freq", "-1", "--save-freq", str(steps)]
     return [*flags, "--no-progress", "-n", str(steps)]
 
 
@@ -201,7 +201,8 @@ def test_zoo_train_steer_and_eval_on_mjlab(tmp_path):
     subprocess.run([*run, "train", "--algo", "genpo", "--env", CARTPOLE, *common, *shrink], check=True, capture_output=True)
     base = tmp_path / "genpo" / f"{CARTPOLE}_1"
     assert (base / f"{CARTPOLE}.zip").is_file() and (base / "0.monitor.csv").is_file()
-    subprocess.run([*run, "steer", "--env", CARTPOLE, "--base", str(base), *common, *shrink], check=True, capture_output=True)
+    steer = [*run, "steer", "--env", CARTPOLE, "--base", str(base), "--validation-episodes", "1", *common, *shrink]
+    subprocess.run(steer, check=True, capture_output=True)
     steer_run = tmp_path / "steergenpo" / f"{CARTPOLE}_1"
     result = subprocess.run(
         [*run, "eval", "--env", CARTPOLE, "--run", str(steer_run), "--episodes", "1"],

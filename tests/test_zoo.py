@@ -101,7 +101,7 @@ def test_pipeline_tiny_budget(tmp_path, capsys):
     assert "random" in out and "zero" in out and "steer" in out
     steer_run = tmp_path / "steergenpo" / "Pendulum-v1_1"
     results = yaml.safe_load((steer_run / "latent_rules.json").read_text())
-    assert set(results) == {"random", "zero", "steer"}
+    assert set(results) == {"random", "zero", "steer", "deployed"}  # deployed: the validated bundle
     assert all(np.isfinite(results[rule]["mean"]) and results[rule]["episodes"] == 2 for rule in results)
     controller = SteerGenPO.load(steer_run / "steergenpo.zip")
     assert controller.predict(np.zeros(3, dtype=np.float32))[0].shape == (1,)
@@ -492,7 +492,9 @@ def test_a_gymnasium_robotics_dict_task_runs_both_stages_through_the_zoo(tmp_pat
     steer_run = tmp_path / "steergenpo" / "FetchReachDense-v4_1"
     assert main(["eval", "--env", env_id, "--run", str(steer_run), "--episodes", "1"]) == 0
     results = yaml.safe_load((steer_run / "latent_rules.json").read_text())
-    assert set(results) == {"random", "zero", "steer"} and all(np.isfinite(results[rule]["mean"]) for rule in results)
+    assert set(results) == {"random", "zero", "steer", "deployed"} and all(
+        np.isfinite(results[rule]["mean"]) for rule in results
+    )
 
 
 @pytest.mark.e2e
