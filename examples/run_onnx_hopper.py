@@ -67,7 +67,14 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--model-xml", type=Path, default=None)
     args = parser.parse_args()
-    session = onnxruntime.InferenceSession(str(args.controller))
+    if args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    try:
+        session = onnxruntime.InferenceSession(str(args.controller))
+    except Exception as error:  # onnxruntime raises its own exception types for missing or malformed files
+        parser.error(f"{args.controller} is not an ONNX controller onnxruntime can load ({type(error).__name__}: {error})")
+    if [i.name for i in session.get_inputs()] != ["observation"]:
+        parser.error(f"{args.controller} is not an exported sgpo controller (its input is not 'observation')")
     model = mujoco.MjModel.from_xml_path(str(args.model_xml or gymnasium_hopper_xml()))
     rng = np.random.default_rng(args.seed)
     for index in range(args.episodes):

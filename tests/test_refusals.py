@@ -138,3 +138,21 @@ def test_a_rollout_far_above_the_budget_is_refused_before_it_writes_a_flood_of_c
     assert main([*TRAIN, "-n", "512", "-params", "n_steps:10000000", "-f", str(tmp_path / "logs")]) == 2
     err = capsys.readouterr().err
     assert "would write 784313" in err and "at most 1000" in err and not (tmp_path / "logs").exists()
+
+
+def test_a_run_that_fails_in_set_up_leaves_no_run_folder(tmp_path, monkeypatch):
+    from sgpo_sb3.zoo.experiment import SgpoExperimentManager
+
+    def broken(self, *args, **kwargs):
+        raise RuntimeError("the simulator would not start")
+
+    monkeypatch.setattr(SgpoExperimentManager, "create_envs", broken)
+    logs = tmp_path / "logs"
+    with pytest.raises(RuntimeError, match="would not start"):
+        main([*TRAIN, "-n", "2048", "-f", str(logs)])
+    assert not list((logs / "ppo").glob("Pendulum-v1_*"))
+
+
+def test_an_optuna_storage_rl_zoo3_cannot_open_is_refused_before_a_monitor_file_exists(tmp_path, capsys):
+    assert main([*TRAIN, "-n", "512", "-optimize", "--storage", "x.txt", "--study-name", "s", "-f", str(tmp_path / "l")]) == 2
+    assert "--storage 'x.txt'" in capsys.readouterr().err and not (tmp_path / "l").exists()

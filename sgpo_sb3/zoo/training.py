@@ -38,6 +38,7 @@ def _zoo_flags(rest: list[str], command: str = "train") -> tuple[argparse.Namesp
     for flag, kind in RECORDED_FLAGS.values():  # rl-zoo3's own defaults unless given (or recorded, for a resume)
         parser.add_argument(flag, type=kind, default=None)
     parser.add_argument("--env-kwargs", nargs="+", default=None)
+    parser.add_argument("--storage", default=None)  # -optimize's Optuna storage: checked before anything is written
     return parser.parse_known_args(rest)
 
 
@@ -128,6 +129,16 @@ def check_checkpoint_count(config: dict, params: dict, budget: int, save_freq: i
         )
 
 
+def remove_unstarted_runs(runs: set[Path], env_id: str) -> None:
+    """Remove the run folders a failed start created that hold no model and no checkpoint (set-up failed before any
+    training was saved): a failed command leaves nothing behind."""
+    import shutil
+
+    for run in runs:
+        if run.is_dir() and not (run / f"{env_name(env_id)}.zip").exists() and not any(run.glob("rl_model_*_steps.zip")):
+            shutil.rmtree(run, ignore_errors=True)
+
+
 def latest_trained_steps(run: Path) -> int | None:
     """The env steps of a run's newest complete checkpoint (None without one)."""
     checkpoint = latest_complete_checkpoint(run)
@@ -145,6 +156,30 @@ def check_env_kwargs(env_id: str, kwargs: dict) -> None:
         gym.make(env_id, **kwargs).close()
     except (TypeError, ValueError) as error:
         raise ValueError(f"--env-kwargs {kwargs}: {env_id} refuses them: {error}") from None
+
+
+def _zoo_argv(
+    algo: str, env_id: str, flags: argparse.Namespace, save_freq: int, params: list[str], passthrough: list[str]
+) -> list[str]:
+    """rl-zoo3's train argv for these flags: the one place it is built."""
+    argv = ["sgpo", "--algo", algo, "--env", env_id, "--conf-file", str(config_path(algo)), "--gym-packages", "sgpo_envs"]
+    argv += ["-f", flags.log_folder, "-n", str(flags.n_timesteps), "--save-freq", str(save_freq)]
+    argv += ["-tb", flags.tensorboard_log or str(Path(flags.log_folder) / "tensorboard")]
+    for name, (flag, _) in RECORDED_FLAGS.items():
+        if name != "save_freq" and getattr(flags, name) is not None:
+            argv += [flag, str(getattr(flags, name))]
+    if flags.env_kwargs:
+        argv += ["--env-kwargs", *flags.env_kwargs]
+    if flags.storage is not None:
+        from sgpo_sb3.zoo.experiment import check_storage
+
+        check_storage(flags.storage)
+        argv += ["--storage", flags.storage]
+    if flags.progress or (flags.progress is None and not flags.no_progress and sys.stdout.isatty()):
+        argv.append("-P")
+    if params:
+        argv += ["-params", *params]
+    return argv + passthrough
 
 
 def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = None, extra_params: Sequence[str] = ()) -> Path:
@@ -189,26 +224,18 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
             raise ValueError(f"-n {budget}: {resume} has trained {trained} env steps already; give a total budget >= that")
     save_freq = flags.save_freq if flags.save_freq is not None else max(budget // 10, 1)
     check_checkpoint_count(config, _entries(params, "-params"), budget, save_freq)
-    argv = ["sgpo", "--algo", algo, "--env", env_id, "--conf-file", str(config_path(algo)), "--gym-packages", "sgpo_envs"]
-    argv += ["-f", flags.log_folder, "-n", str(flags.n_timesteps), "--save-freq", str(save_freq)]
-    argv += ["-tb", flags.tensorboard_log or str(Path(flags.log_folder) / "tensorboard")]
-    for name, (flag, _) in RECORDED_FLAGS.items():
-        if name != "save_freq" and getattr(flags, name) is not None:
-            argv += [flag, str(getattr(flags, name))]
-    if flags.env_kwargs:
-        argv += ["--env-kwargs", *flags.env_kwargs]
-    if flags.progress or (flags.progress is None and not flags.no_progress and sys.stdout.isatty()):
-        argv.append("-P")
-    if params:
-        argv += ["-params", *params]
-    argv += passthrough
+    argv = _zoo_argv(algo, env_id, flags, save_freq, params, passthrough)
     SgpoExperimentManager.resume_dir = None if resume is None else Path(resume)
     saved_manager = rl_zoo3.train.ExperimentManager
     rl_zoo3.train.ExperimentManager = SgpoExperimentManager  # type: ignore[misc]  # rl-zoo3's train() builds this name
     lock = contextlib.nullcontext() if resume is None else run_lock(Path(resume), holder="another sgpo train or steer")
+    before = set((Path(flags.log_folder) / algo).glob(f"{env_name(env_id)}_*"))
     try:
         with lock, command_line(argv):
             rl_zoo3.train.train()
+    except Exception:
+        remove_unstarted_runs(set((Path(flags.log_folder) / algo).glob(f"{env_name(env_id)}_*")) - before, env_id)
+        raise
     finally:
         rl_zoo3.train.ExperimentManager = saved_manager  # type: ignore[misc]
         SgpoExperimentManager.resume_dir = None
