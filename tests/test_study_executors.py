@@ -199,3 +199,67 @@ def test_ray_executor_without_a_shared_filesystem_matches_local_through_a_killed
     trained = list(runs.rglob("rl_model_*_steps.zip"))
     assert not trained and len(list(runs.rglob("genpo/*/training.json"))) == 2
     assert len(list(scratch.glob("sgpo-ray/smoke/*"))) >= 1
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.mark.e2e
+def test_the_route_users_take_ray_start_with_a_token_then_a_study_through_its_address(tmp_path):
+    """docs/clusters.md's route, on loopback: a token generated as Ray asks (`ray get-auth-token --generate`), a head
+    and a worker started with the `ray start` command line, the smoke study through `--address`."""
+    pytest.importorskip("ray")
+    ray_cli = Path(sys.executable).with_name("ray")
+    scratch = Path(tempfile.mkdtemp(prefix="sgpo-rs-", dir="/tmp"))  # Ray's socket paths must stay short
+    # a home of its own: the token lands at its default path, <home>/.ray/auth_token, where every node then finds it
+    env = {**os.environ, "HOME": str(scratch), "TMPDIR": str(scratch), "RAY_AUTH_MODE": "token"}
+    env.pop("RAY_AUTH_TOKEN", None)
+    env.pop("RAY_AUTH_TOKEN_PATH", None)
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    temp = ["--temp-dir", str(scratch / "ray")]
+
+    def ray(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([str(ray_cli), *args], capture_output=True, text=True, timeout=300, env=env)
+
+    try:
+        token = ray("get-auth-token", "--generate")
+        assert token.returncode == 0 and (scratch / ".ray" / "auth_token").is_file(), token.stdout + token.stderr
+        head = ray("start", "--head", "--node-ip-address", "127.0.0.1", "--port", str(port), "--num-cpus", "1",
+                   "--include-dashboard", "false", "--disable-usage-stats", *temp)  # fmt: skip
+        assert head.returncode == 0, head.stdout + head.stderr
+        worker = ray("start", "--address", address, "--node-ip-address", "127.0.0.1", "--num-cpus", "1")
+        assert worker.returncode == 0, worker.stdout + worker.stderr
+        results, runs = tmp_path / "results", tmp_path / "runs"
+        study = subprocess.run(
+            [*_study(results, runs, "--executor", "ray", "--address", address)],
+            capture_output=True,
+            text=True,
+            timeout=900,
+            env=env,
+        )
+        assert study.returncode == 0 and f"{CELLS}/{CELLS} cells done, 0 failed" in study.stdout, study.stdout + study.stderr
+    finally:
+        _stop_processes_under(scratch)  # not `ray stop`: it would end the other tests' loopback cluster too
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _stop_processes_under(folder: Path) -> None:
+    """End every process whose command line names ``folder`` (the Ray nodes started with their files there)."""
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit() or int(proc.name) == os.getpid():
+            continue
+        try:
+            command = (proc / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if str(folder) in command:
+            try:
+                os.kill(int(proc.name), signal.SIGKILL)
+            except ProcessLookupError:
+                pass
