@@ -584,3 +584,28 @@ def test_wrapping_a_model_leaves_it_trainable(bases):
     assert all(p.requires_grad for p in model.policy.parameters())
     assert not any(p.requires_grad for p in wrapper.steering.policy.parameters())
     model.learn(64)  # still trains
+
+
+@pytest.mark.parametrize(
+    "policy, change, message",
+    [
+        ("base_policy", {"net_arch": {"pi": [100_000, 100_000], "vf": [64]}}, "layer widths"),
+        ("base_policy", {"net_arch": {"pi": [20_000, 20_000], "vf": [64]}}, "bytes of tensors"),
+        ("base_policy", {"flow_steps": 10**9}, "flow_steps"),
+        ("latent_policy", {"net_arch": {"pi": [-5], "vf": [64]}}, "layer widths"),
+    ],
+)
+def test_bundle_kwargs_that_declare_huge_networks_are_refused_before_building_them(
+    controller_parts, tmp_path, policy, change, message
+):
+    """A bundle's JSON could make the loader allocate gigabytes before its tensor check: bounded first."""
+    import json as _json
+
+    model, _, latent, _ = controller_parts
+    SteerGenPO(model, latent).save(tmp_path / "good.zip")
+    with zipfile.ZipFile(tmp_path / "good.zip") as archive:
+        record = _json.loads(archive.read("sgpo_bundle.json"))
+    record[policy]["kwargs"].update(change)
+    rewrite_bundle(tmp_path / "good.zip", tmp_path / "bad.zip", {"sgpo_bundle.json": _json.dumps(record)})
+    with pytest.raises(ValueError, match=message):
+        SteerGenPO.load(tmp_path / "bad.zip")

@@ -9,6 +9,7 @@ policies, only with ``allow_pickle``).
 """
 
 import io
+import itertools
 import json
 import zipfile
 from collections.abc import Callable
@@ -127,6 +128,7 @@ def policy_from_record(record: Any, tensors: bytes, device: th.device, member: s
             kwargs[key] = resolved
     observation_space = space_from_json(record["observation_space"], f"{member} observation")
     action_space = space_from_json(record["action_space"], f"{member} action")
+    check_policy_size(kwargs, len(tensors), member)
     try:
         policy = policy_class(observation_space, action_space, lambda _: 0.0, **kwargs)
         state = load_tensors(tensors)
@@ -140,6 +142,37 @@ def policy_from_record(record: Any, tensors: bytes, device: th.device, member: s
     ) as error:  # wrong kwargs, not safetensors, missing or extra tensors
         raise BundleFormatError(f"{member} does not rebuild: {error}") from None
     return policy.to(device)
+
+
+MAX_LAYER_WIDTH = 65_536  # units of one hidden layer a bundle may declare
+MAX_FLOW_STEPS = 10_000
+
+
+def check_policy_size(kwargs: dict[str, Any], tensor_bytes: int, member: str) -> None:
+    """Refuse, before anything is allocated, kwargs that declare layers wider than MAX_LAYER_WIDTH, more than
+    MAX_FLOW_STEPS flow steps, or a network whose hidden layers alone (a lower bound of its parameters, at 2 bytes each)
+    need more bytes than the tensors stored: such a policy could not load them, and building it first could take
+    gigabytes."""
+    archs: list[Any] = []
+    net_arch = kwargs.get("net_arch")
+    archs += list(net_arch.values()) if isinstance(net_arch, dict) else [net_arch] if net_arch is not None else []
+    archs += [kwargs["time_net_arch"]] if kwargs.get("time_net_arch") is not None else []
+    hidden = 0
+    for arch in archs:
+        if not isinstance(arch, list) or not all(
+            isinstance(width, int) and not isinstance(width, bool) and 1 <= width <= MAX_LAYER_WIDTH for width in arch
+        ):
+            raise BundleFormatError(f"{member}: layer widths must be integers in [1, {MAX_LAYER_WIDTH}], got {arch!r}")
+        hidden += sum(a * b for a, b in itertools.pairwise(arch))
+    for key, bound in (("flow_steps", MAX_FLOW_STEPS), ("time_embed_dim", MAX_LAYER_WIDTH)):
+        value = kwargs.get(key)
+        if value is not None and not (isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= bound):
+            raise BundleFormatError(f"{member}: {key} must be an integer in [1, {bound}], got {value!r}")
+    if 2 * hidden > tensor_bytes:
+        raise BundleFormatError(
+            f"{member}: its kwargs declare at least {hidden:,} parameters, more than its {tensor_bytes:,} bytes of tensors "
+            "hold"
+        )
 
 
 def check_tensors(state: dict[str, th.Tensor], expected: dict[str, th.Tensor], member: str) -> None:
