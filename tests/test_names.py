@@ -91,6 +91,7 @@ def test_a_run_config_naming_a_foreign_callback_is_refused_on_resume(here, capsy
         ({"device": "tpu"}, "device"),
         ({"tensorboard_log": "/proc/x"}, "tensorboard_log"),
         ({"policy_kwargs": {"net_arch": [64]}}, "policy_kwargs is a string"),
+        ({"n_steps": 10_000_000}, "would write"),
     ],
 )
 def test_study_settings_that_could_not_train_are_refused_before_any_cell(here, setting, named):

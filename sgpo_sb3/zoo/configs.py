@@ -102,6 +102,24 @@ def register_algorithms() -> None:
 MAX_TIMESTEPS = 10**10  # env steps: a budget above this is a typo (1e300 would train without end)
 
 
+MAX_CHECKPOINTS = 1000  # checkpoints one run may write: more fills a disk (each holds the model and its statistics)
+
+
+def check_checkpoint_count(config: dict, params: dict, budget: int, save_freq: int) -> None:
+    """A ValueError when the run would write more than MAX_CHECKPOINTS checkpoints: SB3 trains whole rollouts, so
+    one rollout (n_steps x n_envs, after ``-params``) far above the budget runs past it, a checkpoint every
+    ``save_freq`` steps."""
+    n_steps = int(params.get("n_steps", config.get("n_steps", 2048)))
+    n_envs = int(params.get("n_envs", config.get("n_envs", 1)))
+    steps = max(budget, n_steps * n_envs)
+    if steps // save_freq > MAX_CHECKPOINTS:
+        raise ValueError(
+            f"one rollout is {n_steps} x {n_envs} = {n_steps * n_envs} env steps against a budget of {budget}: with a "
+            f"checkpoint every {save_freq} steps the run would write {steps // save_freq} (at most {MAX_CHECKPOINTS}); "
+            "lower n_steps or raise --save-freq"
+        )
+
+
 def check_params(algo: str, params: list[str]) -> None:
     """Refuse ``-params`` entries that rl-zoo3 would fail on later (after creating the run folder) or that are not plain
     values: each value must parse as a literal (``sgpo_sb3.zoo.literals``: rl-zoo3's ``eval`` of it then runs no code),

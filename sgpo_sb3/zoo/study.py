@@ -46,6 +46,7 @@ from sgpo_sb3.zoo.configs import (
     LITERAL_KEYS,
     MAX_TIMESTEPS,
     algorithm_class,
+    check_checkpoint_count,
     check_hyperparameter_value,
     check_net_arch,
     env_config,
@@ -328,7 +329,12 @@ def load_study(path: Path) -> Study:
                 raise _fail(path, f"unknown task {task!r} for {method}: {error}") from None
     cells = _cells(tasks, seeds, task_seeds, plans)
     for cell in cells:
-        effective_config(cell)  # a setting the config cannot take (e.g. policy_kwargs not a dict) fails here
+        config = effective_config(cell)  # a setting the config cannot take (e.g. policy_kwargs not a dict) fails here
+        save_freq = math.gcd(cell.n_timesteps, *cell.eval_at) if cell.eval_at else max(cell.n_timesteps // 10, 1)
+        try:
+            check_checkpoint_count(config, {}, cell.n_timesteps, save_freq)  # as the cell's training will
+        except ValueError as error:
+            raise _fail(path, f"{cell.name}: {error}") from None
     normalized = {
         "study": name,
         "tasks": tasks,

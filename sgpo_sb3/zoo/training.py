@@ -9,7 +9,14 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from sgpo_sb3.steer.frozen import load_frozen_genpo
-from sgpo_sb3.zoo.configs import MAX_TIMESTEPS, check_params, config_path, env_config, register_algorithms
+from sgpo_sb3.zoo.configs import (
+    MAX_TIMESTEPS,
+    check_checkpoint_count,
+    check_params,
+    config_path,
+    env_config,
+    register_algorithms,
+)
 from sgpo_sb3.zoo.literals import LiteralError, parse_literal, render_literal
 from sgpo_sb3.zoo.runs import env_name, latest_complete_checkpoint, recorded_run, run_lock, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import latent_wrapper_with, saved_latent_wrapper, wrappers_with_base
@@ -109,24 +116,6 @@ def remove_stale_temporaries(run: Path) -> None:
                 temporary.unlink(missing_ok=True)
             except PermissionError:  # another user's live process
                 pass
-
-
-MAX_CHECKPOINTS = 1000  # checkpoints one run may write: more fills a disk (each holds the model and its statistics)
-
-
-def check_checkpoint_count(config: dict, params: dict, budget: int, save_freq: int) -> None:
-    """A ValueError when the run would write more than MAX_CHECKPOINTS checkpoints: SB3 trains whole rollouts, so
-    one rollout (n_steps x n_envs, after ``-params``) far above the budget runs past it, a checkpoint every
-    ``save_freq`` steps."""
-    n_steps = int(params.get("n_steps", config.get("n_steps", 2048)))
-    n_envs = int(params.get("n_envs", config.get("n_envs", 1)))
-    steps = max(budget, n_steps * n_envs)
-    if steps // save_freq > MAX_CHECKPOINTS:
-        raise ValueError(
-            f"one rollout is {n_steps} x {n_envs} = {n_steps * n_envs} env steps against a budget of {budget}: with a "
-            f"checkpoint every {save_freq} steps the run would write {steps // save_freq} (at most {MAX_CHECKPOINTS}); "
-            "lower n_steps or raise --save-freq"
-        )
 
 
 def remove_unstarted_runs(runs: set[Path], env_id: str) -> None:
