@@ -78,3 +78,18 @@ class Payload:
 
 def payload(sentinel) -> bytes:
     return pickle.dumps(Payload(sentinel))
+
+
+@pytest.fixture
+def unfinished_run(tmp_path) -> Path:
+    """A PPO run on Pendulum trained to 2048 steps with its 2048-step checkpoint and final model removed: a run killed
+    after its 1024-step checkpoint, which ``sgpo train --resume`` continues."""
+    from sgpo_sb3.cli import main
+
+    logs = tmp_path / "unfinished"
+    train = ["train", "--algo", "ppo", "--env", "Pendulum-v1", "--no-progress", "--eval-freq", "-1", "-n", "2048"]
+    assert main([*train, "--save-freq", "1024", "-f", str(logs)]) == 0
+    run = logs / "ppo" / "Pendulum-v1_1"
+    for done in [run / "Pendulum-v1.zip", *run.glob("rl_model*_2048_steps*")]:
+        done.unlink()
+    return run

@@ -62,11 +62,8 @@ def test_the_forms_rl_zoo3_reads_are_the_forms_checked():
     assert check_name("callback", "sgpo_sb3.KLAdaptiveLR", "here") is KLAdaptiveLR
 
 
-def test_a_run_config_naming_a_foreign_callback_is_refused_on_resume(here, capsys):
-    assert main([*TRAIN[:-2], "-n", "2048", "--save-freq", "1024", "--eval-freq", "-1", "-f", "logs"]) == 0
-    run = here / "logs" / "ppo" / "Pendulum-v1_1"
-    for done in [run / "Pendulum-v1.zip", *run.glob("rl_model*_2048_steps*")]:
-        done.unlink()
+def test_a_run_config_naming_a_foreign_callback_is_refused_on_resume(here, unfinished_run, capsys):
+    run = unfinished_run
     config = run / "Pendulum-v1" / "config.yml"
     text = config.read_text()
     assert "sgpo_sb3.KLAdaptiveLR" in text

@@ -38,12 +38,8 @@ def test_negative_seeds_are_refused(capsys, command):
     assert error.value.code == 2 and "--seed: must be in [0, 4294967295]" in capsys.readouterr().err
 
 
-def test_a_resume_below_what_the_run_trained_is_refused_untouched(tmp_path, capsys):
-    logs = tmp_path / "logs"
-    assert main([*TRAIN, "-n", "2048", "--save-freq", "1024", "-f", str(logs)]) == 0
-    run = logs / "ppo" / "Pendulum-v1_1"
-    for done in [run / "Pendulum-v1.zip", *run.glob("rl_model*_2048_steps*")]:
-        done.unlink()
+def test_a_resume_below_what_the_run_trained_is_refused_untouched(unfinished_run, capsys):
+    run = unfinished_run
     before = {p.name: p.stat().st_mtime_ns for p in run.rglob("*")}
     assert main(["train", "--algo", "ppo", "--env", "Pendulum-v1", "--resume", str(run), "-n", "1000"]) == 2
     assert "has trained 1024 env steps already" in capsys.readouterr().err
@@ -64,14 +60,10 @@ def test_yaml_aliases_are_refused_in_study_files_and_run_configs(tmp_path, capsy
         read_run_config(config)
 
 
-def test_a_second_resume_of_one_run_folder_is_refused_while_the_first_holds_it(tmp_path, capsys):
+def test_a_second_resume_of_one_run_folder_is_refused_while_the_first_holds_it(unfinished_run, capsys):
     from sgpo_sb3.zoo.runs import run_lock
 
-    logs = tmp_path / "logs"
-    assert main([*TRAIN, "-n", "2048", "--save-freq", "1024", "-f", str(logs)]) == 0
-    run = logs / "ppo" / "Pendulum-v1_1"
-    for done in [run / "Pendulum-v1.zip", *run.glob("rl_model*_2048_steps*")]:
-        done.unlink()
+    run = unfinished_run
     with run_lock(run, holder="the first resume"):  # as a first `sgpo train --resume` holds it
         assert main(["train", "--algo", "ppo", "--env", "Pendulum-v1", "--resume", str(run), "--no-progress"]) == 2
     assert "in use by another sgpo train or steer" in capsys.readouterr().err and not (run / "Pendulum-v1.zip").exists()
@@ -112,12 +104,8 @@ def test_statistics_whose_header_claims_too_many_entries_are_refused_before_allo
         NormalizerStatistics.load(path)
 
 
-def test_a_resume_removes_what_a_killed_write_left_behind(tmp_path):
-    logs = tmp_path / "logs"
-    assert main([*TRAIN, "-n", "2048", "--save-freq", "1024", "-f", str(logs)]) == 0
-    run = logs / "ppo" / "Pendulum-v1_1"
-    for done in [run / "Pendulum-v1.zip", *run.glob("rl_model*_2048_steps*")]:
-        done.unlink()
+def test_a_resume_removes_what_a_killed_write_left_behind(unfinished_run):
+    run = unfinished_run
     stale = run / ".rl_model_2048_steps.zip.999999999.tmp"  # no process has that pid
     stale.write_bytes(b"half a checkpoint")
     assert main(["train", "--algo", "ppo", "--env", "Pendulum-v1", "--resume", str(run), "--no-progress"]) == 0
