@@ -244,7 +244,10 @@ class RayExecutor:
             try:
                 returned = self.ray.get(reference)
             except Exception as error:
-                ended.append(Outcome(cell, False, seconds, _last_line(error)))
+                from sgpo_sb3.zoo.study_cell import CellInUse
+
+                in_use = isinstance(getattr(error, "cause", None), CellInUse)  # another study holds it: tried again later
+                ended.append(Outcome(cell, False, seconds, _last_line(error), in_use=in_use))
                 continue
             if not self.shared:
                 self._store(cell, returned)
