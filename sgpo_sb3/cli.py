@@ -618,6 +618,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+OPTIMIZE_FLAGS = {"-optimize", "--optimize-hyperparameters"}  # rl-zoo3's
+
+
 def trust_packages(names: list[str]) -> None:
     """``--trust-package`` names, checked, for the name checks of this process (``sgpo_sb3.zoo.names``)."""
     from sgpo_sb3.zoo.names import TRUST_VARIABLE
@@ -631,6 +634,8 @@ def trust_packages(names: list[str]) -> None:
 
 def steer_command(args: argparse.Namespace, rest: list[str]) -> None:
     run = steer(args.env, args.base, rest, resume=args.resume)
+    if OPTIMIZE_FLAGS & set(rest):  # a tuning: its trials are the result, no trained controller to deploy
+        return
     deploy_steer_run(run, args.env, None if args.last_checkpoint else args.validation_episodes, trust=True)
 
 
