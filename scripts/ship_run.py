@@ -24,7 +24,15 @@ import shutil
 import zipfile
 from pathlib import Path
 
-KEPT = ("*.monitor.csv", "command_tracking*.json", "command_grid*.json", "latent_rules*.json", "latent_rules*.csv")
+KEPT = (
+    "*.monitor.csv",
+    "command_tracking*.json",
+    "command_grid*.json",
+    "latent_rules*.json",
+    "latent_rules*.csv",
+    "validation.json",  # a steer run: what its validation found
+    "steergenpo.zip",  # a steer run: the controller it deployed (a bundle, loaded without code)
+)
 
 
 def ship(run: Path, destination_root: Path, env_id: str, folder_name: str | None = None, base: Path | None = None) -> Path:
