@@ -71,22 +71,12 @@ def disturbed_robot(env_id: str) -> str:
     return DISTURBED_ROBOTS[robot]
 
 
-def make_task(
-    env_id: str,
-    time_limit_s: float | None = None,
-    events: Sequence[str] = (),
-    noise_scale: float = 0.0,
-    friction: float | None = None,
-    payload_kg: float = 0.0,
-) -> gym.Env:
-    """The task of ``env_id`` on its disturbed robot, commands held, with only ``events`` on, the noise at
-    ``noise_scale``, every foot's friction set to ``friction`` (None: the model's) and ``payload_kg`` on the base."""
+def make_task(env_id: str, noise_scale: float = 0.0, friction: float | None = None, payload_kg: float = 0.0) -> gym.Env:
+    """The task of ``env_id`` on its disturbed robot, commands held, its events off, the noise at ``noise_scale``, every
+    foot's friction set to ``friction`` (None: the model's) and ``payload_kg`` on the base."""
     from sgpo_envs.tasks.events import randomize_foot_friction
 
-    kwargs: dict[str, Any] = {"robot": disturbed_robot(env_id), "events": list(events), "noise_scale": noise_scale}
-    if time_limit_s is not None:
-        kwargs["max_episode_steps"] = math.ceil(time_limit_s / velocity_task(gym.make(env_id), env_id).dt)
-    env = gym.make(env_id, resample_commands=False, **kwargs)
+    env = gym.make(env_id, resample_commands=False, robot=disturbed_robot(env_id), events=[], noise_scale=noise_scale)
     task = env.unwrapped
     if friction is not None:
         geoms = task.robot.events["foot_friction"].params["geoms"]  # type: ignore[attr-defined]
