@@ -209,7 +209,7 @@ def main() -> None:
 
 
 def saved_steps(model: Path) -> int:
-    from sgpo_sb3.zoo.study_cell import saved_timesteps
+    from sgpo_sb3.zoo.runs import saved_timesteps
 
     return saved_timesteps(model)
 

@@ -25,6 +25,12 @@ def env_name(env_id: str) -> str:
     return str(EnvironmentName(env_id))
 
 
+def saved_timesteps(model_path: Path) -> int:
+    """``num_timesteps`` of an SB3 zip, read from its JSON ``data`` member (no unpickling, no model built)."""
+    with zipfile.ZipFile(model_path) as archive:
+        return int(json.loads(archive.read("data"))["num_timesteps"])
+
+
 def checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
     """Every ``rl_model_<N>_steps.zip`` in a run folder as (N, path), newest first."""
     found = [

@@ -7,7 +7,15 @@ from sgpo_sb3.common.files import atomic_write, file_sha256
 from sgpo_sb3.steer.frozen import load_frozen_genpo
 from sgpo_sb3.steer.steer_genpo import SteerGenPO
 from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED, validation_entry, validation_table
-from sgpo_sb3.zoo.runs import check_run_env, checkpoints, env_name, read_run_config, run_model, run_vecnormalize
+from sgpo_sb3.zoo.runs import (
+    check_run_env,
+    checkpoints,
+    env_name,
+    read_run_config,
+    run_model,
+    run_vecnormalize,
+    saved_timesteps,
+)
 
 LATENT_WRAPPER = "sgpo_envs.LatentSteerVecEnv"
 # the latent wrapper's arguments that `sgpo steer` adds for one base run (not settings of the method)
@@ -122,14 +130,10 @@ def checkpoint_controller(controller: SteerGenPO, run: Path, env_id: str, latent
 
 def _candidates(steer_run: Path, env_id: str) -> list[tuple[int, Path]]:
     """(env steps, model) of every checkpoint and of the final model, oldest first."""
-    import json
-    import zipfile
-
     found = dict(checkpoints(steer_run))
     final = Path(steer_run) / f"{env_name(env_id)}.zip"
     if final.is_file():
-        with zipfile.ZipFile(final) as archive:
-            found[int(json.loads(archive.read("data"))["num_timesteps"])] = final
+        found[saved_timesteps(final)] = final
     return sorted(found.items())
 
 

@@ -33,6 +33,7 @@ from sgpo_sb3.zoo.runs import (
     latest_run,
     run_lock,
     run_vecnormalize,
+    saved_timesteps,
 )
 from sgpo_sb3.zoo.study import (
     IN_USE_EXIT,
@@ -56,12 +57,6 @@ EVALUATION_VERSION = 2  # 2: SteerGenPO normalises float64 observations before t
 
 def final_model(run: Path, env_id: str) -> Path:
     return Path(run) / f"{env_name(env_id)}.zip"
-
-
-def saved_timesteps(model_path: Path) -> int:
-    """``num_timesteps`` of an SB3 zip, read from its JSON ``data`` member (no unpickling, no model built)."""
-    with zipfile.ZipFile(model_path) as archive:
-        return int(json.loads(archive.read("data"))["num_timesteps"])
 
 
 def _train_flags(cell: Cell, log_folder: Path) -> list[str]:
