@@ -10,16 +10,11 @@ from gymnasium.utils import RecordConstructorArgs
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper, VecNormalize, unwrap_vec_normalize
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvObs, VecEnvStepReturn
 
+from sgpo_envs.tasks.symmetry import SignedPermutation
 from sgpo_sb3.common.normalization import Normalizer
-from sgpo_sb3.common.symmetry import SignedPermutation
-from sgpo_sb3.steer.frozen import (
-    DEFAULT_LATENT_BOUND,
-    DEFAULT_LATENT_PENALTY,
-    BaseSource,
-    LatentSteering,
-    Observation,
-    stack_one,
-)
+from sgpo_sb3.steer.frozen_genpo import BaseSource
+from sgpo_sb3.steer.latent_mdp import DEFAULT_LATENT_BOUND, DEFAULT_LATENT_PENALTY, LatentSteering
+from sgpo_sb3.steer.observation_batch import Observation, stack_one
 
 
 def steering_info(info: dict[str, Any], env_reward: float, action: np.ndarray, penalty: float) -> dict[str, Any]:

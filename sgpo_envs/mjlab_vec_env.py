@@ -42,18 +42,6 @@ INSTALL_HINT = (
     "(in a checkout: bash scripts/setup.sh --mjlab)"
 )
 
-# Tasks mjlab 1.6.0 registers (mjlab.tasks.registry.list_tasks()), registered with Gymnasium without importing
-# mjlab (its import takes seconds); MjlabVecEnv takes any of mjlab's ids. Left out: the camera variants and the
-# motion-tracking tasks (they need a motion dataset fetched from a registry at run time).
-MJLAB_TASKS = (
-    "Mjlab-Cartpole-Balance",
-    "Mjlab-Cartpole-Swingup",
-    "Mjlab-Lift-Cube-Yam",
-    "Mjlab-Velocity-Flat-Unitree-G1",
-    "Mjlab-Velocity-Flat-Unitree-Go1",
-    "Mjlab-Velocity-Rough-Unitree-G1",
-    "Mjlab-Velocity-Rough-Unitree-Go1",
-)
 VELOCITY_COMMAND = "twist"  # the command term of mjlab's velocity tasks
 
 

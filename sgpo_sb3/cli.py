@@ -24,6 +24,7 @@ from pathlib import Path
 import torch as th
 import yaml
 
+from sgpo_envs.tasks.assets import MissingRobotAssetsError
 from sgpo_sb3.common.extras import MissingExtraError, require
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES
 from sgpo_sb3.steer.validation import DEFAULT_VALIDATION_EPISODES, MAX_VALIDATION_EPISODES
@@ -677,6 +678,7 @@ def main(argv: list[str] | None = None) -> int:
         zipfile.BadZipFile,
         yaml.YAMLError,
         MissingExtraError,
+        MissingRobotAssetsError,
     ) as error:  # bad input, files, extras: rc 2
         print(f"sgpo {args.command}: error: {error}", file=sys.stderr)
         return 2

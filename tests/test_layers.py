@@ -97,3 +97,31 @@ def test_no_import_circle():
         if module not in state:
             visit(module, [module])
     assert not circles, "import circles:\n" + "\n".join(circles)
+
+
+def test_the_tasks_import_only_mujoco_numpy_gymnasium():
+    """A robot task is MuJoCo, NumPy and Gymnasium (and the standard library): no learning library, no other package."""
+    allowed = {"mujoco", "numpy", "gymnasium", *sys.stdlib_module_names}
+    foreign = [
+        f"{file.relative_to(ROOT)} imports {module}"
+        for file in python_files(ROOT / "sgpo_envs" / "tasks")
+        for module in sorted(imported_modules(file))
+        if module.split(".")[0] not in allowed and not module.startswith("sgpo_envs.tasks")
+    ]
+    assert foreign == []
+
+
+def test_importing_a_task_loads_no_torch_and_no_stable_baselines3():
+    code = "import sys, sgpo_envs.tasks.legged_velocity; print(sorted(m.split('.')[0] for m in sys.modules))"
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert "'torch'" not in loaded and "'stable_baselines3'" not in loaded and "'sgpo_sb3'" not in loaded, loaded
+
+
+def test_the_envs_package_names_load_on_first_use():
+    import sgpo_envs
+    from sgpo_envs.latent_steer import LatentSteerWrapper
+
+    assert sgpo_envs.LatentSteerWrapper is LatentSteerWrapper
+    assert set(sgpo_envs.__all__) <= set(dir(sgpo_envs))
+    with pytest.raises(AttributeError, match="no attribute 'Nothing'"):
+        sgpo_envs.Nothing  # noqa: B018

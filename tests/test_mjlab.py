@@ -18,7 +18,8 @@ from stable_baselines3.common.vec_env import VecNormalize
 
 import sgpo_envs  # noqa: F401  (registers the mjlab ids with Gymnasium)
 from sgpo_envs import LatentSteerVecEnv, MjlabVecEnv
-from sgpo_envs.mjlab_vec_env import MJLAB_TASKS, load_task_config, mjlab_available
+from sgpo_envs.mjlab_vec_env import load_task_config, mjlab_available
+from sgpo_envs.tasks import MJLAB_TASKS
 from sgpo_sb3 import GenPO, SteerGenPO
 
 pytestmark = [

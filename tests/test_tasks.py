@@ -655,7 +655,8 @@ def test_command_generator_refuses_bad_settings(kwargs, message):
 
 
 def test_mjlab_ids_are_registered_and_name_the_install_when_mjlab_is_absent():
-    from sgpo_envs.mjlab_vec_env import MJLAB_TASKS, mjlab_available, resolve_device
+    from sgpo_envs.mjlab_vec_env import mjlab_available, resolve_device
+    from sgpo_envs.tasks import MJLAB_TASKS
 
     assert all(task_id in gym.envs.registry for task_id in MJLAB_TASKS)
     assert resolve_device("cpu") == th.device("cpu")

@@ -36,9 +36,20 @@ register(
     max_episode_steps=250,  # 5 s at 50 Hz, Isaac Lab's episode length
 )
 
-# mjlab's tasks under their own ids (with mjlab installed beside sgpo); gym.make builds one simulation (MjlabEnv),
-# training builds MjlabVecEnv with the config's n_envs. mjlab's time-out ends episodes (no TimeLimit here).
-from sgpo_envs.mjlab_vec_env import MJLAB_TASKS  # noqa: E402  (imports neither mjlab nor warp)
+# Tasks mjlab 1.6.0 registers (mjlab.tasks.registry.list_tasks()), registered with Gymnasium without importing
+# mjlab (its import takes seconds); MjlabVecEnv takes any of mjlab's ids. Left out: the camera variants and the
+# motion-tracking tasks (they need a motion dataset fetched from a registry at run time).
+MJLAB_TASKS = (
+    "Mjlab-Cartpole-Balance",
+    "Mjlab-Cartpole-Swingup",
+    "Mjlab-Lift-Cube-Yam",
+    "Mjlab-Velocity-Flat-Unitree-G1",
+    "Mjlab-Velocity-Flat-Unitree-Go1",
+    "Mjlab-Velocity-Rough-Unitree-G1",
+    "Mjlab-Velocity-Rough-Unitree-Go1",
+)
 
+# gym.make builds one simulation (MjlabEnv, with mjlab installed beside sgpo), training builds MjlabVecEnv with the
+# config's n_envs; mjlab's time-out ends episodes (no TimeLimit here)
 for task_id in MJLAB_TASKS:
     register(id=task_id, entry_point="sgpo_envs.mjlab_vec_env:MjlabEnv", kwargs={"task_id": task_id}, disable_env_checker=True)

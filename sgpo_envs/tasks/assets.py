@@ -1,15 +1,23 @@
 """Robot models from PyPI asset wheels (no downloads at run time), located through the packages."""
 
+import importlib
 from pathlib import Path
-
-from sgpo_sb3.common.extras import require
 
 PLAYGROUND_LOCOMOTION = "mujoco/playground/assets/mujoco_playground/_src/locomotion"
 
 
+class MissingRobotAssetsError(ImportError):
+    """A robot task's asset wheel is not installed; the message names sgpo's extra that installs it."""
+
+
 def asset_file(package: str, relative: str) -> Path:
     """A file inside an installed asset package, with a clear error if the package or file is missing."""
-    module = require(package, "robots", "the robot models")
+    try:
+        module = importlib.import_module(package)
+    except ImportError as error:
+        raise MissingRobotAssetsError(
+            f'the robot models: the package {package} is missing; pip install "sgpo[robots]" ({error})'
+        ) from None
     path = Path(module.asset_path()) / relative
     if not path.is_file():
         raise FileNotFoundError(f"{relative} is missing from {package} (expected at {path})")

@@ -9,15 +9,55 @@ left. A joint's sign is read from the model: its rotation axis, reflected as a p
 (sign +1) or minus it (sign -1); a model that is not symmetric in this sense is refused by name.
 """
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
-
-from sgpo_sb3.common.symmetry import SignedPermutation
 
 AXIS_TOLERANCE = 1e-3  # |reflected axis -/+ partner axis| or |reflected anchor - partner anchor| above this (m)
 VECTOR_SIGNS = (1.0, -1.0, 1.0)  # a vector in the base frame: (x, -y, z)
 PSEUDOVECTOR_SIGNS = (-1.0, 1.0, -1.0)  # an angular velocity: (-x, y, -z)
 COMMAND_SIGNS = (1.0, -1.0, -1.0)  # (v_x, v_y, w_z) -> (v_x, -v_y, -w_z)
+
+
+@dataclass(frozen=True)
+class SignedPermutation:
+    """``x -> sign * x[..., index]``: one mirror map over a vector of ``len(index)`` entries.
+
+    :param index: (n,) the entry each output entry reads
+    :param sign: (n,) +1 or -1 per output entry
+    """
+
+    index: np.ndarray
+    sign: np.ndarray
+
+    def __post_init__(self):
+        index, sign = np.asarray(self.index, dtype=np.int64), np.asarray(self.sign, dtype=np.float64)
+        if index.ndim != 1 or index.shape != sign.shape or sorted(index.tolist()) != list(range(len(index))):
+            raise ValueError(f"must be a permutation of 0..n-1 with n signs, got {index.tolist()} and {sign.tolist()}")
+        if not np.all(np.abs(sign) == 1.0):
+            raise ValueError(f"signs must be +1 or -1, got {sign.tolist()}")
+        object.__setattr__(self, "index", index)
+        object.__setattr__(self, "sign", sign)
+
+    @classmethod
+    def signs(cls, signs) -> "SignedPermutation":
+        """Entries kept in place with these signs."""
+        return cls(np.arange(len(signs)), np.asarray(signs, dtype=np.float64))
+
+    @classmethod
+    def concatenate(cls, parts: list["SignedPermutation"]) -> "SignedPermutation":
+        """The map of the concatenated vector, each part acting on its own slice."""
+        indices, signs, start = [], [], 0
+        for part in parts:
+            indices.append(part.index + start)
+            signs.append(part.sign)
+            start += len(part.index)
+        return cls(np.concatenate(indices), np.concatenate(signs))
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """(..., n) -> (..., n)."""
+        return x[..., self.index] * self.sign
 
 
 # a name's side: "left"/"right" anywhere (humanoids), or a leg prefix as the quadrupeds' joints and feet spell it

@@ -21,7 +21,6 @@ The env says its maps through a ``symmetry()`` method (found through wrappers) t
 ``observation_sign``, ``action_index`` and ``action_sign`` arrays; the legged tasks of ``sgpo_envs`` have one.
 """
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -38,58 +37,21 @@ MIRROR_KEYS = ("observation_index", "observation_sign", "action_index", "action_
 _COPIED = ("rewards", "returns", "episode_starts", "values", "log_probs", "advantages")
 
 
-@dataclass(frozen=True)
-class SignedPermutation:
-    """``x -> sign * x[..., index]``: one mirror map over a vector of ``len(index)`` entries.
-
-    :param index: (n,) the entry each output entry reads
-    :param sign: (n,) +1 or -1 per output entry
-    """
-
-    index: np.ndarray
-    sign: np.ndarray
-
-    def __post_init__(self):
-        index, sign = np.asarray(self.index, dtype=np.int64), np.asarray(self.sign, dtype=np.float64)
-        if index.ndim != 1 or index.shape != sign.shape or sorted(index.tolist()) != list(range(len(index))):
-            raise ValueError(f"must be a permutation of 0..n-1 with n signs, got {index.tolist()} and {sign.tolist()}")
-        if not np.all(np.abs(sign) == 1.0):
-            raise ValueError(f"signs must be +1 or -1, got {sign.tolist()}")
-        object.__setattr__(self, "index", index)
-        object.__setattr__(self, "sign", sign)
-
-    @classmethod
-    def signs(cls, signs) -> "SignedPermutation":
-        """Entries kept in place with these signs."""
-        return cls(np.arange(len(signs)), np.asarray(signs, dtype=np.float64))
-
-    @classmethod
-    def concatenate(cls, parts: list["SignedPermutation"]) -> "SignedPermutation":
-        """The map of the concatenated vector, each part acting on its own slice."""
-        indices, signs, start = [], [], 0
-        for part in parts:
-            indices.append(part.index + start)
-            signs.append(part.sign)
-            start += len(part.index)
-        return cls(np.concatenate(indices), np.concatenate(signs))
-
-    def __call__(self, x: np.ndarray) -> np.ndarray:
-        """(..., n) -> (..., n)."""
-        return x[..., self.index] * self.sign
+Mirror = tuple[np.ndarray, np.ndarray]  # (index, sign): x -> sign * x[..., index], each (n,)
 
 
-def signed_permutation(maps: dict[str, Any], name: str, size: int) -> SignedPermutation:
-    """``maps[name + '_index']``, ``maps[name + '_sign']`` checked to be a signed permutation of ``size`` entries."""
-    try:
-        mirror = SignedPermutation(np.asarray(maps[f"{name}_index"]), np.asarray(maps[f"{name}_sign"]))
-    except ValueError as error:
-        raise ValueError(f"MirrorAugmentation: the env's {name} mirror {error}") from None
-    if len(mirror.index) != size:
+def checked_mirror(maps: dict[str, Any], name: str, size: int) -> Mirror:
+    """``maps[name + '_index']``, ``maps[name + '_sign']`` checked to be a signed permutation of ``size`` entries (an env's
+    maps are foreign input: a ValueError names what is wrong)."""
+    index, sign = np.asarray(maps[f"{name}_index"]), np.asarray(maps[f"{name}_sign"], dtype=np.float64)
+    if index.shape != (size,) or sign.shape != (size,) or not np.array_equal(np.sort(index), np.arange(size)):
         raise ValueError(
             f"MirrorAugmentation: the env's {name} mirror must be a permutation of {size} entries with {size} signs, got "
-            f"index {mirror.index.tolist()} and sign {mirror.sign.tolist()}"
+            f"index {index.tolist()} and sign {sign.tolist()}"
         )
-    return mirror
+    if not np.all(np.abs(sign) == 1.0):
+        raise ValueError(f"MirrorAugmentation: the env's {name} mirror signs must be +1 or -1, got {sign.tolist()}")
+    return index.astype(np.int64), sign
 
 
 class MirrorAugmentation(BaseCallback):
@@ -107,8 +69,8 @@ class MirrorAugmentation(BaseCallback):
     def __init__(self, larger_minibatches: bool = False, verbose: int = 0):
         super().__init__(verbose)
         self.larger_minibatches = bool(larger_minibatches)
-        self.observation_mirror: SignedPermutation | None = None
-        self.action_mirror: SignedPermutation | None = None
+        self.observation_mirror: Mirror | None = None
+        self.action_mirror: Mirror | None = None
         self._n_envs: int | None = None  # the buffer's own n_envs while it holds mirror images
         self._batch_size: int | None = None  # the model's own batch_size while the update runs on doubled minibatches
 
@@ -116,7 +78,7 @@ class MirrorAugmentation(BaseCallback):
         self.observation_mirror, self.action_mirror = self._checked_maps(type(self.model), self.training_env)
 
     @staticmethod
-    def mirror_maps(algorithm: type, env: VecEnv) -> tuple[SignedPermutation, SignedPermutation]:
+    def mirror_maps(algorithm: type, env: VecEnv) -> tuple[Mirror, Mirror]:
         """The observation and action mirrors of ``env`` for training ``algorithm`` on it, or a ValueError naming what
         does not fit."""
         if not (isinstance(algorithm, type) and issubclass(algorithm, OnPolicyAlgorithm)):
@@ -136,15 +98,15 @@ class MirrorAugmentation(BaseCallback):
         if missing:
             raise ValueError(f"MirrorAugmentation: the env's symmetry() lacks {missing}")
         return (
-            signed_permutation(maps, "observation", observation_space.shape[0]),
-            signed_permutation(maps, "action", action_space.shape[0]),
+            checked_mirror(maps, "observation", observation_space.shape[0]),
+            checked_mirror(maps, "action", action_space.shape[0]),
         )
 
     def check_setup(self, algorithm: type, env: VecEnv) -> None:
         """Raise the ValueError ``_init_callback`` would, before training starts (the sgpo command's pre-flight)."""
         self._checked_maps(algorithm, env)
 
-    def _checked_maps(self, algorithm: type, env: VecEnv) -> tuple[SignedPermutation, SignedPermutation]:
+    def _checked_maps(self, algorithm: type, env: VecEnv) -> tuple[Mirror, Mirror]:
         maps = self.mirror_maps(algorithm, env)
         if self.larger_minibatches and not issubclass(algorithm, PPO):
             raise ValueError(f"MirrorAugmentation(larger_minibatches=True) needs PPO's minibatches, got {algorithm.__name__}")
@@ -190,23 +152,23 @@ class MirrorAugmentation(BaseCallback):
     def mirror_observations(self, observations: np.ndarray) -> np.ndarray:
         """M_s of stored observations (..., n), through the raw space where VecNormalize normalised them."""
         assert self.observation_mirror is not None  # set in _init_callback
-        mirror = self.observation_mirror
+        index, sign = self.observation_mirror
         normalizer = self.model.get_vec_normalize_env()
         if normalizer is None or not normalizer.norm_obs:
-            return mirror(observations).astype(observations.dtype)
+            return (observations[..., index] * sign).astype(observations.dtype)
         rms = normalizer.obs_rms
         assert isinstance(rms, RunningMeanStd)  # a Box observation space: one set of statistics
         scale = np.sqrt(rms.var + normalizer.epsilon)
-        mirrored = (mirror(observations * scale + rms.mean) - rms.mean) / scale
+        mirrored = ((observations * scale + rms.mean)[..., index] * sign - rms.mean) / scale
         return np.clip(mirrored, -normalizer.clip_obs, normalizer.clip_obs).astype(observations.dtype)
 
     def mirror_actions(self, actions: np.ndarray) -> np.ndarray:
         """M_a of stored actions (..., d), or of GenPO's augmented actions (..., 2d) half by half."""
         assert self.action_mirror is not None  # set in _init_callback
-        mirror = self.action_mirror
-        if actions.shape[-1] == 2 * len(mirror.index):
-            mirror = SignedPermutation.concatenate([mirror, mirror])
-        return mirror(actions).astype(actions.dtype)
+        index, sign = self.action_mirror
+        if actions.shape[-1] == 2 * len(index):
+            index, sign = np.concatenate([index, index + len(index)]), np.concatenate([sign, sign])
+        return (actions[..., index] * sign).astype(actions.dtype)
 
     def _on_step(self) -> bool:
         return True

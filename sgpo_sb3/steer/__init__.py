@@ -1,4 +1,5 @@
-from sgpo_sb3.steer.frozen import LatentSteering, load_frozen_genpo
+from sgpo_sb3.steer.frozen_genpo import load_frozen_genpo
+from sgpo_sb3.steer.latent_mdp import LatentSteering
 from sgpo_sb3.steer.steer_genpo import LatentRule, SteerGenPO
 from sgpo_sb3.steer.validation import SteerValidation
 from sgpo_sb3.steer.warm_start import LatentWarmStart

@@ -29,7 +29,7 @@ from torch import nn
 from sgpo_sb3.common.files import atomic_path
 from sgpo_sb3.common.flow.policies import GenPOPolicy, MultiInputGenPOPolicy
 from sgpo_sb3.common.normalization import Normalizer, ObservationNormalizer
-from sgpo_sb3.steer.frozen import zip_path
+from sgpo_sb3.steer.frozen_genpo import zip_path
 
 BUNDLE_FORMAT = "sgpo-steergenpo-bundle"
 BUNDLE_VERSION = 2  # 2: JSON + safetensors + npz; 1: pickled policies (read with allow_pickle=True)

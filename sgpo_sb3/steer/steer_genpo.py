@@ -21,15 +21,10 @@ from sgpo_sb3.common.normalization import (
     flat_normalizer,
     normalize_observation,
 )
-from sgpo_sb3.steer.frozen import (
-    BaseSource,
-    LatentSteering,
-    Observation,
-    check_same_space,
-    observation_tensor,
-    space_shape,
-    zip_path,
-)
+from sgpo_sb3.steer.frozen_genpo import BaseSource, zip_path
+from sgpo_sb3.steer.latent_mdp import LatentSteering
+from sgpo_sb3.steer.observation_batch import Observation, observation_tensor, space_shape
+from sgpo_sb3.steer.space_checks import check_same_space
 
 if TYPE_CHECKING:
     from sgpo_sb3.common.export import ExportFormat

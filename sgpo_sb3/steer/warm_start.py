@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 
 from sgpo_sb3.common.flow.policies import GenPOPolicy
 from sgpo_sb3.common.normalization import load_vecnormalize_statistics
-from sgpo_sb3.steer.frozen import LatentSteering
+from sgpo_sb3.steer.latent_mdp import LatentSteering
 
 
 def find_latent_steering(env):

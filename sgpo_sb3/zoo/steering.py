@@ -4,7 +4,7 @@ from pathlib import Path
 from typing import Any
 
 from sgpo_sb3.common.files import atomic_write, file_sha256
-from sgpo_sb3.steer.frozen import load_frozen_genpo
+from sgpo_sb3.steer.frozen_genpo import load_frozen_genpo
 from sgpo_sb3.steer.steer_genpo import SteerGenPO
 from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED, validation_entry, validation_table
 from sgpo_sb3.zoo.runs import (

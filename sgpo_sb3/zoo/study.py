@@ -39,7 +39,7 @@ from typing import Any
 import yaml
 
 from sgpo_sb3.common.files import atomic_write
-from sgpo_sb3.steer.frozen import MAX_LATENT_PENALTY
+from sgpo_sb3.steer.latent_mdp import MAX_LATENT_PENALTY
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES, LatentRule
 from sgpo_sb3.steer.validation import MAX_VALIDATION_EPISODES, VALIDATION_SEED
 from sgpo_sb3.zoo.configs import (

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-from sgpo_sb3.steer.frozen import load_frozen_genpo
+from sgpo_sb3.steer.frozen_genpo import load_frozen_genpo
 from sgpo_sb3.zoo.configs import (
     MAX_TIMESTEPS,
     check_checkpoint_count,
