@@ -18,7 +18,8 @@ import numpy as np
 import torch as th
 
 from sgpo_envs.planning import PlannerParams, reference_paths
-from sgpo_sb3.zoo.paths import follow_path, run_controllers, variance_above, velocity_env
+from sgpo_sb3.zoo.evaluation import controllers_of_run
+from sgpo_sb3.zoo.paths import follow_path, variance_above, velocity_env
 from sgpo_sb3.zoo.velocity import velocity_task
 
 BANDS_HZ = (0.0, 2.0, 5.0, 10.0)  # edges; the last band runs to the control rate's Nyquist frequency
@@ -59,7 +60,7 @@ def main() -> None:
     )
     print("|---|---|---|" + "---|" * len(bands) + "---|---|---|")
     for run in args.run:
-        for label, controller in run_controllers(run, args.env).items():
+        for label, controller in controllers_of_run(run, args.env).items():
             rows, peaks, rates, air = [], [], [], []
             for episode in range(args.episodes):
                 taken: list[np.ndarray] = []

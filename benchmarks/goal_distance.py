@@ -16,7 +16,7 @@ import numpy as np
 import torch as th
 
 import sgpo_envs  # noqa: F401  (registers gymnasium-robotics' tasks)
-from sgpo_sb3.zoo.paths import run_controllers
+from sgpo_sb3.zoo.evaluation import controllers_of_run
 
 
 def final_distances(controller, env_id: str, episodes: int, seed: int) -> tuple[list[float], list[float]]:
@@ -46,7 +46,7 @@ def main() -> None:
     space, rng = gym.make(args.env).action_space, np.random.default_rng(args.seed)
     controllers = {"uniform random": lambda obs: rng.uniform(space.low, space.high).astype(space.dtype)}
     for run in args.runs:
-        for label, controller in run_controllers(run, args.env).items():
+        for label, controller in controllers_of_run(run, args.env).items():
             controllers[
                 f"{label} ({run.parent.parent.name if run.parent.name in ('ppo', 'genpo', 'steergenpo') else run})"
             ] = controller

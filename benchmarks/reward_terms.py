@@ -34,9 +34,9 @@ def main() -> None:
         policy = DefaultPosePolicy(env)
         controller, name = (lambda obs: policy.predict(obs)[0]), "DefaultPosePolicy (standing)"
     else:
-        from sgpo_sb3.zoo.evaluation import controller_from_run
+        from sgpo_sb3.zoo.evaluation import controllers_of_run
 
-        controller, name = controller_from_run(args.run, args.env, args.run.parent.name), str(args.run)
+        controller, name = next(iter(controllers_of_run(args.run, args.env).values())), str(args.run)
     rows = {}
     for speed in args.commands:
         obs, _ = env.reset(seed=args.seed, options={"command": (speed, 0.0, 0.0)})

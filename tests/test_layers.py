@@ -47,7 +47,7 @@ def test_the_library_imports_neither_the_envs_nor_the_zoo_nor_the_command_line()
 
 def test_the_envs_use_only_the_library():
     files = python_files(ROOT / "sgpo_envs")
-    assert violations(files, ("sgpo_sb3.zoo", "sgpo_sb3.cli", "rl_zoo3")) == []
+    assert violations(files, ("sgpo_sb3.zoo", "sgpo_sb3.cli", "sgpo_sb3.commands", "rl_zoo3")) == []
     roots = [
         f"{file.relative_to(ROOT)}" for file in files if "sgpo_sb3" in {m for m in imported_modules(file) if "." not in m}
     ]
@@ -55,16 +55,22 @@ def test_the_envs_use_only_the_library():
 
 
 def test_nothing_imports_the_command_line():
-    files = [file for file in python_files(ROOT / "sgpo_sb3", ROOT / "sgpo_envs") if file != ROOT / "sgpo_sb3" / "cli.py"]
-    assert violations(files, ("sgpo_sb3.cli",)) == []
+    """The commands are the command line's: only ``cli.py`` and the commands themselves import them."""
+    command_line = [ROOT / "sgpo_sb3" / "cli.py", *python_files(ROOT / "sgpo_sb3" / "commands")]
+    files = [file for file in python_files(ROOT / "sgpo_sb3", ROOT / "sgpo_envs") if file not in command_line]
+    assert violations(files, ("sgpo_sb3.cli", "sgpo_sb3.commands")) == []
 
 
 @pytest.mark.parametrize(
     "module, absent",
-    [("sgpo_envs", ("sgpo_sb3.zoo", "sgpo_sb3.cli", "rl_zoo3")), ("sgpo_sb3", ("sgpo_envs", "sgpo_sb3.zoo", "rl_zoo3"))],
+    [
+        ("sgpo_envs", ("sgpo_sb3", "torch", "stable_baselines3", "rl_zoo3")),
+        ("sgpo_envs.latent_steer", ("sgpo_sb3.zoo", "sgpo_sb3.cli", "sgpo_sb3.commands", "rl_zoo3")),
+        ("sgpo_sb3", ("sgpo_envs", "sgpo_sb3.zoo", "sgpo_sb3.commands", "rl_zoo3")),
+    ],
 )
 def test_importing_a_layer_loads_nothing_above_it(module, absent):
-    roots = "('sgpo_sb3', 'sgpo_envs', 'rl_zoo3')"
+    roots = "('sgpo_sb3', 'sgpo_envs', 'rl_zoo3', 'torch', 'stable_baselines3')"
     code = f"import sys, {module}; print(sorted(m for m in sys.modules if m.split('.')[0] in {roots}))"
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert not [name for name in absent if f"'{name}'" in loaded or f"'{name}." in loaded], loaded

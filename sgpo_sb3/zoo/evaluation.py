@@ -1,4 +1,4 @@
-"""Evaluate one frozen generator under the three latent rules (and optionally a PPO run)."""
+"""The controllers of a run folder, and their evaluation on seeded episodes (the latent rules, a PPO run)."""
 
 import csv
 import json
@@ -10,20 +10,10 @@ import numpy as np
 
 import sgpo_envs  # noqa: F401  (registers the project's tasks for gym.make)
 from sgpo_sb3.common.normalization import ObservationNormalizer, normalize_observation
+from sgpo_sb3.steer.steer_genpo import LATENT_RULES, SteerGenPO
 from sgpo_sb3.steer.validation import Controller, rollout_episodes
 from sgpo_sb3.zoo.configs import algorithm_class
-from sgpo_sb3.zoo.runs import run_model, run_vecnormalize
-
-
-def controller_from_run(run: Path, env_id: str, algo: str) -> Controller:
-    """Deterministic actions of a ppo or genpo run's model on raw observations (GenPO: the zero latent).
-
-    The run's VecNormalize statistics, if it has them, normalise the observations first.
-    """
-    if algo not in ("ppo", "genpo"):
-        raise ValueError(f"controller_from_run loads ppo or genpo runs, not {algo!r} (steer runs: controller_from_steer_run)")
-    model_path = run_model(run, env_id)
-    return controller_from_model(algo, model_path, run_vecnormalize(run, env_id, model_path))
+from sgpo_sb3.zoo.runs import env_name, run_algo, run_model, run_vecnormalize
 
 
 def controller_from_model(algo: str, model_path: Path, statistics: Path | None, deterministic: bool = True) -> Controller:
@@ -34,6 +24,65 @@ def controller_from_model(algo: str, model_path: Path, statistics: Path | None, 
     model = algorithm_class(algo).load(model_path, device="cpu")
     normalizer = ObservationNormalizer.from_vecnormalize(statistics)
     return lambda obs: model.predict(normalize_observation(normalizer, obs), deterministic=deterministic)[0]
+
+
+def rule_controller(steered: SteerGenPO, rule: str) -> Controller:
+    """The deterministic controller of one latent rule of a SteerGenPO (the rule set on each call, so that the
+    controllers of several rules can share one loaded model)."""
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        steered.latent_rule = rule
+        return steered.predict(obs, deterministic=True)[0]
+
+    return act
+
+
+def rule_label(algo: str, rule: str) -> str:
+    """A controller's label: ``ppo``; ``genpo-zero``, ``genpo-random``; ``steergenpo`` (the steer rule) or
+    ``steergenpo-zero``, ``steergenpo-random``."""
+    return algo if rule in ("deterministic", "steer") else f"{algo}-{rule}"
+
+
+def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: bool = False) -> dict[str, Controller]:
+    """The deterministic controllers of one run folder, by label (``rule_label``): a ppo run's policy; a genpo run's
+    zero and random latent rules; a steergenpo run's steered controller (``every_rule``: also its zero and random
+    rules, on the same frozen generator).
+
+    :param trust: load a steer run's base outside its log folder, or one without a recorded SHA-256
+    """
+    run = Path(run)
+    if not run.is_dir():
+        raise FileNotFoundError(f"run folder {run} does not exist")
+    recorded = [p.name for p in run.iterdir() if p.is_dir() and (p / "config.yml").is_file()]
+    if recorded and env_name(env_id) not in recorded:
+        raise ValueError(f"run {run} was made for another env ({', '.join(recorded)}), not {env_id}")
+    algo = run_algo(run)
+    if algo == "steergenpo":
+        from sgpo_sb3.zoo.steering import controller_from_steer_run
+
+        steered = controller_from_steer_run(run, env_id, trust)[0]
+        rules = LATENT_RULES if every_rule else ("steer",)
+        return {rule_label(algo, rule): rule_controller(steered, rule) for rule in rules}
+    if algo not in ("ppo", "genpo"):
+        raise ValueError(f"{run} is a {algo!r} run (its args.yml, or the folder it lies in): not ppo, genpo or steergenpo")
+    model = run_model(run, env_id)
+    statistics = run_vecnormalize(run, env_id, model)
+    if algo == "ppo":
+        return {"ppo": controller_from_model("ppo", model, statistics)}
+    rules = ("zero", "random")
+    return {rule_label(algo, rule): controller_from_model("genpo", model, statistics, rule == "zero") for rule in rules}
+
+
+def controllers_of_runs(runs: list[Path], env_id: str, trust: bool = False) -> tuple[dict[str, Controller], dict[str, str]]:
+    """Every controller of every run (``controllers_of_run``), a label taken twice named with its run folder; and the
+    run folder of each label (what a result file records)."""
+    controllers: dict[str, Controller] = {}
+    sources: dict[str, str] = {}
+    for run in runs:
+        for label, controller in controllers_of_run(run, env_id, trust).items():
+            label = label if label not in controllers else f"{label} ({Path(run).name})"
+            controllers[label], sources[label] = controller, str(run)
+    return controllers, sources
 
 
 def run_episodes(controller: Controller, env_id: str, episodes: int, seed: int) -> dict[str, Any]:

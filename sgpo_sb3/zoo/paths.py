@@ -25,8 +25,7 @@ import torch as th
 import sgpo_envs  # noqa: F401  (registers the project's tasks)
 from sgpo_envs.planning import PathPlanner, PlannerParams, ReferencePath
 from sgpo_sb3.common.extras import require
-from sgpo_sb3.zoo.evaluation import Controller, controller_from_model, unique_path
-from sgpo_sb3.zoo.runs import env_name, run_algo, run_model, run_vecnormalize
+from sgpo_sb3.zoo.evaluation import Controller, unique_path
 from sgpo_sb3.zoo.velocity import velocity_task, velocity_task_env
 
 HIGH_FREQUENCY_HZ = 5.0
@@ -45,44 +44,6 @@ METRICS = (
     "power_above_5hz",
     "time_s",
 )
-
-
-def run_controllers(run: Path, env_id: str, trust: bool = False) -> dict[str, Controller]:
-    """The controllers of one run folder: ``ppo``; ``genpo-zero`` and ``genpo-random``; ``steergenpo``."""
-    run = Path(run)
-    if not run.is_dir():
-        raise FileNotFoundError(f"run folder {run} does not exist")
-    recorded = [p.name for p in run.iterdir() if p.is_dir() and (p / "config.yml").is_file()]
-    if recorded and env_name(env_id) not in recorded:
-        raise ValueError(f"run {run} was made for another env ({', '.join(recorded)}), not {env_id}")
-    algo = run_algo(run)
-    if algo == "steergenpo":
-        from sgpo_sb3.zoo.steering import controller_from_steer_run
-
-        steered = controller_from_steer_run(run, env_id, trust)[0]
-        return {"steergenpo": lambda obs: steered.predict(obs, deterministic=True)[0]}
-    if algo not in ("ppo", "genpo"):
-        raise ValueError(f"{run} is a {algo!r} run (its args.yml, or the folder it lies in): not ppo, genpo or steergenpo")
-    model = run_model(run, env_id)
-    statistics = run_vecnormalize(run, env_id, model)
-    if algo == "ppo":
-        return {"ppo": controller_from_model("ppo", model, statistics)}
-    return {
-        "genpo-zero": controller_from_model("genpo", model, statistics, True),
-        "genpo-random": controller_from_model("genpo", model, statistics, False),
-    }
-
-
-def controllers_of_runs(runs: list[Path], env_id: str, trust: bool = False) -> tuple[dict[str, Controller], dict[str, str]]:
-    """Every controller of every run (``run_controllers``), a label taken twice named with its run folder; and the run
-    folder of each label (what a result file records)."""
-    controllers: dict[str, Controller] = {}
-    sources: dict[str, str] = {}
-    for run in runs:
-        for label, controller in run_controllers(run, env_id, trust).items():
-            label = label if label not in controllers else f"{label} ({Path(run).name})"
-            controllers[label], sources[label] = controller, str(run)
-    return controllers, sources
 
 
 def velocity_env(env_id: str, time_limit_s: float, render: bool = False, **env_kwargs: Any) -> gym.Env:

@@ -23,7 +23,7 @@ import numpy as np
 import torch as th
 
 from sgpo_sb3.common.files import atomic_write
-from sgpo_sb3.zoo.evaluation import controller_from_model, run_episodes
+from sgpo_sb3.zoo.evaluation import controller_from_model, controllers_of_run, rule_label, run_episodes
 from sgpo_sb3.zoo.runs import (
     RunInUse,
     checkpoint_wall_s,
@@ -134,17 +134,11 @@ def _rule_figures(controller, cell: Cell, study: Study) -> dict[str, Any]:
 
 def evaluate(cell: Cell, run: Path, study: Study) -> tuple[dict[str, Any], dict[str, Any]]:
     """(final evaluation per rule, evaluations of the ``eval_at`` checkpoints) of a trained cell."""
-    final = final_model(run, cell.task)
-    statistics = run_vecnormalize(run, cell.task, final)
-    if cell.method == "steergenpo":
-        from sgpo_sb3.zoo.steering import controller_from_steer_run
-
-        controller = controller_from_steer_run(run, cell.task, trust=True)[0]  # the study trained its base itself
-        figures = {}
-        for rule in RULES["steergenpo"]:
-            controller.latent_rule = rule
-            figures[rule] = _rule_figures(lambda obs: controller.predict(obs, deterministic=True)[0], cell, study)
-        if cell.validation_episodes is not None:
+    # the study trained a stage-2 cell's base itself
+    controllers = controllers_of_run(run, cell.task, trust=True, every_rule=True)
+    if cell.method in ("steergenpo", "genpo"):
+        figures = {rule: _rule_figures(controllers[rule_label(cell.method, rule)], cell, study) for rule in RULES[cell.method]}
+        if cell.method == "steergenpo" and cell.validation_episodes is not None:
             from sgpo_sb3.zoo.steering import validate_steer_run
 
             table, winner = validate_steer_run(run, cell.task, cell.validation_episodes, trust=True)
@@ -154,13 +148,7 @@ def evaluate(cell: Cell, run: Path, study: Study) -> tuple[dict[str, Any], dict[
                 "validation": [[entry["steps"], entry["rule"], round(entry["mean_return"], 4)] for entry in table["entries"]],
             }
         return figures, {}
-    if cell.method == "genpo":
-        figures = {
-            rule: _rule_figures(controller_from_model("genpo", final, statistics, rule == "zero"), cell, study)
-            for rule in RULES["genpo"]
-        }
-        return figures, {}
-    figures = {"deterministic": _rule_figures(controller_from_model("ppo", final, statistics), cell, study)}
+    figures = {"deterministic": _rule_figures(controllers["ppo"], cell, study)}
     at_steps = {}
     saved = dict(checkpoints(run))
     for steps in cell.eval_at:
