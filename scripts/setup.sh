@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Create .venv (if missing) and install sgpo with its test extras into it. Needs only Python 3.10+.
-# --ray: also the ray extra (sgpo study --executor ray; its tests are in the second tier).
+# --ray: also the ray extra (sgpo study --executor ray; its tests are in the second tier). --docs: also the docs extra.
 # --mjlab: also install mjlab (GPU-batched MuJoCo Warp tasks, sgpo_envs.MjlabVecEnv). It is not a pip extra of sgpo:
 # pip cannot resolve it together with sgpo's moviepy (SB3's video recorder), since moviepy 2.2.1 declares
 # pillow<12 and mjlab's web viewer (mjviser, which sgpo does not use) pillow>=12.2. It goes in first and sgpo's own
@@ -13,8 +13,9 @@ extras="test"
 for flag in "$@"; do
     case "$flag" in
         --mjlab) mjlab=1 ;;
-        --ray) extras="test,ray" ;;
-        *) echo "setup.sh: unknown flag $flag (known: --mjlab, --ray)" >&2; exit 2 ;;
+        --ray) extras="$extras,ray" ;;
+        --docs) extras="$extras,docs" ;;
+        *) echo "setup.sh: unknown flag $flag (known: --mjlab, --ray, --docs)" >&2; exit 2 ;;
     esac
 done
 if [ ! -x .venv/bin/python ]; then

@@ -4,7 +4,7 @@ The paper's Fig. 3 has "a shared high-level planner [that] converts root-pose er
 velocity commands (v_x, v_y, w_z)"; it gives no planner details. This one is pure pursuit on the base
 pose, with the look-ahead point held at sharp corners (so corners are turned, not cut) until the base
 reaches the corner or crosses the line through it square to the incoming leg (a base that misses the
-corner by a few centimetres would otherwise circle it), and the commands saturated to the task's ranges:
+corner by a few centimetres would otherwise circle it), and the commands saturated to the task's ranges::
 
     alpha = atan2(e_y, e_x)                  heading error to the look-ahead point p, e = R(-yaw) (p - xy)
     kappa = 2 sin(alpha) / |e|               pure-pursuit curvature of the arc through p

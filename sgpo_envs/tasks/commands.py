@@ -1,7 +1,7 @@
 """The velocity commands of the legged tasks: one record per robot (ranges, resampling, the share of each kind of
 command), as Isaac Lab's and mjlab's ``UniformVelocityCommandCfg`` write them.
 
-At each resampling the generator draws the time until the next one, then the kind of command:
+At each resampling the generator draws the time until the next one, then the kind of command::
 
     standing        (0, 0, 0)                                              share ``standing_share``
     turn in place   (0, 0, w), w ~ U(w_z range)                            share ``turn_in_place_share``
@@ -37,7 +37,7 @@ Ranges = tuple[tuple[float, float], tuple[float, float], tuple[float, float]]
 @dataclass(frozen=True, kw_only=True)
 class CommandCurriculum:
     """Command ranges that widen as tracking improves: Unitree RL Lab's ``lin_vel_cmd_levels`` and
-    ``ang_vel_cmd_levels``, kept by each env over its own episodes.
+    ``ang_vel_cmd_levels``, kept by each env over its own episodes::
 
         ranges_0 = start
         after each episode, for each tracking term k:   score_k = S_k / (T * w_k)

@@ -8,7 +8,8 @@ heading commands) unless held fixed; ``set_command`` sets them from outside (val
 ranges are rejected with a ValueError). Episodes last 20 s (1,000 steps,
 a TimeLimit) and terminate when the base falls.
 
-Observation (float32): the spec's observation terms (``sgpo_envs.tasks.observations``, one record each), in this order:
+Observation (float32): the spec's observation terms (``sgpo_envs.tasks.observations``, one record each), in this order::
+
     base angular velocity (gyro, base frame)         3
     projected gravity (base frame)                    3
     base linear velocity (base frame)                 3
@@ -19,6 +20,7 @@ Observation (float32): the spec's observation terms (``sgpo_envs.tasks.observati
     gait phase (cos, sin) per foot                    2 * n_feet
     height scan (rough tasks only)                    187: base z - terrain z - 0.5, clipped to [-1, 1], on
                                                       a 1.6 m x 1.0 m yaw-aligned grid every 0.1 m
+
 G1: 29 joints -> 103 dims (legs-only G1: the 12 leg joints, the others held at the default pose,
 -> 52); H1 flat: 19 joints -> 73 dims, H1 rough: 260; Spot: 12 joints and 4 feet -> 56
 dims; Go1 rough: 12 joints, 4 feet -> 243 dims. The paper's Isaac Lab versions have no gait phase and

@@ -160,7 +160,7 @@ def joint_deviation(s, group: str) -> float:
 
 
 def energy(s) -> float:
-    """sum_i |tau_i| |qdot_i|."""
+    """``sum_i |tau_i| |qdot_i|``."""
     return float(np.abs(s.actuator_force) @ np.abs(s.joint_velocity))
 
 
@@ -209,7 +209,7 @@ def feet_air_time_biped(s, threshold: float, turning_counts: bool = False) -> fl
 
     t_mode_i is foot i's time in its current mode (contact time if in contact, else air time); the
     reward is the smaller of the two feet's, only while exactly one foot touches and ||v_cmd_xy|| > 0.1
-    (``turning_counts``: ||v_cmd_xy|| + |w_cmd_z| > 0.1, mjlab's gate for its gait terms, so stepping
+    (``turning_counts``: ``||v_cmd_xy|| + |w_cmd_z| > 0.1``, mjlab's gate for its gait terms, so stepping
     is paid while turning in place too).
     """
     if turning_counts:

@@ -74,12 +74,12 @@ class LatentSteering:
         return np.clip(z, -self.latent_bound, self.latent_bound).reshape(-1, self.latent_dim)
 
     def generator_input(self, obs: Observation) -> th.Tensor | dict[str, th.Tensor]:
-        """Raw observations (n, *obs_shape), or a dict of them -> the frozen policy's (normalised) input."""
+        """Raw observations ``(n, *obs_shape)``, or a dict of them -> the frozen policy's (normalised) input."""
         return observation_tensor(normalize_observation(self.normalizer, obs), self.policy.device)
 
     @th.no_grad()
     def decode(self, obs: Observation, z: np.ndarray) -> np.ndarray:
-        """Executable actions D(s, z) for raw observations: (n, *obs_shape), (n, 2d) -> (n, d)."""
+        """Executable actions D(s, z) for raw observations: ``(n, *obs_shape)``, (n, 2d) -> (n, d)."""
         latent = th.as_tensor(z, device=self.policy.device, dtype=self.policy.flow.velocity_input.weight.dtype)
         return self.policy.decode(self.generator_input(obs), latent).cpu().numpy().astype(np.float32)
 

@@ -8,7 +8,7 @@ Observation = np.ndarray | dict[str, np.ndarray]
 
 
 def stack_one(obs: Observation) -> Observation:
-    """One observation as a batch of one: (*shape) -> (1, *shape), per key for Dict observations."""
+    """One observation as a batch of one: ``(*shape) -> (1, *shape)``, per key for Dict observations."""
     if isinstance(obs, dict):
         return {key: np.asarray(value)[None] for key, value in obs.items()}
     return np.asarray(obs)[None]
@@ -22,7 +22,7 @@ def space_shape(space: spaces.Space) -> tuple[int, ...]:
 
 
 def reshape_batch(obs: Observation, n: int, space: spaces.Space) -> Observation:
-    """(n * ..., ) observations as (n, *shape) for the space (per key for Dict)."""
+    """``(n * ..., )`` observations as ``(n, *shape)`` for the space (per key for Dict)."""
     if isinstance(space, spaces.Dict):
         if not isinstance(obs, dict):
             raise TypeError(f"Dict observations come as a dict of arrays, got {type(obs).__name__}")

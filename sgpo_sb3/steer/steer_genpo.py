@@ -177,7 +177,7 @@ class SteerGenPO:
 
     @th.no_grad()
     def latent(self, observation: Observation, deterministic: bool = True) -> np.ndarray:
-        """The latent z the controller uses for raw observations: (n, *obs_shape) (or a dict of them) -> (n, 2d)."""
+        """The latent z the controller uses for raw observations: ``(n, *obs_shape)`` (or a dict of them) -> (n, 2d)."""
         obs, _ = self._observation_batch(observation)
         return self._latent(obs, deterministic).cpu().numpy()
 

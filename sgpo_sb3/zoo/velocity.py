@@ -3,7 +3,7 @@
 For the walking experiments and for a planner that drives ``set_command``: every episode starts from
 ``reset(seed=seed + i, options={"command": command})`` with commands held fixed, and the base velocity
 is measured from the base position and yaw the task reports in ``info`` (heading frame, per policy step).
-The tracking errors ``error_vel_xy`` (mean ||v_xy - v_cmd_xy||, m/s) and ``error_vel_yaw`` (mean |w_z - w_cmd|,
+The tracking errors ``error_vel_xy`` (mean ``||v_xy - v_cmd_xy||``, m/s) and ``error_vel_yaw`` (mean ``|w_z - w_cmd|``,
 rad/s) average the velocities over windows of ``WINDOW_S`` (the base's displacement and yaw change per window,
 so a gait's sway does not count as error) and leave out each episode's first ``SETTLE_S`` seconds, the start
 from standing; ``*_step`` are the same errors per policy step (mjlab's metric, sway included).
@@ -128,7 +128,7 @@ def track_command(
 
 
 def _errors(velocities: np.ndarray, command: tuple[float, float, float]) -> np.ndarray:
-    """(n, 2): ||v_xy - v_cmd_xy|| and |w_z - w_cmd| of (n, 3) velocities (v_forward, v_lateral, w_z)."""
+    """(n, 2): ``||v_xy - v_cmd_xy||`` and ``|w_z - w_cmd|`` of (n, 3) velocities (v_forward, v_lateral, w_z)."""
     return np.stack(
         [np.hypot(velocities[:, 0] - command[0], velocities[:, 1] - command[1]), np.abs(velocities[:, 2] - command[2])], axis=1
     )

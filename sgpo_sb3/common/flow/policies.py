@@ -224,12 +224,12 @@ class GenPOPolicy(ActorCriticPolicy):
             raise ValueError(f"{name} must have shape (n, {self.latent_dim}), got {tuple(tensor.shape)}")
 
     def generate(self, obs: PyTorchObs, z: th.Tensor) -> th.Tensor:
-        """Augmented action a~ = F(s, z): obs (n, *obs_shape), z (n, 2d) -> (n, 2d)."""
+        """Augmented action a~ = F(s, z): obs ``(n, *obs_shape)``, z (n, 2d) -> (n, 2d)."""
         self._check_latent(z, "z")
         return self.flow.generate(self._features(obs)[0], z)
 
     def invert(self, obs: PyTorchObs, augmented_action: th.Tensor) -> th.Tensor:
-        """Latent z = F^-1(s, a~) in closed form: obs (n, *obs_shape), a~ (n, 2d) -> (n, 2d)."""
+        """Latent z = F^-1(s, a~) in closed form: obs ``(n, *obs_shape)``, a~ (n, 2d) -> (n, 2d)."""
         self._check_latent(augmented_action, "augmented_action")
         return self.flow.invert(self._features(obs)[0], augmented_action)
 
