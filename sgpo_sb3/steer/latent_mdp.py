@@ -24,6 +24,17 @@ def _number(value) -> bool:
     )
 
 
+def check_latent_setting(name: str, value) -> None:
+    """A ValueError unless ``value`` is a valid ``latent_penalty`` (a number in [0, MAX_LATENT_PENALTY]) or
+    ``latent_bound`` (in (0, MAX_LATENT_BOUND]): the latent MDP's rule, which study files and configs are checked by."""
+    if name == "latent_penalty" and not (_number(value) and 0 <= value <= MAX_LATENT_PENALTY):
+        raise ValueError(f"latent_penalty must be a number in [0, {MAX_LATENT_PENALTY:g}], got {value!r}")
+    if name == "latent_bound" and not (_number(value) and 0 < value <= MAX_LATENT_BOUND):
+        raise ValueError(f"latent_bound must be a number in (0, {MAX_LATENT_BOUND:g}], got {value!r}")
+    if name not in ("latent_penalty", "latent_bound"):
+        raise ValueError(f"{name!r} is not a setting of the latent MDP (latent_penalty, latent_bound)")
+
+
 class LatentSteering:
     """The latent-action MDP of a frozen GenPO: z -> a = D(s, clip(z)), reward r - lambda_z ||clip(z)||^2.
 
@@ -48,10 +59,8 @@ class LatentSteering:
         device: th.device | str = "auto",
         base_sha256: str | None = None,
     ):
-        if not _number(latent_penalty) or not 0 <= latent_penalty <= MAX_LATENT_PENALTY:
-            raise ValueError(f"latent_penalty must be a number in [0, {MAX_LATENT_PENALTY:g}], got {latent_penalty!r}")
-        if not _number(latent_bound) or not 0 < latent_bound <= MAX_LATENT_BOUND:
-            raise ValueError(f"latent_bound must be a number in (0, {MAX_LATENT_BOUND:g}], got {latent_bound!r}")
+        check_latent_setting("latent_penalty", latent_penalty)
+        check_latent_setting("latent_bound", latent_bound)
         self.policy = load_frozen_genpo(base, device, base_sha256)
         self.latent_penalty = float(latent_penalty)
         self.latent_bound = float(latent_bound)

@@ -1,6 +1,7 @@
 """The project's rl-zoo3 hyper-parameter files and the algorithms they are for."""
 
 import hashlib
+import inspect
 import math
 import os
 import tempfile
@@ -120,22 +121,48 @@ def check_checkpoint_count(config: dict, params: dict, budget: int, save_freq: i
         )
 
 
-def check_params(algo: str, params: list[str]) -> None:
-    """Refuse ``-params`` entries that rl-zoo3 would fail on later (after creating the run folder) or that are not plain
-    values: each value must parse as a literal (``sgpo_sb3.zoo.literals``: rl-zoo3's ``eval`` of it then runs no code),
-    numbers finite, and a ``policy_kwargs`` entry a dict of arguments the algorithm's policy takes."""
-    import inspect
+def parse_entry(entry: str, flag: str) -> tuple[str, Any]:
+    """One ``key:value`` entry of ``-params`` or ``--env-kwargs`` as rl-zoo3 reads it, its value parsed as a literal (a
+    ValueError naming ``flag`` and the entry otherwise)."""
+    key, separator, text = entry.partition(":")
+    if not separator or not key:
+        raise ValueError(f"{flag} {entry!r}: expected key:value")
+    try:
+        return key, parse_literal(text)
+    except LiteralError as error:
+        raise ValueError(f"{flag} {entry!r}: {error}") from None
 
+
+def parse_entries(entries: list[str], flag: str) -> dict[str, Any]:
+    """``key:value`` entries (``parse_entry``) as a dict."""
+    return dict(parse_entry(entry, flag) for entry in entries)
+
+
+POLICY_SPACE_ARGUMENTS = {"self", "observation_space", "action_space", "lr_schedule"}  # set by the algorithm, not configs
+
+
+def policy_arguments(algo: str) -> set[str]:
+    """The ``policy_kwargs`` the policy class of ``algo`` takes (GenPOPolicy for genpo, SB3's ActorCriticPolicy else)."""
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     from sgpo_sb3.common.flow.policies import GenPOPolicy
 
+    policy_class = GenPOPolicy if algo == "genpo" else ActorCriticPolicy
+    return set(inspect.signature(policy_class.__init__).parameters) - POLICY_SPACE_ARGUMENTS
+
+
+def algorithm_arguments(algorithm: type[BaseAlgorithm]) -> set[str]:
+    """The constructor arguments of an algorithm a config may set (the env is rl-zoo3's)."""
+    return set(inspect.signature(algorithm.__init__).parameters) - {"self", "env", "_init_setup_model"}
+
+
+def check_params(algo: str, params: list[str]) -> None:
+    """Refuse ``-params`` entries that rl-zoo3 would fail on later (after creating the run folder) or that are not plain
+    values: each value must parse as a literal (``sgpo_sb3.zoo.literals``: rl-zoo3's ``eval`` of it then runs no code),
+    numbers finite, and a ``policy_kwargs`` entry a dict of arguments the algorithm's policy takes."""
     for entry in params:
-        key, separator, text = entry.partition(":")
-        if not separator or not key:
-            raise ValueError(f"-params {entry!r}: expected key:value")
+        key, value = parse_entry(entry, "-params")
         try:
-            value = parse_literal(text)
             kwargs = parse_literal(value) if key in LITERAL_KEYS and isinstance(value, str) else value
         except LiteralError as error:
             raise ValueError(f"-params {entry!r}: {error}") from None
@@ -146,16 +173,11 @@ def check_params(algo: str, params: list[str]) -> None:
         if key == "policy_kwargs":
             if not isinstance(kwargs, dict):
                 raise ValueError(f"-params {entry!r}: policy_kwargs must be a dict, got {type(kwargs).__name__}")
-            policy_class = GenPOPolicy if algo == "genpo" else ActorCriticPolicy
-            known = set(inspect.signature(policy_class.__init__).parameters) - {
-                "self",
-                "observation_space",
-                "action_space",
-                "lr_schedule",
-            }
+            known = policy_arguments(algo)
             unknown = sorted(set(kwargs) - known)
             if unknown:
-                raise ValueError(f"-params {entry!r}: {policy_class.__name__} takes no {unknown}; it takes {sorted(known)}")
+                policy = "GenPOPolicy" if algo == "genpo" else "ActorCriticPolicy"
+                raise ValueError(f"-params {entry!r}: {policy} takes no {unknown}; it takes {sorted(known)}")
 
 
 # Hyper-parameters whose strings rl-zoo3 evaluates as Python: sgpo parses them as literals first.

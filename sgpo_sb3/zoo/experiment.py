@@ -1,7 +1,6 @@
 """rl-zoo3's ExperimentManager with the project's additions: config validation, checkpoints that
 carry their VecNormalize statistics, and resuming a killed run inside its own folder."""
 
-import inspect
 import io
 import pickle
 import time
@@ -20,7 +19,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.common.normalization import NormalizerStatistics, statistics_npz
-from sgpo_sb3.zoo.configs import LITERAL_KEYS, check_hyperparameter_value
+from sgpo_sb3.zoo.configs import LITERAL_KEYS, algorithm_arguments, check_hyperparameter_value
 from sgpo_sb3.zoo.literals import LiteralError, parse_literal
 from sgpo_sb3.zoo.names import check_names
 from sgpo_sb3.zoo.runs import (
@@ -54,7 +53,7 @@ ZOO_KEYS = {
 
 def check_hyperparameter_keys(algorithm: type[BaseAlgorithm], hyperparams: dict[str, Any], where: str) -> None:
     """Raise a ValueError naming the keys that are neither rl-zoo3 keys nor arguments of the algorithm."""
-    known = set(inspect.signature(algorithm.__init__).parameters) - {"self", "env", "_init_setup_model"}
+    known = algorithm_arguments(algorithm)
     unknown = sorted(set(hyperparams) - known - ZOO_KEYS)
     if unknown:
         raise ValueError(

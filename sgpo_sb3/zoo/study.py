@@ -27,7 +27,6 @@ rerun after a zoo config changed is refused, naming the cells and the settings t
 """
 
 import hashlib
-import inspect
 import json
 import math
 import os
@@ -39,17 +38,19 @@ from typing import Any
 import yaml
 
 from sgpo_sb3.common.files import atomic_write
-from sgpo_sb3.steer.latent_mdp import MAX_LATENT_PENALTY
+from sgpo_sb3.steer.latent_mdp import check_latent_setting
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES, LatentRule
 from sgpo_sb3.steer.validation import MAX_VALIDATION_EPISODES, VALIDATION_SEED
 from sgpo_sb3.zoo.configs import (
     LITERAL_KEYS,
     MAX_TIMESTEPS,
+    algorithm_arguments,
     algorithm_class,
     check_checkpoint_count,
     check_hyperparameter_value,
     check_net_arch,
     env_config,
+    policy_arguments,
 )
 from sgpo_sb3.zoo.literals import ACTIVATIONS, LiteralError, NoAliases, parse_literal
 from sgpo_sb3.zoo.runs import env_name
@@ -178,10 +179,8 @@ class StudyLoader(NoAliases, yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
-def _positive_number(value: Any, allow_zero: bool = False) -> bool:
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-        return False
-    return value >= 0 if allow_zero else value > 0
+def _positive_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value) and value > 0
 
 
 def check_setting(path: Path, method: str, key: str, value: Any) -> None:
@@ -207,28 +206,18 @@ def _check_steering_setting(path: Path, method: str, key: str, value: Any) -> No
     else:
         if method != "steergenpo":
             raise _fail(path, f"setting {key!r} belongs to the latent wrapper (steergenpo only), not to {method}")
-        if not _positive_number(value, allow_zero=True):
-            raise _fail(path, f"setting {key} must be a finite number >= 0, got {value!r}")
-        if key == "latent_bound" and value == 0:
-            raise _fail(path, "setting latent_bound must be positive (the latent Box is [-bound, bound])")
-        if key == "latent_penalty" and value > MAX_LATENT_PENALTY:
-            raise _fail(
-                path,
-                f"setting latent_penalty must be at most {MAX_LATENT_PENALTY:g} (a finite reward for every z in the bound)",
-            )
+        try:
+            check_latent_setting(key, value)
+        except ValueError as error:
+            raise _fail(path, f"setting {error}") from None
 
 
 def _check_policy_setting(path: Path, method: str, key: str, value: Any) -> None:
     """``policy_kwargs.<name>``: an argument of the method's policy class."""
-    from stable_baselines3.common.policies import ActorCriticPolicy
-
-    from sgpo_sb3.common.flow.policies import GenPOPolicy
-
-    policy_class = GenPOPolicy if method == "genpo" else ActorCriticPolicy
     name = key[len(POLICY_SETTING) :]
-    spaces = ("self", "observation_space", "action_space")
-    if name not in inspect.signature(policy_class.__init__).parameters or name in spaces:
-        raise _fail(path, f"unknown setting {key!r} for {method}: {name!r} is not an argument of {policy_class.__name__}")
+    if name not in policy_arguments(method):
+        policy = "GenPOPolicy" if method == "genpo" else "ActorCriticPolicy"
+        raise _fail(path, f"unknown setting {key!r} for {method}: {name!r} is not an argument of {policy}")
     if name == "activation_fn" and not (isinstance(value, str) and value in ACTIVATIONS):
         raise _fail(path, f"setting {key} names a torch.nn activation, one of {sorted(ACTIVATIONS)}; got {value!r}")
     if name == "net_arch":
@@ -248,7 +237,7 @@ def _check_algorithm_setting(path: Path, method: str, key: str, value: Any) -> N
     commands: names only of trusted classes of their kind, schedules as numbers or ``lin_<number>``, a device this
     machine has, a writable TensorBoard folder; so every setting a study accepts trains."""
     algorithm = algorithm_class(method)
-    known = set(inspect.signature(algorithm).parameters) - {"env", "policy", "_init_setup_model", "seed"}
+    known = algorithm_arguments(algorithm) - {"policy", "seed"}  # a study sets the seed; the policy is the method's
     _check_setting_value(path, key, value)
     if key in LITERAL_KEYS and isinstance(value, str):
         try:

@@ -15,9 +15,10 @@ from sgpo_sb3.zoo.configs import (
     check_params,
     config_path,
     env_config,
+    parse_entries,
     register_algorithms,
 )
-from sgpo_sb3.zoo.literals import LiteralError, parse_literal, render_literal
+from sgpo_sb3.zoo.literals import render_literal
 from sgpo_sb3.zoo.runs import env_name, latest_complete_checkpoint, recorded_run, run_lock, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import latent_wrapper_with, saved_latent_wrapper, wrappers_with_base
 
@@ -75,31 +76,17 @@ def _resumed_flags(run: Path, flags: argparse.Namespace, params: Sequence[str]) 
     recorded_env_kwargs = args.get("env_kwargs") or {}
     if flags.env_kwargs is None:
         flags.env_kwargs = [f"{key}:{render_literal(value)}" for key, value in recorded_env_kwargs.items()] or None
-    elif _entries(flags.env_kwargs, "--env-kwargs") != recorded_env_kwargs:
+    elif parse_entries(flags.env_kwargs, "--env-kwargs") != recorded_env_kwargs:
         raise ValueError(
             f"cannot resume {run} with --env-kwargs {' '.join(flags.env_kwargs)}: it was started with {recorded_env_kwargs}"
         )
-    for key, value in _entries(params, "-params").items():
+    for key, value in parse_entries(params, "-params").items():
         if key not in config or config[key] != value:
             was = f"{key}:{render_literal(config[key])}" if key in config else f"no {key}"
             raise ValueError(
                 f"cannot resume {run} with -params {key}:{render_literal(value)}: it was started with {was} (a resumed run "
                 "keeps its config.yml; start a new run with -i to change it)"
             )
-
-
-def _entries(entries: Sequence[str], flag: str) -> dict:
-    """``key:value`` entries as rl-zoo3 reads them (values as literals)."""
-    parsed = {}
-    for entry in entries:
-        key, separator, text = entry.partition(":")
-        if not separator or not key:
-            raise ValueError(f"{flag} {entry!r}: expected key:value")
-        try:
-            parsed[key] = parse_literal(text)
-        except LiteralError as error:
-            raise ValueError(f"{flag} {entry!r}: {error}") from None
-    return parsed
 
 
 def remove_stale_temporaries(run: Path) -> None:
@@ -187,7 +174,7 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
     params = [*flags.hyperparams, *extra_params]
     check_params(algo, flags.hyperparams)
     if flags.env_kwargs:  # rl-zoo3 evaluates them: each must be a plain literal, and an argument the env takes
-        check_env_kwargs(env_id, _entries(flags.env_kwargs, "--env-kwargs"))
+        check_env_kwargs(env_id, parse_entries(flags.env_kwargs, "--env-kwargs"))
     if resume is not None:
         check_resumable(Path(resume), algo, env_name(env_id))
         remove_stale_temporaries(Path(resume))
@@ -212,7 +199,7 @@ def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = Non
         if trained is not None and budget < trained:
             raise ValueError(f"-n {budget}: {resume} has trained {trained} env steps already; give a total budget >= that")
     save_freq = flags.save_freq if flags.save_freq is not None else max(budget // 10, 1)
-    check_checkpoint_count(config, _entries(params, "-params"), budget, save_freq)
+    check_checkpoint_count(config, parse_entries(params, "-params"), budget, save_freq)
     argv = _zoo_argv(algo, env_id, flags, save_freq, params, passthrough)
     SgpoExperimentManager.resume_dir = None if resume is None else Path(resume)
     saved_manager = rl_zoo3.train.ExperimentManager
