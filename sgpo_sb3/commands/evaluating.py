@@ -96,6 +96,14 @@ def add_track_arguments(parser: argparse.ArgumentParser) -> None:
     add_trust_flag(parser)
 
 
+def printed_and_written(results: dict, table: str, written: list[Path]) -> dict:
+    """``results``, once its table is printed and the files it was written to are named."""
+    print(table)
+    for path in written:
+        print(f"wrote {path}")
+    return results
+
+
 def add_run_folders(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--run",
@@ -136,10 +144,7 @@ def paths(args: argparse.Namespace, rest: list[str]) -> dict:
     params = PlannerParams(turn_speed=args.turn_speed)
     results = path_study(controllers, args.env, selected, args.episodes, args.seed, record=record, params=params)
     results["runs"] = sources  # the run folder of each controller
-    print(format_path_table(results))
-    for written in write_path_results(results, args.output):
-        print(f"wrote {written}")
-    return results
+    return printed_and_written(results, format_path_table(results), write_path_results(results, args.output))
 
 
 def add_paths_arguments(parser: argparse.ArgumentParser) -> None:
@@ -192,10 +197,7 @@ def robustness(args: argparse.Namespace, rest: list[str]) -> dict:
         PlannerParams(turn_speed=args.turn_speed),
     )
     results["runs"] = sources
-    print(format_robustness(results))
-    for written in write_robustness(results, args.output):
-        print(f"wrote {written}")
-    return results
+    return printed_and_written(results, format_robustness(results), write_robustness(results, args.output))
 
 
 def add_robustness_arguments(parser: argparse.ArgumentParser) -> None:

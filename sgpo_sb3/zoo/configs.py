@@ -5,6 +5,7 @@ import inspect
 import math
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -133,7 +134,7 @@ def parse_entry(entry: str, flag: str) -> tuple[str, Any]:
         raise ValueError(f"{flag} {entry!r}: {error}") from None
 
 
-def parse_entries(entries: list[str], flag: str) -> dict[str, Any]:
+def parse_entries(entries: Sequence[str], flag: str) -> dict[str, Any]:
     """``key:value`` entries (``parse_entry``) as a dict."""
     return dict(parse_entry(entry, flag) for entry in entries)
 
