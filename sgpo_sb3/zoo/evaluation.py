@@ -45,8 +45,9 @@ def rule_label(algo: str, rule: str) -> str:
 
 def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: bool = False) -> dict[str, Controller]:
     """The deterministic controllers of one run folder, by label (``rule_label``): a ppo run's policy; a genpo run's
-    zero and random latent rules; a steergenpo run's steered controller (``every_rule``: also its zero and random
-    rules, on the same frozen generator).
+    zero and random latent rules; a steergenpo run's deployed controller, its bundle (``steergenpo.zip``: what
+    validation chose, or the last model), or without one its last model steered; with ``every_rule``, the last
+    model's three latent rules on its frozen generator (what the studies and ``sgpo eval`` compare).
 
     :param trust: load a steer run's base outside its log folder, or one without a recorded SHA-256
     """
@@ -58,8 +59,11 @@ def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: 
         raise ValueError(f"run {run} was made for another env ({', '.join(recorded)}), not {env_id}")
     algo = run_algo(run)
     if algo == "steergenpo":
-        from sgpo_sb3.zoo.steering import controller_from_steer_run
+        from sgpo_sb3.zoo.steering import BUNDLE_FILE, controller_from_steer_run
 
+        if not every_rule and (run / BUNDLE_FILE).is_file():
+            deployed = SteerGenPO.load(run / BUNDLE_FILE, device="cpu")
+            return {algo: rule_controller(deployed, deployed.latent_rule)}
         steered = controller_from_steer_run(run, env_id, trust)[0]
         rules = LATENT_RULES if every_rule else ("steer",)
         return {rule_label(algo, rule): rule_controller(steered, rule) for rule in rules}
