@@ -19,7 +19,7 @@ import torch as th
 
 from sgpo_envs.planning import PlannerParams, reference_paths
 from sgpo_sb3.zoo.evaluation import controllers_of_run
-from sgpo_sb3.zoo.paths import follow_path, variance_above, velocity_env
+from sgpo_sb3.zoo.path_following import follow_path, variance_above, velocity_env
 from sgpo_sb3.zoo.velocity import velocity_task
 
 BANDS_HZ = (0.0, 2.0, 5.0, 10.0)  # edges; the last band runs to the control rate's Nyquist frequency

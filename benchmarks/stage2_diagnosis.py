@@ -47,7 +47,7 @@ def latent_figures(controller, env_id: str, penalty: float, episodes: int) -> di
             shares.append(penalty * norm**2 / max(abs(float(reward)), 1e-8))
             done = terminated or truncated
     env.close()
-    dim = controller.generator.latent_space.shape[0]
+    dim = controller.latent_mdp.latent_space.shape[0]
     return {
         "mu_norm": float(np.mean(norms)),
         "mu_norm_over_sqrt_dim": float(np.mean(norms) / np.sqrt(dim)),

@@ -2,6 +2,7 @@
 
 import json
 import zipfile
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -207,7 +208,7 @@ def test_bundle_round_trip_is_bit_identical(controller_parts, tmp_path):
     obs = np.random.default_rng(2).normal(size=(32, 11)).astype(np.float32)
     np.testing.assert_array_equal(controller.predict(obs)[0], restored.predict(obs)[0])
     np.testing.assert_array_equal(controller.predict(obs[0])[0], restored.predict(obs[0])[0])
-    assert restored.latent_rule == "steer" and restored.generator.latent_bound == controller.generator.latent_bound
+    assert restored.latent_rule == "steer" and restored.latent_mdp.latent_bound == controller.latent_mdp.latent_bound
 
 
 def test_bundle_errors(controller_parts, tmp_path):
@@ -224,7 +225,7 @@ def test_bundle_errors(controller_parts, tmp_path):
         for item in source.namelist():
             content = source.read(item)
             if item == "sgpo_bundle.json":
-                content = content.replace(b'"version": 2', b'"version": 99')
+                content = content.replace(b'"version": 3', b'"version": 99')
             target.writestr(item, content)
     with pytest.raises(ValueError, match="version 99"):
         SteerGenPO.load(tmp_path / "future.zip")
@@ -582,7 +583,7 @@ def test_wrapping_a_model_leaves_it_trainable(bases):
     model, _ = bases["Pendulum-v1"]
     wrapper = LatentSteerWrapper(gym.make("Pendulum-v1"), model)
     assert all(p.requires_grad for p in model.policy.parameters())
-    assert not any(p.requires_grad for p in wrapper.steering.policy.parameters())
+    assert not any(p.requires_grad for p in wrapper.steering.generator.parameters())
     model.learn(64)  # still trains
 
 
@@ -609,3 +610,26 @@ def test_bundle_kwargs_that_declare_huge_networks_are_refused_before_building_th
     rewrite_bundle(tmp_path / "good.zip", tmp_path / "bad.zip", {"sgpo_bundle.json": _json.dumps(record)})
     with pytest.raises(ValueError, match=message):
         SteerGenPO.load(tmp_path / "bad.zip")
+
+
+@pytest.mark.parametrize("run", ["sgpo_envs-Velocity-Flat-H1-v1_1", "sgpo_envs-Velocity-Flat-H1-v1_2"])
+def test_shipped_version_2_bundles_load_with_their_rule(run):
+    """Bundles written before the rule's key was renamed (version 2: ``latent_mode``) read as they were written."""
+    bundle = Path(__file__).resolve().parents[1] / "pretrained" / "steergenpo" / run / "steergenpo.zip"
+    with zipfile.ZipFile(bundle) as archive:
+        record = json.loads(archive.read("sgpo_bundle.json"))
+    assert record["version"] == 2 and "latent_rule" not in record
+    assert SteerGenPO.load(bundle, device="cpu").latent_rule == record["latent_mode"]
+
+
+def test_a_saved_bundle_names_its_rule_latent_rule(tmp_path):
+    controller = SteerGenPO(
+        make_genpo("Pendulum-v1"),
+        PPO("MlpPolicy", LatentSteerVecEnv(make_vec_env("Pendulum-v1"), make_genpo("Pendulum-v1"))),
+        latent_rule="zero",
+    )
+    controller.save(tmp_path / "bundle.zip")
+    with zipfile.ZipFile(tmp_path / "bundle.zip") as archive:
+        record = json.loads(archive.read("sgpo_bundle.json"))
+    assert record["version"] == 3 and record["latent_rule"] == "zero" and "latent_mode" not in record
+    assert SteerGenPO.load(tmp_path / "bundle.zip").latent_rule == "zero"

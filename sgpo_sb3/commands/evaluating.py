@@ -127,7 +127,7 @@ def add_turn_speed(parser: argparse.ArgumentParser) -> None:
 def paths(args: argparse.Namespace, rest: list[str]) -> dict:
     """Every controller of the given runs on every path; the table printed, results written."""
     from sgpo_envs.planning import PlannerParams, load_path_file, reference_paths
-    from sgpo_sb3.zoo.paths import format_path_table, path_study, velocity_env, write_path_results
+    from sgpo_sb3.zoo.path_following import format_path_table, path_study, velocity_env, write_path_results
 
     known = reference_paths()
     names = list(known) if args.paths is None and not args.path_file else list(args.paths or [])

@@ -32,7 +32,9 @@ from sgpo_sb3.common.normalization import Normalizer, ObservationNormalizer
 from sgpo_sb3.steer.frozen_genpo import zip_path
 
 BUNDLE_FORMAT = "sgpo-steergenpo-bundle"
-BUNDLE_VERSION = 2  # 2: JSON + safetensors + npz; 1: pickled policies (read with allow_pickle=True)
+BUNDLE_VERSION = 3  # 3: the rule under "latent_rule"; 2: JSON + safetensors + npz, the rule under "latent_mode";
+# 1: pickled policies (read with allow_pickle=True)
+RULE_KEY = {1: "latent_mode", 2: "latent_mode", 3: "latent_rule"}  # each version's JSON key of the latent rule
 
 POLICY_CLASSES = {
     "GenPOPolicy": GenPOPolicy,
@@ -213,7 +215,7 @@ def write_bundle(
         "format": BUNDLE_FORMAT,
         "version": BUNDLE_VERSION,
         "latent_bound": latent_bound,
-        "latent_mode": latent_rule,  # the JSON key of the latent rule, as version 2 has always written it
+        RULE_KEY[BUNDLE_VERSION]: latent_rule,
         "base_policy": base_record,
         "latent_policy": latent_record,
         "normalizers": sorted(name for name, normalizer in normalizers.items() if normalizer is not None),
@@ -252,10 +254,10 @@ def read_bundle(
             if not isinstance(settings, dict) or settings.get("format") != BUNDLE_FORMAT:
                 raise ValueError(f"{path} is not a SteerGenPO bundle (sgpo_bundle.json is not a {BUNDLE_FORMAT!r} record)")
             version = settings.get("version")
-            if type(version) is not int or version not in (1, BUNDLE_VERSION):
+            if type(version) is not int or version not in RULE_KEY:
                 raise ValueError(
-                    f"{path} is a bundle of version {version!r}; this sgpo reads version {BUNDLE_VERSION} (and 1 with "
-                    "allow_pickle)"
+                    f"{path} is a bundle of version {version!r}; this sgpo reads versions 2 and {BUNDLE_VERSION} (and 1 "
+                    "with allow_pickle)"
                 )
             if version == 1:
                 if not allow_pickle:
@@ -269,7 +271,7 @@ def read_bundle(
                 expected = {name for name in ("base", "latent") if f"{name}_normalization.npz" in names}
             else:
                 missing = sorted(
-                    {"latent_bound", "latent_mode", "base_policy", "latent_policy", "normalizers"} - set(settings)
+                    {"latent_bound", RULE_KEY[version], "base_policy", "latent_policy", "normalizers"} - set(settings)
                 )
                 if missing:
                     raise ValueError(f"{path}: sgpo_bundle.json lacks {missing}")
@@ -304,6 +306,7 @@ def read_bundle(
         raise ValueError(f"{path}: {error}") from None
     except (zipfile.BadZipFile, EOFError, KeyError, json.JSONDecodeError, UnicodeDecodeError, RuntimeError, OSError) as error:
         raise ValueError(f"{path} is not a readable SteerGenPO bundle (truncated or corrupt): {error}") from error
+    settings["latent_rule"] = settings.pop(RULE_KEY[version], None)  # read under the name of this version
     return base, latent, normalizers, settings
 
 

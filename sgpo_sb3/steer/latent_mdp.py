@@ -61,16 +61,16 @@ class LatentSteering:
     ):
         check_latent_setting("latent_penalty", latent_penalty)
         check_latent_setting("latent_bound", latent_bound)
-        self.policy = load_frozen_genpo(base, device, base_sha256)
+        self.generator = load_frozen_genpo(base, device, base_sha256)
         self.latent_penalty = float(latent_penalty)
         self.latent_bound = float(latent_bound)
         self.normalizer = ObservationNormalizer.from_vecnormalize(base_normalization)
-        self.latent_dim = self.policy.latent_dim
+        self.latent_dim = self.generator.latent_dim
         self.latent_space = spaces.Box(-self.latent_bound, self.latent_bound, shape=(self.latent_dim,), dtype=np.float32)
 
     def check_env_spaces(self, observation_space: spaces.Space, action_space: spaces.Space) -> None:
-        check_same_space(self.policy.observation_space, observation_space, "observation")
-        check_same_space(self.policy.action_space, action_space, "action")
+        check_same_space(self.generator.observation_space, observation_space, "observation")
+        check_same_space(self.generator.action_space, action_space, "action")
         check_normalizer_fits(self.normalizer, observation_space, "base_normalization")
 
     def clip_latent(self, z: np.ndarray, expected_shape: tuple[int, ...]) -> np.ndarray:
@@ -84,16 +84,16 @@ class LatentSteering:
 
     def generator_input(self, obs: Observation) -> th.Tensor | dict[str, th.Tensor]:
         """Raw observations ``(n, *obs_shape)``, or a dict of them -> the frozen policy's (normalised) input."""
-        return observation_tensor(normalize_observation(self.normalizer, obs), self.policy.device)
+        return observation_tensor(normalize_observation(self.normalizer, obs), self.generator.device)
 
     @th.no_grad()
     def decode(self, obs: Observation, z: np.ndarray) -> np.ndarray:
         """Executable actions D(s, z) for raw observations: ``(n, *obs_shape)``, (n, 2d) -> (n, d)."""
-        latent = th.as_tensor(z, device=self.policy.device, dtype=self.policy.flow.velocity_input.weight.dtype)
-        return self.policy.decode(self.generator_input(obs), latent).cpu().numpy().astype(np.float32)
+        latent = th.as_tensor(z, device=self.generator.device, dtype=self.generator.flow.velocity_input.weight.dtype)
+        return self.generator.decode(self.generator_input(obs), latent).cpu().numpy().astype(np.float32)
 
     def step_inputs(self, obs: Observation, z: np.ndarray, expected_shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
         """Env actions D(s, clip(z)) (n, d) and penalties lambda_z ||clip(z)||^2 (n,) for n raw states."""
         clipped = self.clip_latent(z, expected_shape)
         penalty = self.latent_penalty * np.sum(np.square(clipped, dtype=np.float64), axis=-1)
-        return self.decode(reshape_batch(obs, len(clipped), self.policy.observation_space), clipped), penalty
+        return self.decode(reshape_batch(obs, len(clipped), self.generator.observation_space), clipped), penalty

@@ -100,11 +100,11 @@ class SteerGenPO:
         self.latent_policy = _load_latent_policy(latent, self.device)
         if latent_bound is None:
             latent_bound = float(np.max(self.latent_policy.action_space.high))  # type: ignore[attr-defined]  # a Box: checked on load
-        self.generator = LatentSteering(base, 0.0, latent_bound, base_normalization, self.device)
-        check_same_space(self.generator.latent_space, self.latent_policy.action_space, "latent action")
-        check_same_space(self.generator.policy.observation_space, self.latent_policy.observation_space, "observation")
-        self.generator.check_env_spaces(
-            self.generator.policy.observation_space, self.generator.policy.action_space
+        self.latent_mdp = LatentSteering(base, 0.0, latent_bound, base_normalization, self.device)
+        check_same_space(self.latent_mdp.latent_space, self.latent_policy.action_space, "latent action")
+        check_same_space(self.latent_mdp.generator.observation_space, self.latent_policy.observation_space, "observation")
+        self.latent_mdp.check_env_spaces(
+            self.latent_mdp.generator.observation_space, self.latent_mdp.generator.action_space
         )  # base statistics' shape
         self.latent_normalizer = ObservationNormalizer.from_vecnormalize(latent_normalization)
         check_normalizer_fits(self.latent_normalizer, self.observation_space, "latent_normalization")
@@ -129,7 +129,7 @@ class SteerGenPO:
 
     @property
     def base_policy(self) -> GenPOPolicy:
-        return self.generator.policy
+        return self.latent_mdp.generator
 
     @property
     def observation_space(self):
@@ -182,7 +182,7 @@ class SteerGenPO:
         return self._latent(obs, deterministic).cpu().numpy()
 
     def _latent(self, obs: Observation, deterministic: bool) -> th.Tensor:
-        n, dim = len(next(iter(obs.values())) if isinstance(obs, dict) else obs), self.generator.latent_dim
+        n, dim = len(next(iter(obs.values())) if isinstance(obs, dict) else obs), self.latent_mdp.latent_dim
         if self.latent_rule == "zero":
             return th.zeros((n, dim), device=self.device)
         if self.latent_rule == "random":
@@ -197,7 +197,7 @@ class SteerGenPO:
         assert isinstance(features, th.Tensor)  # one extractor's features
         mean = policy.action_net(policy.mlp_extractor.forward_actor(features))
         z = mean if deterministic else mean + self._latent_std * th.randn_like(mean)
-        return th.clamp(z, -self.generator.latent_bound, self.generator.latent_bound)
+        return th.clamp(z, -self.latent_mdp.latent_bound, self.latent_mdp.latent_bound)
 
     def predict(
         self,
@@ -222,7 +222,7 @@ class SteerGenPO:
         else:
             with th.no_grad():
                 z = self._latent(obs, deterministic)
-                action = self.base_policy.decode(self.generator.generator_input(obs), z).cpu().numpy()
+                action = self.base_policy.decode(self.latent_mdp.generator_input(obs), z).cpu().numpy()
         if not np.all(np.isfinite(action)):  # both paths: a finite observation through finite weights can still overflow
             raise ValueError("the controller produced a non-finite action (NaN or inf) from a finite observation")
         return (action if batched else action[0]), None
@@ -231,7 +231,7 @@ class SteerGenPO:
         # what the eager path checks: the raw float64 observation, and (unnormalised) its float32 cast; one reduction,
         # since a NaN anywhere makes the maximum NaN and fails the comparison
         largest = np.abs(obs).max() if obs.size else 0.0
-        if not (largest < np.inf if self.generator.normalizer is not None else largest <= FLOAT32_MAX):
+        if not (largest < np.inf if self.latent_mdp.normalizer is not None else largest <= FLOAT32_MAX):
             raise ValueError("observation contains NaN or inf (or values beyond float32's range)")
 
     def _traced_controller(self, rule: str) -> th.jit.ScriptModule:
@@ -262,8 +262,7 @@ class SteerGenPO:
             else None
         )  # mu(s)
         latent_normalizer = self.latent_normalizer if rule == "steer" else None
-        generator = self.generator
-        base_normalizer = flat_normalizer(generator.normalizer, "the deployed controller")
+        base_normalizer = flat_normalizer(self.latent_mdp.normalizer, "the deployed controller")
         latent_normalizer = flat_normalizer(latent_normalizer, "the deployed controller")
         return DeployedController(
             self.base_policy.flow,
@@ -272,7 +271,7 @@ class SteerGenPO:
             base_normalizer,
             actor,
             latent_normalizer,
-            generator.latent_bound,
+            self.latent_mdp.latent_bound,
             share_parameters,
         )
 
@@ -298,8 +297,8 @@ class SteerGenPO:
         so loading it runs no code. Never writes over a directory; a crash never leaves a half-written bundle."""
         from sgpo_sb3.steer.bundle import write_bundle
 
-        normalizers = {"base": self.generator.normalizer, "latent": self.latent_normalizer}
-        write_bundle(path, self.base_policy, self.latent_policy, normalizers, self.generator.latent_bound, self.latent_rule)
+        normalizers = {"base": self.latent_mdp.normalizer, "latent": self.latent_normalizer}
+        write_bundle(path, self.base_policy, self.latent_policy, normalizers, self.latent_mdp.latent_bound, self.latent_rule)
 
     @classmethod
     def load(cls, path: str | Path, device: th.device | str = "auto", allow_pickle: bool = False) -> "SteerGenPO":
@@ -318,6 +317,6 @@ class SteerGenPO:
             base_normalization=normalizers.get("base"),
             latent_normalization=normalizers.get("latent"),
             latent_bound=settings["latent_bound"],
-            latent_rule=settings["latent_mode"],
+            latent_rule=settings["latent_rule"],
             device=get_device(device),
         )

@@ -147,7 +147,7 @@ class SteerValidation(BaseCallback):
             raise ValueError("SteerValidation needs a LatentSteerVecEnv in the training env")
         steering = latent_env.steering
         return SteerGenPO(
-            base=steering.policy,
+            base=steering.generator,
             latent=self.model.policy,  # a Gaussian ActorCriticPolicy: checked by SteerGenPO
             base_normalization=latent_env.base_normalization,
             latent_normalization=self.model.get_vec_normalize_env(),

@@ -56,7 +56,7 @@ class LatentWarmStart(BaseCallback):
         if not isinstance(policy, ActorCriticPolicy):
             raise TypeError(f"LatentWarmStart starts an actor-critic latent policy, got {type(policy).__name__}")
         if self.critic:
-            base: GenPOPolicy = latent_env.steering.policy
+            base: GenPOPolicy = latent_env.steering.generator
             base_value = copy.deepcopy(base.value_net).requires_grad_(True).to(policy.device)
             policy.mlp_extractor.value_net = th.nn.Sequential(*list(base_value)[:-1])
             policy.value_net = base_value[-1]  # type: ignore[assignment]  # the GenPO's last value layer, a Linear

@@ -213,7 +213,7 @@ def robustness(
                 ]
             results["controllers"][label] = entry
         if paths:
-            from sgpo_sb3.zoo.paths import path_study
+            from sgpo_sb3.zoo.path_following import path_study
 
             disturbed = {"robot": robot, "events": ["push_robot"], "noise_scale": 1.0}
             study = path_study(controllers, env_id, paths, episodes, seed, params=planner, env_kwargs=disturbed)

@@ -121,9 +121,9 @@ def checkpoint_controller(controller: SteerGenPO, run: Path, env_id: str, latent
     return SteerGenPO(
         base=controller.base_policy,
         latent=latent_model,
-        base_normalization=controller.generator.normalizer,
+        base_normalization=controller.latent_mdp.normalizer,
         latent_normalization=run_vecnormalize(run, env_id, latent_model),
-        latent_bound=controller.generator.latent_bound,
+        latent_bound=controller.latent_mdp.latent_bound,
         device="cpu",
     )
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sgpo_sb3.cli import main
-from sgpo_sb3.zoo.paths import HIGH_FREQUENCY_HZ, power_above, variance_above
+from sgpo_sb3.zoo.path_following import HIGH_FREQUENCY_HZ, power_above, variance_above
 
 H1 = "sgpo_envs/Velocity-Flat-H1-v0"
 
