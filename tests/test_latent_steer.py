@@ -535,7 +535,7 @@ def test_traced_deterministic_predict_equals_the_eager_path_to_round_off(control
     def eager(rule_obs):
         batch, _ = controller._observation_batch(rule_obs)
         z = controller._latent(batch, deterministic=True)
-        return controller.base_policy.decode(controller.generator.generator_input(batch), z).numpy()
+        return controller.base_policy.decode(controller.latent_mdp.generator_input(batch), z).numpy()
 
     for mode in ("steer", "zero"):
         controller.latent_rule = mode
