@@ -1,5 +1,7 @@
 """The project's rl-zoo3 hyper-parameter files and the algorithms they are for."""
 
+import copy
+import functools
 import hashlib
 import inspect
 import math
@@ -51,13 +53,24 @@ def config_folder() -> Path:
     return folder
 
 
+@functools.lru_cache(maxsize=32)
+def _parsed_yaml(path: Path, stamp: tuple[int, int]) -> Any:
+    with path.open() as file:
+        return yaml.safe_load(file)
+
+
+def read_yaml(path: Path) -> Any:
+    """A YAML file's content, parsed once per process while the file is unchanged (its modification time and size);
+    each caller gets its own copy to change."""
+    status = path.stat()
+    return copy.deepcopy(_parsed_yaml(path, (status.st_mtime_ns, status.st_size)))
+
+
 def rl_zoo3_tuned_config(algo: str) -> dict[str, dict[str, Any]]:
     """rl-zoo3's packaged hyper-parameters of ``algo``'s file, each ``<Task>-v4`` entry also keyed ``<Task>-v5``."""
     import rl_zoo3
 
-    packaged = Path(rl_zoo3.__file__).parent / "hyperparams" / RL_ZOO3_TUNED[algo][1]
-    with packaged.open() as file:
-        configs = yaml.safe_load(file)
+    configs = read_yaml(Path(rl_zoo3.__file__).parent / "hyperparams" / RL_ZOO3_TUNED[algo][1])
     for key in [key for key in configs if key.endswith("-v4")]:
         configs.setdefault(key[: -len("v4")] + "v5", configs[key])
     return configs
@@ -78,8 +91,7 @@ def config_path(algo: str) -> Path:
 def load_config(algo: str) -> dict[str, dict[str, Any]]:
     if algo in RL_ZOO3_TUNED:
         return rl_zoo3_tuned_config(algo)
-    with config_path(algo).open() as file:
-        return yaml.safe_load(file)
+    return read_yaml(config_path(algo))
 
 
 def env_config(algo: str, env_id: str) -> dict[str, Any]:
