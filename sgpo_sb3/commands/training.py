@@ -13,7 +13,7 @@ from sgpo_sb3.steer.validation import DEFAULT_VALIDATION_EPISODES
 from sgpo_sb3.zoo.configs import RL_ZOO3_TUNED, register_algorithms
 from sgpo_sb3.zoo.evaluation import unique_path
 from sgpo_sb3.zoo.steering import deploy_steer_run
-from sgpo_sb3.zoo.training import command_line, steer, zoo_train
+from sgpo_sb3.zoo.training import TrainSpec, command_line, spec_from_command_line, train
 
 # The README's main job: Hopper-v5, GenPO 100k + stage 2 100k env steps with the zoo configs' defaults, one torch
 # thread: a short run that shows both stages and the validated bundle (its wall time: docs/results/main_job).
@@ -64,8 +64,12 @@ def add_steer_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def train_command(args: argparse.Namespace, rest: list[str]) -> None:
+    train(spec_from_command_line(args.algo, args.env, rest, resume=args.resume))
+
+
 def steer_command(args: argparse.Namespace, rest: list[str]) -> None:
-    run = steer(args.env, args.base, rest, resume=args.resume)
+    run = train(spec_from_command_line("steergenpo", args.env, rest, resume=args.resume, base_run=args.base))
     if OPTIMIZE_FLAGS & set(rest):  # a tuning: its trials are the result, no trained controller to deploy
         return
     deploy_steer_run(run, args.env, None if args.last_checkpoint else args.validation_episodes, trust=True)
@@ -92,12 +96,15 @@ def pipeline(args: argparse.Namespace, rest: list[str]) -> dict:
     written to ``<log-folder>/pipeline.json`` (settings, each stage's wall time, the validation table, the rules)."""
     from sgpo_sb3.zoo.study_cell import code_revision, cpu_model
 
-    common = ["--seed", str(args.seed), "-f", str(args.log_folder), "--num-threads", str(args.num_threads)]
-    common += ["--eval-freq", "-1", *(["--no-progress"] if args.no_progress else [])]
+    common = dict(seed=args.seed, log_folder=Path(args.log_folder), num_threads=args.num_threads, eval_freq=-1)
+    progress = False if args.no_progress else None
     started = time.monotonic()
-    base_run = zoo_train("genpo", args.env, [*common, "-n", str(args.n_timesteps)])
+    stage1_budget = None if args.n_timesteps == -1 else args.n_timesteps
+    base_run = train(TrainSpec("genpo", args.env, n_timesteps=stage1_budget, progress=progress, **common))
     stage1 = time.monotonic()
-    steer_run = steer(args.env, base_run, [*common, "-n", str(args.steer_timesteps)])
+    stage2_budget = None if args.steer_timesteps == -1 else args.steer_timesteps
+    steer_spec = TrainSpec("steergenpo", args.env, n_timesteps=stage2_budget, base_run=base_run, progress=progress, **common)
+    steer_run = train(steer_spec)
     stage2 = time.monotonic()
     deploy_steer_run(steer_run, args.env, DEFAULT_VALIDATION_EPISODES, trust=True)  # the pipeline trained its base itself
     results = evaluate(args.env, steer_run, args.episodes, args.eval_seed, trust=True)
@@ -152,7 +159,7 @@ TRAINING = (
         "train",
         "stage 1 (genpo) or the PPO baseline, rl-zoo3 flags pass through",
         add_train_arguments,
-        lambda args, rest: zoo_train(args.algo, args.env, rest, resume=args.resume),
+        train_command,
         takes_zoo_flags=True,
     ),
     Command("steer", "stage 2: stock PPO on the latent wrapper around a frozen run", add_steer_arguments, steer_command, True),

@@ -17,7 +17,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.genpo import GenPO
-from sgpo_sb3.zoo.literals import LiteralError, finite_numbers, parse_literal
+from sgpo_sb3.zoo.literals import LiteralError, finite_numbers, parse_literal, render_literal
 from sgpo_sb3.zoo.names import check_names
 
 # algo name (rl-zoo3 --algo) -> (algorithm class, config file). steergenpo is stock PPO on the
@@ -169,28 +169,28 @@ def algorithm_arguments(algorithm: type[BaseAlgorithm]) -> set[str]:
     return set(inspect.signature(algorithm.__init__).parameters) - {"self", "env", "_init_setup_model"}
 
 
-def check_params(algo: str, params: list[str]) -> None:
-    """Refuse ``-params`` entries that rl-zoo3 would fail on later (after creating the run folder) or that are not plain
-    values: each value must parse as a literal (``sgpo_sb3.zoo.literals``: rl-zoo3's ``eval`` of it then runs no code),
-    numbers finite, and a ``policy_kwargs`` entry a dict of arguments the algorithm's policy takes."""
-    for entry in params:
-        key, value = parse_entry(entry, "-params")
+def check_hyperparams(algo: str, hyperparams: dict[str, Any]) -> None:
+    """Refuse ``-params`` values that rl-zoo3 would fail on later (after creating the run folder) or that are not plain
+    values: a string rl-zoo3 would ``eval`` (``LITERAL_KEYS``) must parse as a literal, numbers finite, names only of
+    trusted classes, and ``policy_kwargs`` a dict of arguments the algorithm's policy takes."""
+    for key, value in hyperparams.items():
+        entry = f"-params {key}:{render_literal(value)}"
         try:
             kwargs = parse_literal(value) if key in LITERAL_KEYS and isinstance(value, str) else value
         except LiteralError as error:
-            raise ValueError(f"-params {entry!r}: {error}") from None
+            raise ValueError(f"{entry}: {error}") from None
         if not finite_numbers(kwargs):
-            raise ValueError(f"-params {entry!r}: numbers must be finite")
-        check_hyperparameter_value(key, kwargs, f"-params {entry!r}")
-        check_names({key: kwargs}, f"-params {entry!r}")
+            raise ValueError(f"{entry}: numbers must be finite")
+        check_hyperparameter_value(key, kwargs, entry)
+        check_names({key: kwargs}, entry)
         if key == "policy_kwargs":
             if not isinstance(kwargs, dict):
-                raise ValueError(f"-params {entry!r}: policy_kwargs must be a dict, got {type(kwargs).__name__}")
+                raise ValueError(f"{entry}: policy_kwargs must be a dict, got {type(kwargs).__name__}")
             known = policy_arguments(algo)
             unknown = sorted(set(kwargs) - known)
             if unknown:
                 policy = "GenPOPolicy" if algo == "genpo" else "ActorCriticPolicy"
-                raise ValueError(f"-params {entry!r}: {policy} takes no {unknown}; it takes {sorted(known)}")
+                raise ValueError(f"{entry}: {policy} takes no {unknown}; it takes {sorted(known)}")
 
 
 # Hyper-parameters whose strings rl-zoo3 evaluates as Python: sgpo parses them as literals first.

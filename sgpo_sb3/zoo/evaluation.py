@@ -68,7 +68,10 @@ def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: 
         rules = LATENT_RULES if every_rule else ("steer",)
         return {rule_label(algo, rule): rule_controller(steered, rule) for rule in rules}
     if algo not in ("ppo", "genpo"):
-        raise ValueError(f"{run} is a {algo!r} run (its args.yml, or the folder it lies in): not ppo, genpo or steergenpo")
+        raise ValueError(
+            f"{run} is a {algo!r} run (its args.yml, or the folder it lies in): not ppo, genpo or steergenpo (a run folder "
+            "of an rl-zoo3 log is <log>/<algo>/<ENV>_<id>)"
+        )
     model = run_model(run, env_id)
     statistics = run_vecnormalize(run, env_id, model)
     if algo == "ppo":

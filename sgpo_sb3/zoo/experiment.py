@@ -1,6 +1,7 @@
 """rl-zoo3's ExperimentManager with the project's additions: config validation, checkpoints that
 carry their VecNormalize statistics, and resuming a killed run inside its own folder."""
 
+import contextlib
 import io
 import pickle
 import time
@@ -209,31 +210,28 @@ class AtomicCheckpointCallback(CheckpointCallback):
 class SgpoExperimentManager(ExperimentManager):
     """ExperimentManager that validates configs, checkpoints VecNormalize and can resume in place.
 
-    ``resume_dir`` (class attribute, set by the ``sgpo`` command before rl-zoo3 builds the manager):
-    continue the run in that folder from its newest complete checkpoint and its statistics, keep its monitor
-    files (appended, not overwritten) and train only the remaining steps.
+    Built by ``sgpo_sb3.zoo.training.run_rl_zoo3_train`` with rl-zoo3's arguments and the run's ``spec``
+    (a ``TrainSpec``): its hyper-parameters (values) go over the config's as rl-zoo3's ``-params`` would; with
+    ``spec.resume`` the run in that folder continues from its newest complete checkpoint and its statistics, keeps its
+    monitor files (appended, not overwritten) and trains only the remaining steps.
     """
 
-    resume_dir: Path | None = None
-    last_save_path: str | None = None  # the run folder of the latest manager, for the sgpo command
-
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args, spec, **kwargs):
         super().__init__(*args, **kwargs)
+        self.custom_hyperparams = {**(self.custom_hyperparams or {}), **spec.hyperparams}
         self._resume_from: tuple[Path, int] | None = None
         self._resume_steps = 0  # the checkpoint's steps down to its last update (set once the rollout size is known)
-        if self.resume_dir is not None:
-            check_resumable(Path(self.resume_dir), self.algo, str(self.env_name))
-            checkpoint = latest_complete_checkpoint(Path(self.resume_dir))
+        if spec.resume is not None:
+            resume = Path(spec.resume)
+            check_resumable(resume, self.algo, str(self.env_name))
+            checkpoint = latest_complete_checkpoint(resume)
             if checkpoint is None:
-                raise FileNotFoundError(
-                    f"cannot resume {self.resume_dir}: it holds no complete rl_model_*_steps.zip checkpoint"
-                )
+                raise FileNotFoundError(f"cannot resume {resume}: it holds no complete rl_model_*_steps.zip checkpoint")
             self._resume_from = checkpoint
-            self.save_path = str(self.resume_dir)
+            self.save_path = str(resume)
             self.params_path = f"{self.save_path}/{self.env_name}"
             self.trained_agent = str(checkpoint[0])
             self.continue_training = True
-        SgpoExperimentManager.last_save_path = self.save_path
 
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
         if self._resume_from is None:
@@ -443,19 +441,22 @@ class SgpoExperimentManager(ExperimentManager):
             f"Resuming {self.save_path} from {self._resume_from[0].name} (its last update at {self._resume_steps} steps): "
             f"{remaining} steps left"
         )
-        if remaining > 0:
-            super().learn(_ContinueLearning(model, remaining))  # type: ignore[arg-type]  # the model, behind a proxy
-
-
-class _ContinueLearning:
-    """The model, with ``learn`` continuing its step count for the remaining steps (nothing is set on the model)."""
-
-    def __init__(self, model: BaseAlgorithm, remaining: int):
-        self._model = model
-        self._remaining = remaining
-
-    def __getattr__(self, name: str):
-        return getattr(self._model, name)
-
-    def learn(self, total_timesteps: int, **kwargs):
-        return self._model.learn(self._remaining, reset_num_timesteps=False, **kwargs)
+        if remaining <= 0:
+            return None
+        # rl-zoo3's learn with the step count carried on (reset_num_timesteps=False), which its own call cannot pass
+        kwargs: dict[str, Any] = {"reset_num_timesteps": False}
+        if self.log_interval != -1:
+            kwargs["log_interval"] = self.log_interval if self.log_interval > -1 else None
+        if self.callbacks:
+            kwargs["callback"] = self.callbacks
+        try:
+            model.learn(remaining, **kwargs)
+        except KeyboardInterrupt:  # as rl-zoo3: the model is saved when training is interrupted
+            pass
+        finally:
+            if self.callbacks:
+                self.callbacks[0].on_training_end()
+            if model.env is not None:
+                with contextlib.suppress(EOFError):
+                    model.env.close()
+        return None

@@ -554,16 +554,6 @@ def config_changes(recorded: dict[str, Any], current: dict[str, Any]) -> list[st
     ]
 
 
-def zoo_params(cell: Cell) -> list[str]:
-    """The cell's settings as rl-zoo3 ``-params`` entries (the latent wrapper's go through ``sgpo steer``)."""
-    config = effective_config(cell)
-    hyperparams, policy_kwargs, _ = split_settings(cell)
-    params = [f"{key}:{value!r}" for key, value in hyperparams.items()]
-    if policy_kwargs:
-        params.append(f"policy_kwargs:{config['policy_kwargs']!r}")
-    return params
-
-
 # --- results folder -----------------------------------------------------------------------------------------
 
 

@@ -17,12 +17,15 @@ import sys
 import time
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch as th
 
 from sgpo_sb3.common.files import atomic_write
+
+if TYPE_CHECKING:
+    from sgpo_sb3.zoo.training import TrainSpec
 from sgpo_sb3.zoo.evaluation import controller_from_model, controllers_of_run, rule_label, run_episodes
 from sgpo_sb3.zoo.runs import (
     RunInUse,
@@ -46,7 +49,6 @@ from sgpo_sb3.zoo.study import (
     effective_config,
     load_study,
     split_settings,
-    zoo_params,
 )
 
 CURVE_POINTS = 50  # learning-curve bins kept in a cell's result file
@@ -59,18 +61,34 @@ def final_model(run: Path, env_id: str) -> Path:
     return Path(run) / f"{env_name(env_id)}.zip"
 
 
-def _train_flags(cell: Cell, log_folder: Path) -> list[str]:
-    flags = ["--seed", str(cell.seed), "-n", str(cell.n_timesteps), "-f", str(log_folder)]
-    flags += ["--num-threads", "1", "--eval-freq", "-1", "--no-progress"]
-    if cell.eval_at:  # checkpoints must land on the evaluated step counts
-        flags += ["--save-freq", str(math.gcd(cell.n_timesteps, *cell.eval_at))]
-    params = zoo_params(cell)
-    return [*flags, "-params", *params] if params else flags
+def train_spec(cell: Cell, log_folder: Path, resume: Path | None, base_run: Path | None = None) -> "TrainSpec":
+    """What a cell trains: its seed, budget and settings as values, one torch thread, checkpoints on the steps it
+    evaluates, no rl-zoo3 evaluation."""
+    from sgpo_sb3.zoo.training import TrainSpec
+
+    hyperparams, policy_kwargs, wrapper = split_settings(cell)
+    if policy_kwargs:
+        hyperparams = {**hyperparams, "policy_kwargs": effective_config(cell)["policy_kwargs"]}
+    return TrainSpec(
+        algo=cell.method,
+        env_id=cell.task,
+        seed=cell.seed,
+        n_timesteps=cell.n_timesteps,
+        log_folder=log_folder,
+        hyperparams=hyperparams,
+        base_run=base_run,
+        latent_wrapper=wrapper if cell.method == "steergenpo" else {},
+        resume=resume,
+        save_freq=math.gcd(cell.n_timesteps, *cell.eval_at) if cell.eval_at else None,  # checkpoints on the evaluated steps
+        eval_freq=-1,
+        num_threads=1,
+        progress=False,
+    )
 
 
 def train(cell: Cell, runs_folder: Path) -> Path:
     """Train the cell's run to its budget (resuming an interrupted one); returns its run folder."""
-    from sgpo_sb3.zoo.training import steer, zoo_train
+    from sgpo_sb3.zoo.training import train as train_run
 
     log_folder = cell.run_folder(runs_folder)
     run = latest_run(log_folder, cell.method, cell.task)
@@ -87,10 +105,9 @@ def train(cell: Cell, runs_folder: Path) -> Path:
         base_run = latest_run(cell.base.run_folder(runs_folder), "genpo", cell.task)
         if base_run is None or not (base_run / TRAINING_RECORD).is_file():
             raise StudyError(f"the base {cell.base.name} of {cell.name} has not finished training")
-        wrapper = split_settings(cell)[2]
-        run = steer(cell.task, base_run, _train_flags(cell, log_folder), resume=resume, wrapper_settings=wrapper)
+        run = train_run(train_spec(cell, log_folder, resume, base_run))
     else:
-        run = zoo_train(cell.method, cell.task, _train_flags(cell, log_folder), resume=resume)
+        run = train_run(train_spec(cell, log_folder, resume))
     record = {"wall_s": before + time.monotonic() - started, "resumed_from_steps": resumed_from}
     (run / TRAINING_RECORD).write_text(json.dumps(record) + "\n")
     return run

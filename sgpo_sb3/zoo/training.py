@@ -1,18 +1,23 @@
-"""Training through rl-zoo3 with the project's defaults: stage 1 (``zoo_train``) and stage 2 (``steer``), the pieces the
-``sgpo train`` / ``sgpo steer`` commands, the pipeline and the study cells share."""
+"""Training through rl-zoo3 with the project's defaults: one typed entry, ``train(TrainSpec)``, that the ``sgpo train`` /
+``sgpo steer`` commands, the pipeline and the study cells (local or Ray) build and pass. rl-zoo3's argv is built in
+one place (``zoo_argv``) from the spec; hyper-parameters and the latent wrapper's settings reach the experiment
+manager as values."""
 
 import argparse
 import contextlib
+import dataclasses
 import sys
-from collections.abc import Sequence
+import types
+from collections.abc import Mapping
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 from sgpo_sb3.steer.frozen_genpo import load_frozen_genpo
 from sgpo_sb3.zoo.configs import (
     MAX_TIMESTEPS,
     check_checkpoint_count,
-    check_params,
+    check_hyperparams,
     config_path,
     env_config,
     parse_entries,
@@ -21,6 +26,56 @@ from sgpo_sb3.zoo.configs import (
 from sgpo_sb3.zoo.literals import render_literal
 from sgpo_sb3.zoo.runs import env_name, latest_complete_checkpoint, recorded_run, run_lock, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import latent_wrapper_with, saved_latent_wrapper, wrappers_with_base
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainSpec:
+    """One training run.
+
+    :param algo: ``ppo``, ``genpo``, ``steergenpo`` (stage 2) or an rl-zoo3-tuned entry (``ppo_zoo``)
+    :param env_id: the Gymnasium id
+    :param seed: None: rl-zoo3's (a random one), or the recorded one when resuming
+    :param n_timesteps: the budget in env steps; None: the config's (resuming: the recorded one)
+    :param log_folder: rl-zoo3's ``-f``: runs go to ``<log_folder>/<algo>/<ENV>_<id>``
+    :param hyperparams: values set over the config's (rl-zoo3's ``-params``)
+    :param base_run: stage 2: the run folder of the frozen GenPO
+    :param latent_wrapper: stage 2: latent wrapper arguments over the config's (``latent_penalty``, ``latent_bound``)
+    :param resume: continue this run folder from its newest complete checkpoint, with its recorded settings
+    :param env_kwargs: keyword arguments of the env (rl-zoo3's ``--env-kwargs``), values
+    :param save_freq: env steps between checkpoints; None: a tenth of the budget (resuming: the recorded one)
+    :param eval_freq: rl-zoo3's evaluation frequency (-1: none); None: rl-zoo3's default or the recorded one
+    :param eval_episodes: rl-zoo3's evaluation episodes; None as ``eval_freq``
+    :param n_eval_envs: rl-zoo3's evaluation envs; None as ``eval_freq``
+    :param num_threads: torch threads; None: rl-zoo3's default
+    :param tensorboard_log: None: ``<log_folder>/tensorboard``
+    :param progress: the progress bar; None: on a terminal
+    :param storage: ``-optimize``'s Optuna storage
+    :param zoo_flags: any other rl-zoo3 train flags, passed on as given
+    """
+
+    algo: str
+    env_id: str
+    seed: int | None = None
+    n_timesteps: int | None = None
+    log_folder: Path = Path("logs")
+    hyperparams: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    base_run: Path | None = None
+    latent_wrapper: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    resume: Path | None = None
+    env_kwargs: Mapping[str, Any] | None = None
+    save_freq: int | None = None
+    eval_freq: int | None = None
+    eval_episodes: int | None = None
+    n_eval_envs: int | None = None
+    num_threads: int | None = None
+    tensorboard_log: str | None = None
+    progress: bool | None = None
+    storage: str | None = None
+    zoo_flags: tuple[str, ...] = ()
+
+
+# the spec's fields a resumed run takes from its args.yml where the spec does not set them
+RECORDED_FIELDS = ("seed", "save_freq", "eval_freq", "eval_episodes", "n_eval_envs")
 
 
 @contextmanager
@@ -34,59 +89,74 @@ def command_line(argv: list[str]):
         sys.argv = saved
 
 
-def _zoo_flags(rest: list[str], command: str = "train") -> tuple[argparse.Namespace, list[str]]:
-    """The rl-zoo3 train flags sgpo sets defaults for; everything else passes through untouched."""
-    parser = argparse.ArgumentParser(prog=f"sgpo {command}", add_help=False)
+def spec_from_command_line(
+    algo: str, env_id: str, rest: list[str], resume: Path | None = None, base_run: Path | None = None
+) -> TrainSpec:
+    """The spec of ``sgpo train`` / ``sgpo steer``: the rl-zoo3 train flags sgpo sets defaults for, read into the spec
+    (``-params`` and ``--env-kwargs`` parsed as literals); every other flag passes on to rl-zoo3 untouched."""
+    parser = argparse.ArgumentParser(prog=f"sgpo {'steer' if algo == 'steergenpo' else 'train'}", add_help=False)
     parser.add_argument("-f", "--log-folder", default="logs")
     parser.add_argument("-n", "--n-timesteps", type=int, default=-1)
     parser.add_argument("-tb", "--tensorboard-log", default=None)
     parser.add_argument("-params", "--hyperparams", nargs="+", default=[])
     parser.add_argument("-P", "--progress", action="store_true", default=None)
     parser.add_argument("--no-progress", action="store_true")
-    for flag, kind in RECORDED_FLAGS.values():  # rl-zoo3's own defaults unless given (or recorded, for a resume)
-        parser.add_argument(flag, type=kind, default=None)
+    for name in (*RECORDED_FIELDS, "num_threads"):  # rl-zoo3's own defaults unless given (or recorded, for a resume)
+        parser.add_argument("--" + name.replace("_", "-"), type=int, default=None)
     parser.add_argument("--env-kwargs", nargs="+", default=None)
     parser.add_argument("--storage", default=None)  # -optimize's Optuna storage: checked before anything is written
-    return parser.parse_known_args(rest)
+    flags, passthrough = parser.parse_known_args(rest)
+    return TrainSpec(
+        algo=algo,
+        env_id=env_id,
+        seed=flags.seed,
+        n_timesteps=None if flags.n_timesteps == -1 else flags.n_timesteps,
+        log_folder=Path(flags.log_folder),
+        hyperparams=parse_entries(flags.hyperparams, "-params"),
+        base_run=base_run,
+        resume=resume,
+        env_kwargs=None if flags.env_kwargs is None else parse_entries(flags.env_kwargs, "--env-kwargs"),
+        save_freq=flags.save_freq,
+        eval_freq=flags.eval_freq,
+        eval_episodes=flags.eval_episodes,
+        n_eval_envs=flags.n_eval_envs,
+        num_threads=flags.num_threads,
+        tensorboard_log=flags.tensorboard_log,
+        progress=False if flags.no_progress else flags.progress,
+        storage=flags.storage,
+        zoo_flags=tuple(passthrough),
+    )
 
 
-# args.yml entries a resumed run takes from its record where the command line does not give them
-RECORDED_FLAGS = {
-    "seed": ("--seed", int),
-    "save_freq": ("--save-freq", int),
-    "eval_freq": ("--eval-freq", int),
-    "eval_episodes": ("--eval-episodes", int),
-    "n_eval_envs": ("--n-eval-envs", int),
-}
-
-
-def _resumed_flags(run: Path, flags: argparse.Namespace, params: Sequence[str]) -> None:
-    """Complete ``flags`` for resuming ``run`` from the ``args.yml`` it was started with, so the run trains on as it
-    started: its seed, env kwargs, checkpoint and evaluation frequencies and budget (``-n`` on the resume sets a new
-    total budget). A seed, env kwargs or ``-params`` value other than the recorded one is refused: a resumed run keeps
-    its ``config.yml`` (start a new run with ``-i`` to change them)."""
+def resumed_spec(spec: TrainSpec) -> TrainSpec:
+    """``spec`` completed from the ``args.yml`` its run was started with, so the run trains on as it started: its seed,
+    env kwargs, checkpoint and evaluation frequencies and budget (a budget in the spec sets a new total). A seed, env
+    kwargs or hyper-parameter other than the recorded one is refused: a resumed run keeps its ``config.yml`` (start a
+    new run with ``-i`` to change them)."""
+    assert spec.resume is not None
+    run = Path(spec.resume)
     args, config = recorded_run(run)
-    if flags.seed is not None and args.get("seed") is not None and flags.seed != args["seed"]:
-        raise ValueError(f"cannot resume {run} with --seed {flags.seed}: it was started with --seed {args['seed']}")
-    for name in RECORDED_FLAGS:
-        if getattr(flags, name) is None and args.get(name) is not None:
-            setattr(flags, name, int(args[name]))
-    if flags.n_timesteps == -1 and int(args.get("n_timesteps") or -1) > 0:
-        flags.n_timesteps = int(args["n_timesteps"])
+    if spec.seed is not None and args.get("seed") is not None and spec.seed != args["seed"]:
+        raise ValueError(f"cannot resume {run} with --seed {spec.seed}: it was started with --seed {args['seed']}")
+    recorded: dict[str, Any] = {
+        name: int(args[name]) for name in RECORDED_FIELDS if getattr(spec, name) is None and args.get(name) is not None
+    }
+    if spec.n_timesteps is None and int(args.get("n_timesteps") or -1) > 0:
+        recorded["n_timesteps"] = int(args["n_timesteps"])
     recorded_env_kwargs = args.get("env_kwargs") or {}
-    if flags.env_kwargs is None:
-        flags.env_kwargs = [f"{key}:{render_literal(value)}" for key, value in recorded_env_kwargs.items()] or None
-    elif parse_entries(flags.env_kwargs, "--env-kwargs") != recorded_env_kwargs:
-        raise ValueError(
-            f"cannot resume {run} with --env-kwargs {' '.join(flags.env_kwargs)}: it was started with {recorded_env_kwargs}"
-        )
-    for key, value in parse_entries(params, "-params").items():
+    if spec.env_kwargs is None:
+        recorded["env_kwargs"] = recorded_env_kwargs or None
+    elif dict(spec.env_kwargs) != recorded_env_kwargs:
+        given = " ".join(f"{key}:{render_literal(value)}" for key, value in spec.env_kwargs.items())
+        raise ValueError(f"cannot resume {run} with --env-kwargs {given}: it was started with {recorded_env_kwargs}")
+    for key, value in spec.hyperparams.items():
         if key not in config or config[key] != value:
             was = f"{key}:{render_literal(config[key])}" if key in config else f"no {key}"
             raise ValueError(
                 f"cannot resume {run} with -params {key}:{render_literal(value)}: it was started with {was} (a resumed run "
                 "keeps its config.yml; start a new run with -i to change it)"
             )
+    return dataclasses.replace(spec, **recorded)
 
 
 def remove_stale_temporaries(run: Path) -> None:
@@ -134,110 +204,121 @@ def check_env_kwargs(env_id: str, kwargs: dict) -> None:
         raise ValueError(f"--env-kwargs {kwargs}: {env_id} refuses them: {error}") from None
 
 
-def _zoo_argv(
-    algo: str, env_id: str, flags: argparse.Namespace, save_freq: int, params: list[str], passthrough: list[str]
-) -> list[str]:
-    """rl-zoo3's train argv for these flags: the one place it is built."""
-    argv = ["sgpo", "--algo", algo, "--env", env_id, "--conf-file", str(config_path(algo)), "--gym-packages", "sgpo_envs"]
-    argv += ["-f", flags.log_folder, "-n", str(flags.n_timesteps), "--save-freq", str(save_freq)]
-    argv += ["-tb", flags.tensorboard_log or str(Path(flags.log_folder) / "tensorboard")]
-    for name, (flag, _) in RECORDED_FLAGS.items():
-        if name != "save_freq" and getattr(flags, name) is not None:
-            argv += [flag, str(getattr(flags, name))]
-    if flags.env_kwargs:
-        argv += ["--env-kwargs", *flags.env_kwargs]
-    if flags.storage is not None:
-        from sgpo_sb3.zoo.experiment import check_storage
-
-        check_storage(flags.storage)
-        argv += ["--storage", flags.storage]
-    if flags.progress or (flags.progress is None and not flags.no_progress and sys.stdout.isatty()):
+def zoo_argv(spec: TrainSpec, save_freq: int) -> list[str]:
+    """rl-zoo3's train argv for a spec: the one place it is built (its hyper-parameters go to the manager as values)."""
+    budget = -1 if spec.n_timesteps is None else spec.n_timesteps  # -1: rl-zoo3 takes the config's
+    argv = ["sgpo", "--algo", spec.algo, "--env", spec.env_id, "--conf-file", str(config_path(spec.algo))]
+    argv += ["--gym-packages", "sgpo_envs", "-f", str(spec.log_folder), "-n", str(budget), "--save-freq", str(save_freq)]
+    argv += ["-tb", spec.tensorboard_log or str(Path(spec.log_folder) / "tensorboard")]
+    for name in ("seed", "eval_freq", "eval_episodes", "n_eval_envs", "num_threads"):
+        if getattr(spec, name) is not None:
+            argv += ["--" + name.replace("_", "-"), str(getattr(spec, name))]
+    if spec.env_kwargs:
+        argv += ["--env-kwargs", *(f"{key}:{render_literal(value)}" for key, value in spec.env_kwargs.items())]
+    if spec.storage is not None:
+        argv += ["--storage", spec.storage]
+    if spec.progress or (spec.progress is None and sys.stdout.isatty()):
         argv.append("-P")
-    if params:
-        argv += ["-params", *params]
-    return argv + passthrough
+    return argv + list(spec.zoo_flags)
 
 
-def zoo_train(algo: str, env_id: str, rest: list[str], resume: Path | None = None, extra_params: Sequence[str] = ()) -> Path:
-    """Run rl_zoo3.train for ``algo`` on ``env_id`` with the project's defaults; returns the run folder.
-
-    Defaults added unless given: the project's config file, ``--gym-packages sgpo_envs``, TensorBoard
-    under ``<log-folder>/tensorboard``, a checkpoint (with VecNormalize statistics) every tenth of the
-    budget, and the progress bar on a terminal.
-    """
-    import rl_zoo3.train
-
-    from sgpo_sb3.zoo.experiment import SgpoExperimentManager, check_resumable, finished_model
-
-    register_algorithms()
-    flags, passthrough = _zoo_flags(rest, "steer" if algo == "steergenpo" else "train")
-    params = [*flags.hyperparams, *extra_params]
-    check_params(algo, flags.hyperparams)
-    if flags.env_kwargs:  # rl-zoo3 evaluates them: each must be a plain literal, and an argument the env takes
-        check_env_kwargs(env_id, parse_entries(flags.env_kwargs, "--env-kwargs"))
-    if resume is not None:
-        check_resumable(Path(resume), algo, env_name(env_id))
-        remove_stale_temporaries(Path(resume))
-        finished = finished_model(Path(resume), env_name(env_id))
-        if finished is not None:
-            print(f"{resume} finished training ({finished.name} is its final model): nothing to resume, nothing changed")
-            return Path(resume)
-        _resumed_flags(Path(resume), flags, params)
-    if flags.n_timesteps != -1 and not 1 <= flags.n_timesteps <= MAX_TIMESTEPS:
-        raise ValueError(
-            f"-n {flags.n_timesteps}: the budget must be a whole number of env steps in [1, {MAX_TIMESTEPS:g}] (omit -n for "
-            "the config's)"
-        )
-    config = env_config(algo, env_id)  # clear error for an env without hyper-parameters
-    budget = flags.n_timesteps if flags.n_timesteps > 0 else int(float(config["n_timesteps"]))
-    if flags.save_freq is not None and flags.save_freq < 1:
-        raise ValueError(
-            f"--save-freq {flags.save_freq}: checkpoints every N >= 1 env steps (a run without them cannot resume)"
-        )
-    if resume is not None:
-        trained = latest_trained_steps(Path(resume))
-        if trained is not None and budget < trained:
-            raise ValueError(f"-n {budget}: {resume} has trained {trained} env steps already; give a total budget >= that")
-    save_freq = flags.save_freq if flags.save_freq is not None else max(budget // 10, 1)
-    check_checkpoint_count(config, parse_entries(params, "-params"), budget, save_freq)
-    argv = _zoo_argv(algo, env_id, flags, save_freq, params, passthrough)
-    SgpoExperimentManager.resume_dir = None if resume is None else Path(resume)
-    saved_manager = rl_zoo3.train.ExperimentManager
-    rl_zoo3.train.ExperimentManager = SgpoExperimentManager  # type: ignore[misc]  # rl-zoo3's train() builds this name
-    lock = contextlib.nullcontext() if resume is None else run_lock(Path(resume), holder="another sgpo train or steer")
-    before = set((Path(flags.log_folder) / algo).glob(f"{env_name(env_id)}_*"))
-    try:
-        with lock, command_line(argv):
-            rl_zoo3.train.train()
-    except Exception:
-        remove_unstarted_runs(set((Path(flags.log_folder) / algo).glob(f"{env_name(env_id)}_*")) - before, env_id)
-        raise
-    finally:
-        rl_zoo3.train.ExperimentManager = saved_manager  # type: ignore[misc]
-        SgpoExperimentManager.resume_dir = None
-    if SgpoExperimentManager.last_save_path is None:
-        raise RuntimeError("rl-zoo3 trained no model (no run folder was recorded)")
-    return Path(SgpoExperimentManager.last_save_path)
-
-
-def steer(
-    env_id: str, base_run: Path, rest: list[str], resume: Path | None = None, wrapper_settings: dict | None = None
-) -> Path:
-    """Stage 2: stock PPO on LatentSteerVecEnv around the frozen run in ``base_run``; returns the steer run folder.
-
-    ``wrapper_settings``: latent wrapper arguments (``latent_penalty``, ``latent_bound``) replacing the config's.
-    """
-    base_model = run_model(Path(base_run), env_id).resolve()
+def stage2_spec(spec: TrainSpec) -> TrainSpec:
+    """A stage-2 spec with the latent wrapper of its config, its settings and the frozen base (model path, SHA-256 and
+    statistics) set over it as the ``vec_env_wrapper`` hyper-parameter; the base is checked before any run folder
+    exists."""
+    assert spec.base_run is not None
+    base_model = run_model(Path(spec.base_run), spec.env_id).resolve()
     load_frozen_genpo(base_model, "cpu")  # a run of another algorithm is refused here, before a run folder exists
-    if resume is not None and Path(resume).is_dir():
-        steered = saved_latent_wrapper(Path(resume), env_id).get("base")
-        if steered is not None and (Path(resume) / steered).resolve() != base_model:  # shipped runs record it relative
-            raise ValueError(f"cannot resume {resume} with --base {base_run}: it steers {steered}")
-    statistics = run_vecnormalize(Path(base_run), env_id, base_model)
+    if spec.resume is not None and Path(spec.resume).is_dir():
+        steered = saved_latent_wrapper(Path(spec.resume), spec.env_id).get("base")
+        if steered is not None and (Path(spec.resume) / steered).resolve() != base_model:  # shipped runs record it relative
+            raise ValueError(f"cannot resume {spec.resume} with --base {spec.base_run}: it steers {steered}")
+    statistics = run_vecnormalize(Path(spec.base_run), spec.env_id, base_model)
     if statistics is not None:  # unreadable statistics fail here, before a run folder exists
         from sgpo_sb3.common.normalization import ObservationNormalizer
 
         ObservationNormalizer.from_vecnormalize(statistics)
-    wrappers = latent_wrapper_with(env_config("steergenpo", env_id).get("vec_env_wrapper"), wrapper_settings or {})
+    wrappers = latent_wrapper_with(env_config("steergenpo", spec.env_id).get("vec_env_wrapper"), dict(spec.latent_wrapper))
     wrappers = wrappers_with_base(wrappers, base_model, statistics and statistics.resolve())
-    return zoo_train("steergenpo", env_id, rest, resume=resume, extra_params=[f"vec_env_wrapper:{wrappers!r}"])
+    return dataclasses.replace(spec, hyperparams={**spec.hyperparams, "vec_env_wrapper": wrappers})
+
+
+def run_rl_zoo3_train(spec: TrainSpec, argv: list[str]) -> Path:
+    """rl-zoo3's ``train()`` on ``argv`` with sgpo's experiment manager for ``spec``; returns the run folder.
+
+    rl-zoo3 builds the manager under its module-level name ``ExperimentManager``: its function runs here with that one
+    name bound to sgpo's manager, and rl-zoo3's module is left as it is."""
+    import rl_zoo3.train
+
+    from sgpo_sb3.zoo.experiment import SgpoExperimentManager
+
+    managers: list[SgpoExperimentManager] = []
+
+    def experiment_manager(*args: Any, **kwargs: Any) -> SgpoExperimentManager:
+        managers.append(SgpoExperimentManager(*args, spec=spec, **kwargs))
+        return managers[-1]
+
+    zoo_globals = {**vars(rl_zoo3.train), "ExperimentManager": experiment_manager}
+    zoo_train = types.FunctionType(rl_zoo3.train.train.__code__, zoo_globals, "train")
+    with command_line(argv):
+        zoo_train()
+    if not managers:
+        raise RuntimeError("rl-zoo3 trained no model (no experiment manager was built)")
+    return Path(managers[-1].save_path)
+
+
+def train(spec: TrainSpec) -> Path:
+    """Train (or resume) the run ``spec`` describes through rl-zoo3 with the project's defaults; returns its folder.
+
+    Defaults unless the spec sets them: the project's config file, ``--gym-packages sgpo_envs``, TensorBoard under
+    ``<log-folder>/tensorboard``, a checkpoint (with VecNormalize statistics) every tenth of the budget, and the
+    progress bar on a terminal. Everything the spec could get wrong is refused before a run folder exists.
+    """
+    from sgpo_sb3.zoo.experiment import check_resumable, check_storage, finished_model
+
+    register_algorithms()
+    check_hyperparams(spec.algo, dict(spec.hyperparams))
+    if spec.env_kwargs:  # rl-zoo3 evaluates them: each must be an argument the env takes
+        check_env_kwargs(spec.env_id, dict(spec.env_kwargs))
+    check_storage(spec.storage)
+    if spec.resume is not None:
+        check_resumable(Path(spec.resume), spec.algo, env_name(spec.env_id))
+        remove_stale_temporaries(Path(spec.resume))
+        finished = finished_model(Path(spec.resume), env_name(spec.env_id))
+        if finished is not None:
+            print(f"{spec.resume} finished training ({finished.name} is its final model): nothing to resume, nothing changed")
+            return Path(spec.resume)
+    if spec.algo == "steergenpo":
+        spec = stage2_spec(spec)
+    if spec.resume is not None:
+        spec = resumed_spec(spec)
+    if spec.n_timesteps is not None and not 1 <= spec.n_timesteps <= MAX_TIMESTEPS:
+        raise ValueError(
+            f"-n {spec.n_timesteps}: the budget must be a whole number of env steps in [1, {MAX_TIMESTEPS:g}] (omit -n for "
+            "the config's)"
+        )
+    config = env_config(spec.algo, spec.env_id)  # clear error for an env without hyper-parameters
+    budget = spec.n_timesteps if spec.n_timesteps is not None else int(float(config["n_timesteps"]))
+    if spec.save_freq is not None and spec.save_freq < 1:
+        raise ValueError(
+            f"--save-freq {spec.save_freq}: checkpoints every N >= 1 env steps (a run without them cannot resume)"
+        )
+    if spec.resume is not None:
+        trained = latest_trained_steps(Path(spec.resume))
+        if trained is not None and budget < trained:
+            raise ValueError(
+                f"-n {budget}: {spec.resume} has trained {trained} env steps already; give a total budget >= that"
+            )
+    save_freq = spec.save_freq if spec.save_freq is not None else max(budget // 10, 1)
+    check_checkpoint_count(config, dict(spec.hyperparams), budget, save_freq)
+    argv = zoo_argv(spec, save_freq)
+    runs = Path(spec.log_folder) / spec.algo
+    holder = "another sgpo train or steer"
+    lock = contextlib.nullcontext() if spec.resume is None else run_lock(Path(spec.resume), holder=holder)
+    before = set(runs.glob(f"{env_name(spec.env_id)}_*"))
+    try:
+        with lock:
+            return run_rl_zoo3_train(spec, argv)
+    except Exception:
+        remove_unstarted_runs(set(runs.glob(f"{env_name(spec.env_id)}_*")) - before, spec.env_id)
+        raise
