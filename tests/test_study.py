@@ -543,6 +543,7 @@ def test_latent_rules_give_the_final_latent_std_only_where_every_seed_recorded_i
 def test_a_cell_another_study_holds_is_waited_for_not_failed(tmp_path, monkeypatch, capsys):
     """A second study meets a cell the first holds (its lock): it waits and tries again, and the stage-2 cell on that
     base is not skipped."""
+    import builtins
     import threading
 
     from sgpo_sb3.zoo import scheduler
@@ -560,10 +561,15 @@ def test_a_cell_another_study_holds_is_waited_for_not_failed(tmp_path, monkeypat
             held.set()
             release.wait(60)
 
+    def reported(*args, **kwargs) -> None:  # the "other study" lets go once this one has said it waits
+        builtins.print(*args, **kwargs)
+        if args and "is in use by another study" in str(args[0]):
+            release.set()
+
+    monkeypatch.setattr(scheduler, "print", reported, raising=False)
     holder = threading.Thread(target=hold)
     holder.start()
-    held.wait(10)
-    threading.Timer(4.0, release.set).start()  # the "other study" lets go after a few tries
+    held.wait(60)
     failed = scheduler.run_study(SMOKE, 1, runs, results, only=["Pendulum-v1__steergenpo__seed0"])
     holder.join()
     out = capsys.readouterr().out
