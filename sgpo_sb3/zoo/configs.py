@@ -1,9 +1,13 @@
 """The project's rl-zoo3 hyper-parameter files and the algorithms they are for."""
 
+import copy
+import functools
 import hashlib
+import inspect
 import math
 import os
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,7 +17,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.genpo import GenPO
-from sgpo_sb3.zoo.literals import LiteralError, finite_numbers, parse_literal
+from sgpo_sb3.zoo.literals import LiteralError, finite_numbers, parse_literal, render_literal
 from sgpo_sb3.zoo.names import check_names
 
 # algo name (rl-zoo3 --algo) -> (algorithm class, config file). steergenpo is stock PPO on the
@@ -49,13 +53,24 @@ def config_folder() -> Path:
     return folder
 
 
+@functools.lru_cache(maxsize=32)
+def _parsed_yaml(path: Path, stamp: tuple[int, int]) -> Any:
+    with path.open() as file:
+        return yaml.safe_load(file)
+
+
+def read_yaml(path: Path) -> Any:
+    """A YAML file's content, parsed once per process while the file is unchanged (its modification time and size);
+    each caller gets its own copy to change."""
+    status = path.stat()
+    return copy.deepcopy(_parsed_yaml(path, (status.st_mtime_ns, status.st_size)))
+
+
 def rl_zoo3_tuned_config(algo: str) -> dict[str, dict[str, Any]]:
     """rl-zoo3's packaged hyper-parameters of ``algo``'s file, each ``<Task>-v4`` entry also keyed ``<Task>-v5``."""
     import rl_zoo3
 
-    packaged = Path(rl_zoo3.__file__).parent / "hyperparams" / RL_ZOO3_TUNED[algo][1]
-    with packaged.open() as file:
-        configs = yaml.safe_load(file)
+    configs = read_yaml(Path(rl_zoo3.__file__).parent / "hyperparams" / RL_ZOO3_TUNED[algo][1])
     for key in [key for key in configs if key.endswith("-v4")]:
         configs.setdefault(key[: -len("v4")] + "v5", configs[key])
     return configs
@@ -76,8 +91,7 @@ def config_path(algo: str) -> Path:
 def load_config(algo: str) -> dict[str, dict[str, Any]]:
     if algo in RL_ZOO3_TUNED:
         return rl_zoo3_tuned_config(algo)
-    with config_path(algo).open() as file:
-        return yaml.safe_load(file)
+    return read_yaml(config_path(algo))
 
 
 def env_config(algo: str, env_id: str) -> dict[str, Any]:
@@ -120,42 +134,63 @@ def check_checkpoint_count(config: dict, params: dict, budget: int, save_freq: i
         )
 
 
-def check_params(algo: str, params: list[str]) -> None:
-    """Refuse ``-params`` entries that rl-zoo3 would fail on later (after creating the run folder) or that are not plain
-    values: each value must parse as a literal (``sgpo_sb3.zoo.literals``: rl-zoo3's ``eval`` of it then runs no code),
-    numbers finite, and a ``policy_kwargs`` entry a dict of arguments the algorithm's policy takes."""
-    import inspect
+def parse_entry(entry: str, flag: str) -> tuple[str, Any]:
+    """One ``key:value`` entry of ``-params`` or ``--env-kwargs`` as rl-zoo3 reads it, its value parsed as a literal (a
+    ValueError naming ``flag`` and the entry otherwise)."""
+    key, separator, text = entry.partition(":")
+    if not separator or not key:
+        raise ValueError(f"{flag} {entry!r}: expected key:value")
+    try:
+        return key, parse_literal(text)
+    except LiteralError as error:
+        raise ValueError(f"{flag} {entry!r}: {error}") from None
 
+
+def parse_entries(entries: Sequence[str], flag: str) -> dict[str, Any]:
+    """``key:value`` entries (``parse_entry``) as a dict."""
+    return dict(parse_entry(entry, flag) for entry in entries)
+
+
+POLICY_SPACE_ARGUMENTS = {"self", "observation_space", "action_space", "lr_schedule"}  # set by the algorithm, not configs
+
+
+def policy_arguments(algo: str) -> set[str]:
+    """The ``policy_kwargs`` the policy class of ``algo`` takes (GenPOPolicy for genpo, SB3's ActorCriticPolicy else)."""
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     from sgpo_sb3.common.flow.policies import GenPOPolicy
 
-    for entry in params:
-        key, separator, text = entry.partition(":")
-        if not separator or not key:
-            raise ValueError(f"-params {entry!r}: expected key:value")
+    policy_class = GenPOPolicy if algo == "genpo" else ActorCriticPolicy
+    return set(inspect.signature(policy_class.__init__).parameters) - POLICY_SPACE_ARGUMENTS
+
+
+def algorithm_arguments(algorithm: type[BaseAlgorithm]) -> set[str]:
+    """The constructor arguments of an algorithm a config may set (the env is rl-zoo3's)."""
+    return set(inspect.signature(algorithm.__init__).parameters) - {"self", "env", "_init_setup_model"}
+
+
+def check_hyperparams(algo: str, hyperparams: dict[str, Any]) -> None:
+    """Refuse ``-params`` values that rl-zoo3 would fail on later (after creating the run folder) or that are not plain
+    values: a string rl-zoo3 would ``eval`` (``LITERAL_KEYS``) must parse as a literal, numbers finite, names only of
+    trusted classes, and ``policy_kwargs`` a dict of arguments the algorithm's policy takes."""
+    for key, value in hyperparams.items():
+        entry = f"-params {key}:{render_literal(value)}"
         try:
-            value = parse_literal(text)
             kwargs = parse_literal(value) if key in LITERAL_KEYS and isinstance(value, str) else value
         except LiteralError as error:
-            raise ValueError(f"-params {entry!r}: {error}") from None
+            raise ValueError(f"{entry}: {error}") from None
         if not finite_numbers(kwargs):
-            raise ValueError(f"-params {entry!r}: numbers must be finite")
-        check_hyperparameter_value(key, kwargs, f"-params {entry!r}")
-        check_names({key: kwargs}, f"-params {entry!r}")
+            raise ValueError(f"{entry}: numbers must be finite")
+        check_hyperparameter_value(key, kwargs, entry)
+        check_names({key: kwargs}, entry)
         if key == "policy_kwargs":
             if not isinstance(kwargs, dict):
-                raise ValueError(f"-params {entry!r}: policy_kwargs must be a dict, got {type(kwargs).__name__}")
-            policy_class = GenPOPolicy if algo == "genpo" else ActorCriticPolicy
-            known = set(inspect.signature(policy_class.__init__).parameters) - {
-                "self",
-                "observation_space",
-                "action_space",
-                "lr_schedule",
-            }
+                raise ValueError(f"{entry}: policy_kwargs must be a dict, got {type(kwargs).__name__}")
+            known = policy_arguments(algo)
             unknown = sorted(set(kwargs) - known)
             if unknown:
-                raise ValueError(f"-params {entry!r}: {policy_class.__name__} takes no {unknown}; it takes {sorted(known)}")
+                policy = "GenPOPolicy" if algo == "genpo" else "ActorCriticPolicy"
+                raise ValueError(f"{entry}: {policy} takes no {unknown}; it takes {sorted(known)}")
 
 
 # Hyper-parameters whose strings rl-zoo3 evaluates as Python: sgpo parses them as literals first.
