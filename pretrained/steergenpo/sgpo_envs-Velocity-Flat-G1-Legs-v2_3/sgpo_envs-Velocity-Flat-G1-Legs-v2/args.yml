@@ -1,0 +1,93 @@
+!!python/object/apply:collections.OrderedDict
+- - - algo
+    - steergenpo
+  - - conf_file
+    - zoo_configs/steergenpo.yml
+  - - device
+    - auto
+  - - env
+    - sgpo_envs/Velocity-Flat-G1-Legs-v2
+  - - env_kwargs
+    - null
+  - - eval_env_kwargs
+    - null
+  - - eval_episodes
+    - 5
+  - - eval_freq
+    - -1
+  - - gym_packages
+    - - sgpo_envs
+  - - hyperparams
+    - vec_env_wrapper:
+      - sgpo_envs.LatentSteerVecEnv:
+          base: ../../genpo/sgpo_envs-Velocity-Flat-G1-Legs-v2_1/sgpo_envs-Velocity-Flat-G1-Legs-v2.zip
+          base_sha256: c9d73800a4b9fde82e3652924e428789e3bd7404d1a49ce5af4c0fda93f6b429
+          base_normalization: ../../genpo/sgpo_envs-Velocity-Flat-G1-Legs-v2_1/sgpo_envs-Velocity-Flat-G1-Legs-v2/vecnormalize.npz
+          latent_bound: 3.0
+          latent_penalty: 0.001
+  - - log_folder
+    - runs/disturbed
+  - - log_interval
+    - -1
+  - - max_total_trials
+    - null
+  - - n_eval_envs
+    - 1
+  - - n_evaluations
+    - null
+  - - n_jobs
+    - 1
+  - - n_startup_trials
+    - 10
+  - - n_timesteps
+    - 300000
+  - - n_trials
+    - 500
+  - - no_optim_plots
+    - false
+  - - num_threads
+    - 1
+  - - optimization_log_path
+    - null
+  - - optimize_hyperparameters
+    - false
+  - - progress
+    - false
+  - - pruner
+    - median
+  - - sampler
+    - tpe
+  - - save_freq
+    - 100000
+  - - save_replay_buffer
+    - false
+  - - seed
+    - 2
+  - - storage
+    - null
+  - - study_name
+    - null
+  - - tensorboard_log
+    - runs/disturbed/tensorboard
+  - - track
+    - false
+  - - trained_agent
+    - ''
+  - - trial_id
+    - null
+  - - truncate_last_trajectory
+    - true
+  - - uuid
+    - false
+  - - vec_env
+    - dummy
+  - - verbose
+    - 1
+  - - wandb_entity
+    - null
+  - - wandb_group
+    - null
+  - - wandb_project_name
+    - sb3
+  - - wandb_tags
+    - []
