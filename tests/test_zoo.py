@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import yaml
-from conftest import load_script, payload
+from conftest import payload
 from rl_zoo3.exp_manager import ExperimentManager  # noqa: F401  (rl_zoo3 imports nn for policy_kwargs)
 from torch import nn  # noqa: F401  (policy_kwargs strings are evaluated with nn in scope)
 
@@ -660,7 +660,8 @@ def test_track_on_a_task_without_velocity_commands_is_an_rc_2_error(checkpointed
 def test_an_unfinished_run_ships_its_newest_checkpoint_with_that_checkpoint_s_statistics(checkpointed_run, tmp_path):
     """scripts/ship_run.py on a run stopped after its 1024-step checkpoint: the shipped folder holds that checkpoint's
     policy, the statistics saved with it, and the monitor episodes that ended within its steps."""
-    ship_run = load_script("scripts/ship_run.py")
+    from sgpo_sb3.zoo import shipping as ship_run
+
     run = tmp_path / "logs" / "genpo" / checkpointed_run.name
     shutil.copytree(checkpointed_run, run)
     for unfinished in [run / "HalfCheetah-v5.zip", *run.glob("HalfCheetah-v5/vecnormalize.*"), *run.glob("rl_model*2048*")]:
@@ -684,14 +685,15 @@ def test_a_steer_run_on_an_unfinished_base_finds_the_shipped_checkpoint_and_its_
     """A steer run trained on a GenPO checkpoint (rl_model_<N>_steps.zip and the statistics saved with it) records those
     files; ship() put them in the base's shipped folder as <ENV>.zip and <ENV>/vecnormalize.*, so that is where
     scripts/ship_run.py looks; any other file of the base keeps its place."""
-    ship_run = load_script("scripts/ship_run.py")
+    from sgpo_sb3.zoo import shipping as ship_run
+
     folder, name = tmp_path / "genpo" / "Ant-v5_1", "Ant-v5"
-    assert ship_run._shipped_counterpart(folder, "rl_model_1400000_steps.zip", name) == folder / "Ant-v5.zip"
+    assert ship_run.shipped_counterpart(folder, "rl_model_1400000_steps.zip", name) == folder / "Ant-v5.zip"
     for suffix in (".npz", ".pkl"):
-        shipped = ship_run._shipped_counterpart(folder, f"rl_model_vecnormalize_1400000_steps{suffix}", name)
+        shipped = ship_run.shipped_counterpart(folder, f"rl_model_vecnormalize_1400000_steps{suffix}", name)
         assert shipped == folder / "Ant-v5" / f"vecnormalize{suffix}"
-    assert ship_run._shipped_counterpart(folder, "Ant-v5.zip", name) == folder / "Ant-v5.zip"
-    assert ship_run._shipped_counterpart(folder, "Ant-v5/vecnormalize.npz", name) == folder / "Ant-v5" / "vecnormalize.npz"
+    assert ship_run.shipped_counterpart(folder, "Ant-v5.zip", name) == folder / "Ant-v5.zip"
+    assert ship_run.shipped_counterpart(folder, "Ant-v5/vecnormalize.npz", name) == folder / "Ant-v5" / "vecnormalize.npz"
 
 
 def test_each_checkpoint_records_the_training_wall_time_up_to_it(checkpointed_run):
@@ -706,9 +708,9 @@ def test_a_steer_run_ships_only_onto_the_shipped_copy_of_its_own_base(tmp_path):
 
     import torch as th
 
+    from sgpo_sb3.zoo import shipping as ship_run
     from sgpo_sb3.zoo.steering import controller_from_steer_run
 
-    ship_run = load_script("scripts/ship_run.py")
     budgets = ["--n-timesteps", "512", "--steer-timesteps", "512", "--episodes", "1", "--no-progress"]
     assert main(["pipeline", "--env", "Pendulum-v1", *budgets, "--log-folder", str(tmp_path / "logs")]) == 0
     logs, pretrained = tmp_path / "logs", tmp_path / "pretrained"
