@@ -65,10 +65,9 @@ def main() -> None:
     print("| cell | selected | validation: selected - zero (± s.e.) | evaluation: validated - zero | below by > 2 s.e. |")
     print("|---|---|---|---|---|")
     for row in rows:
-        print(
-            f"| {row['cell']} | {row['selected']} | {row['validation_margin']:+.1f} (± {row['validation_standard_error']:.1f}) "
-            f"| {row['evaluation_validated_minus_zero']:+.1f} | {'yes' if row['below_by_more_than_2_standard_errors'] else 'no'} |"
-        )
+        margin = f"{row['validation_margin']:+.1f} (± {row['validation_standard_error']:.1f})"
+        flagged = "yes" if row["below_by_more_than_2_standard_errors"] else "no"
+        print(f"| {row['cell']} | {row['selected']} | {margin} | {row['evaluation_validated_minus_zero']:+.1f} | {flagged} |")
     if args.json is not None:
         if args.json.exists():
             raise SystemExit(f"validation_noise: error: {args.json} exists; nothing was written")
