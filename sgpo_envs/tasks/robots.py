@@ -144,7 +144,7 @@ def g1_flat_spec() -> LeggedSpec:
         termination_height=0.4,
         rewards=dict(G1_REWARDS),
         # this project's: the model's gains do not hold the default pose on a = 0; DefaultPosePolicy adds these
-        # (docs/experiments.md, "G1"; tests/test_tasks.py, test_default_pose_policy_stands_a_full_episode)
+        # (docs/experiments.md, "G1"; tests/envs/test_tasks.py, test_default_pose_policy_stands_a_full_episode)
         default_pose_gains={"hip": 4.0, "knee": 4.0, "ankle": 20.0, "waist": 2.0},
     )
 
@@ -364,7 +364,7 @@ def go1_rough_spec() -> LeggedSpec:
         rewards=dict(ISAAC_LAB_GO2_ROUGH_REWARDS),
         observations=dict(ROUGH_VELOCITY_OBSERVATIONS),
         # this project's: kp 35 lets a = 0 sink and fall on the rough ground; DefaultPosePolicy's feedback at x 1.5
-        # stands a full episode (tests/test_tasks.py, test_default_pose_policy_stands_a_full_episode)
+        # stands a full episode (tests/envs/test_tasks.py, test_default_pose_policy_stands_a_full_episode)
         default_pose_gains={"hip": 2.0, "thigh": 2.0, "calf": 2.0},
     )
 

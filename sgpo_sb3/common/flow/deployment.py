@@ -14,7 +14,7 @@ So a step is four matrix products around the two velocity bodies, and the elemen
 written form (2N scalings by dt, 6N for the mixing, the projection) disappear: what a runtime pays per node
 is what dominates a single-observation call. The result equals ``project(generate(s, z))`` to float32
 round-off (the merged constants are formed in float64), not bit for bit; exported files are checked against
-``predict`` to 1e-5 (``tests/test_export.py``).
+``predict`` to 1e-5 (``tests/common/test_export.py``).
 """
 
 from collections.abc import Iterable

@@ -286,7 +286,7 @@ def test_track_holds_a_command_and_measures_the_base(tmp_path, capsys):
 @pytest.mark.e2e
 def test_a_built_wheel_ships_the_zoo_configs(tmp_path):
     """``pip install .`` (not editable) must give an sgpo that finds its configs: they are package data."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     done = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", str(root), "-w", str(tmp_path)],
         capture_output=True,
@@ -576,7 +576,7 @@ def test_a_steer_run_moved_with_its_base_loads_from_relative_paths(tmp_path):
 
 def test_inputs_that_used_to_end_in_tracebacks_are_rc_2_errors(tmp_path, capsys):
     """Each is an `sgpo <command>: error:` naming the problem, exit code 2, and no run folder or file left behind."""
-    pretrained = Path(__file__).resolve().parents[1] / "pretrained"
+    pretrained = Path(__file__).resolve().parents[2] / "pretrained"
     h1 = "sgpo_envs/Velocity-Flat-H1-v0"
     (tmp_path / "bad.zip").write_text("not a zip")
     truncated = (pretrained / "genpo" / "sgpo_envs-Velocity-Flat-H1-v0_1" / "sgpo_envs-Velocity-Flat-H1-v0.zip").read_bytes()[

@@ -15,7 +15,7 @@ import yaml
 from sgpo_sb3.cli import main
 from sgpo_sb3.zoo.study import StudyError, claim_results_folder, load_study
 
-SMOKE = Path(__file__).resolve().parents[1] / "studies" / "smoke.yml"
+SMOKE = Path(__file__).resolve().parents[2] / "studies" / "smoke.yml"
 MINIMAL = {"study": "bad", "tasks": ["Pendulum-v1"], "seeds": [0], "methods": {"genpo": {"n_timesteps": 1024}}}
 
 
@@ -154,7 +154,7 @@ def test_a_study_whose_zoo_config_changed_is_refused_naming_the_cells_and_settin
     configs = tmp_path / "zoo_configs"
     configs.mkdir()
     for name in ("ppo.yml", "genpo.yml", "steergenpo.yml"):
-        (configs / name).write_text((Path(__file__).resolve().parents[1] / "zoo_configs" / name).read_text())
+        (configs / name).write_text((Path(__file__).resolve().parents[2] / "zoo_configs" / name).read_text())
     monkeypatch.setenv("SGPO_ZOO_CONFIGS", str(configs))
     path = write_study(tmp_path, seeds=[0, 1])
     results = tmp_path / "results"
@@ -186,7 +186,7 @@ def test_committed_studies_reproduce_their_cells_settings(name):
     """Each committed study file, run on a fresh runs folder, trains its cells with the settings they recorded."""
     from sgpo_sb3.zoo.study import drifted_cells
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     study = load_study(root / "studies" / f"{name}.yml")
     recorded = json.loads((root / "docs" / "results" / name / "study.json").read_text())
     assert recorded["fingerprint"] == study.fingerprint() and set(recorded["cells"]) == {cell.name for cell in study.cells}

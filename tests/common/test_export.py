@@ -82,7 +82,7 @@ def test_genpo_zero_export_equals_predict(steered, tmp_path, format, suffix, nor
 
 
 def test_onnx_export_writes_mish_in_its_exp_form(steered, tmp_path):
-    """Mish goes to the ONNX file as x n / (n + 2) (MishExpForm; tests/test_flow_numerics.py checks the form
+    """Mish goes to the ONNX file as x n / (n + 2) (MishExpForm; tests/common/test_flow_numerics.py checks the form
     against ATen's Mish from -1e30 to 1e30): no Mish or Softplus node, and the controller in memory keeps its own."""
     _env_id, base, _, latent, _, _ = steered
     controller = SteerGenPO(base, latent, device="cpu")
@@ -159,7 +159,7 @@ def test_export_command_takes_bundles_and_model_zips(steered, tmp_path, capsys):
     assert "never overwrites" in capsys.readouterr().err
 
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "run_onnx_hopper.py"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "run_onnx_hopper.py"
 
 
 def test_torch_free_example_runs_an_exported_controller(tmp_path):

@@ -615,7 +615,7 @@ def test_bundle_kwargs_that_declare_huge_networks_are_refused_before_building_th
 @pytest.mark.parametrize("run", ["sgpo_envs-Velocity-Flat-H1-v1_1", "sgpo_envs-Velocity-Flat-H1-v1_2"])
 def test_shipped_version_2_bundles_load_with_their_rule(run):
     """Bundles written before the rule's key was renamed (version 2: ``latent_mode``) read as they were written."""
-    bundle = Path(__file__).resolve().parents[1] / "pretrained" / "steergenpo" / run / "steergenpo.zip"
+    bundle = Path(__file__).resolve().parents[2] / "pretrained" / "steergenpo" / run / "steergenpo.zip"
     with zipfile.ZipFile(bundle) as archive:
         record = json.loads(archive.read("sgpo_bundle.json"))
     assert record["version"] == 2 and "latent_rule" not in record

@@ -5,7 +5,7 @@ actions, falls and resets, command resampling and a held command. A change that 
 tasks as they are (a refactor, a speed-up) must reproduce it to 1e-12; a change that is meant to alter a
 task records it anew, stated in the commit:
 
-    python tests/test_velocity_reference.py --record
+    python tests/envs/test_velocity_reference.py --record
 """
 
 import sys
@@ -18,7 +18,7 @@ import pytest
 import sgpo_envs  # noqa: F401  (registers the tasks)
 from sgpo_envs.tasks import LEGGED_VELOCITY_TASKS
 
-REFERENCE = Path(__file__).parent / "data" / "velocity_reference.npz"
+REFERENCE = Path(__file__).parents[1] / "data" / "velocity_reference.npz"
 STEPS = 600  # past the 500-step command resampling
 HELD_COMMAND_AT = 450  # from this step on the command is held (set_command, as a planner does)
 

@@ -17,7 +17,7 @@ import pytest
 
 from sgpo_sb3.cli import main
 
-SMOKE = Path(__file__).resolve().parents[1] / "studies" / "smoke.yml"
+SMOKE = Path(__file__).resolve().parents[2] / "studies" / "smoke.yml"
 CELLS = 6
 
 

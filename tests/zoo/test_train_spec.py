@@ -10,7 +10,7 @@ from sgpo_sb3.zoo.study import Cell, load_study
 from sgpo_sb3.zoo.study_cell import train_spec
 from sgpo_sb3.zoo.training import TrainSpec, spec_from_command_line, train, zoo_argv
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def stage2_cell(tmp_path: Path, latent_penalty: float) -> Cell:
