@@ -8,7 +8,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3 import PPO
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.vec_env import VecNormalize
 
+from sgpo_envs import LatentSteerVecEnv
 from sgpo_sb3 import GenPO
 
 
@@ -93,3 +97,53 @@ def unfinished_run(tmp_path) -> Path:
     for done in [run / "Pendulum-v1.zip", *run.glob("rl_model*_2048_steps*")]:
         done.unlink()
     return run
+
+
+# stage 2 (tests/steer): briefly trained GenPO bases and a steered controller's parts
+@pytest.fixture(scope="module")
+def bases(tmp_path_factory):
+    """Briefly trained GenPO models (and saved zips) for a classic-control and a MuJoCo env."""
+    folder = tmp_path_factory.mktemp("bases")
+    models = {}
+    for env_id in ("Pendulum-v1", "Hopper-v5"):
+        model = make_genpo(env_id, seed=0)
+        model.learn(256)
+        model.save(folder / f"{env_id}.zip")
+        models[env_id] = (model, folder / f"{env_id}.zip")
+    return models
+
+
+@pytest.fixture(scope="module")
+def controller_parts(bases):
+    """A base, a (briefly trained) latent PPO with its own VecNormalize, and the base statistics."""
+    model, _ = bases["Hopper-v5"]
+    base_statistics = VecNormalize(make_vec_env("Hopper-v5", n_envs=1, seed=0))
+    base_statistics.obs_rms.mean = np.linspace(-0.5, 0.5, 11)
+    base_statistics.obs_rms.var = np.linspace(0.5, 2.0, 11)
+    latent_env = VecNormalize(
+        LatentSteerVecEnv(make_vec_env("Hopper-v5", n_envs=2, seed=0), model, base_normalization=base_statistics)
+    )
+    latent = PPO(
+        "MlpPolicy",
+        latent_env,
+        n_steps=64,
+        batch_size=64,
+        policy_kwargs=dict(log_std_init=np.log(0.3), net_arch=[32, 32]),
+        seed=0,
+    )
+    latent.learn(256)
+    return model, base_statistics, latent, latent_env
+
+
+class DictPendulum(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
+    """Pendulum with a Dict observation: {"angle": (cos, sin), "velocity": (theta_dot,)}."""
+
+    def __init__(self, env: gym.Env | None = None):
+        gym.utils.RecordConstructorArgs.__init__(self)
+        super().__init__(env if env is not None else gym.make("Pendulum-v1"))
+        self.observation_space = gym.spaces.Dict(
+            {"angle": gym.spaces.Box(-1.0, 1.0, (2,), np.float32), "velocity": gym.spaces.Box(-8.0, 8.0, (1,), np.float32)}
+        )
+
+    def observation(self, obs):
+        return {"angle": obs[:2], "velocity": obs[2:]}

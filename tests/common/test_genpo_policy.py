@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
-from conftest import SMALL_POLICY, make_genpo, roughen
+from conftest import SMALL_POLICY, DictPendulum, make_genpo, roughen
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import CallbackList
 from stable_baselines3.common.env_util import make_vec_env
@@ -197,20 +197,6 @@ def test_predict_refuses_finite_float64_beyond_float32(trained_pendulum):
     obs = np.array([1e300, 0.0, 0.0], dtype=np.float64)
     with pytest.raises(ValueError, match="NaN or inf"):
         trained_pendulum.predict(obs, deterministic=True)
-
-
-class DictPendulum(gym.ObservationWrapper, gym.utils.RecordConstructorArgs):
-    """Pendulum with a Dict observation: {"angle": (cos, sin), "velocity": (theta_dot,)}."""
-
-    def __init__(self, env: gym.Env | None = None):
-        gym.utils.RecordConstructorArgs.__init__(self)
-        super().__init__(env if env is not None else gym.make("Pendulum-v1"))
-        self.observation_space = gym.spaces.Dict(
-            {"angle": gym.spaces.Box(-1.0, 1.0, (2,), np.float32), "velocity": gym.spaces.Box(-8.0, 8.0, (1,), np.float32)}
-        )
-
-    def observation(self, obs):
-        return {"angle": obs[:2], "velocity": obs[2:]}
 
 
 def image_env():

@@ -4,11 +4,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from conftest import DictPendulum
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-from test_genpo_policy import DictPendulum
 
 from sgpo_envs import LatentSteerVecEnv, LatentSteerWrapper
 from sgpo_sb3 import GenPO, SteerGenPO
