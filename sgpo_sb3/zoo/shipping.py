@@ -66,13 +66,12 @@ def ship(run: Path, destination_root: Path, env_id: str, folder_name: str | None
                 truncate_monitor(monitor, int(checkpoint.group(1)) // len(monitors))
         model = ALGOS[algo].load(model_path, device="cpu")
         policy = model.policy
-        policy.optimizer = policy.optimizer_class(
-            policy.parameters(), lr=policy.optimizer.param_groups[0]["lr"], **policy.optimizer_kwargs
-        )
+        learning_rate = policy.optimizer.param_groups[0]["lr"]
+        policy.optimizer = policy.optimizer_class(policy.parameters(), lr=learning_rate, **policy.optimizer_kwargs)  # type: ignore[call-arg]  # SB3 types its optimizer_class as the base Optimizer
         model.save(target / f"{name}.zip")
-        for file in ("config.yml", "args.yml"):
-            if (target / name / file).is_file():
-                _portable(target / name / file, destination_root.parent, target, algo, base, name)
+        for recorded in ("config.yml", "args.yml"):
+            if (target / name / recorded).is_file():
+                _portable(target / name / recorded, destination_root.parent, target, algo, base, name)
         _portable_command(target / name / "command.txt")
     except BaseException:
         shutil.rmtree(target)  # a refused or failed ship leaves nothing half-written behind
@@ -103,8 +102,9 @@ def _portable(config: Path, pretrained_root: Path, target: Path, algo: str, base
     env's folder name (``<ENV>``) in both runs."""
     from sgpo_sb3.common.files import file_sha256
 
-    lines = config.read_text().splitlines()
-    for index, line in enumerate(lines):
+    original = config.read_text().splitlines()
+    lines: list[str | None] = list(original)  # None: a line dropped
+    for index, line in enumerate(original):
         stripped = line.strip().lstrip("- ").strip()
         indent = line[: len(line) - len(line.lstrip())]
         for key in ("base:", "base_normalization:"):
@@ -117,9 +117,8 @@ def _portable(config: Path, pretrained_root: Path, target: Path, algo: str, base
                         f"the base {absolute} is not shipped as {shipped}; ship it first (or name it: --base)"
                     )
                 _same_contents(Path(absolute), shipped)
-                lines[index] = line.replace(absolute, os.path.relpath(shipped, target))
-                if key == "base:":
-                    lines[index] += f"\n{indent}base_sha256: {file_sha256(shipped)}"
+                portable = line.replace(absolute, os.path.relpath(shipped, target))
+                lines[index] = portable + (f"\n{indent}base_sha256: {file_sha256(shipped)}" if key == "base:" else "")
         if stripped.startswith("base_sha256:"):
             lines[index] = None  # the trained-on base's hash: replaced by the shipped base's, written beside its path
         if stripped.endswith(f"/{algo}.yml") and stripped.startswith("/"):

@@ -109,22 +109,15 @@ def spec_from_command_line(
     return TrainSpec(
         algo=algo,
         env_id=env_id,
-        seed=flags.seed,
         n_timesteps=None if flags.n_timesteps == -1 else flags.n_timesteps,
         log_folder=Path(flags.log_folder),
         hyperparams=parse_entries(flags.hyperparams, "-params"),
         base_run=base_run,
         resume=resume,
         env_kwargs=None if flags.env_kwargs is None else parse_entries(flags.env_kwargs, "--env-kwargs"),
-        save_freq=flags.save_freq,
-        eval_freq=flags.eval_freq,
-        eval_episodes=flags.eval_episodes,
-        n_eval_envs=flags.n_eval_envs,
-        num_threads=flags.num_threads,
-        tensorboard_log=flags.tensorboard_log,
         progress=False if flags.no_progress else flags.progress,
-        storage=flags.storage,
         zoo_flags=tuple(passthrough),
+        **{name: getattr(flags, name) for name in (*RECORDED_FIELDS, "num_threads", "tensorboard_log", "storage")},
     )
 
 
