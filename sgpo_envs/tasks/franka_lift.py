@@ -45,6 +45,7 @@ MINIMAL_HEIGHT = 0.045  # Isaac Lab: 0.04 for a cube resting at ~0.025, i.e. lif
 CUBE_RANGE = np.array([[-0.1, 0.1], [-0.25, 0.25]])
 TARGET_RANGE = np.array([[0.4, 0.6], [-0.25, 0.25], [0.25, 0.5]])
 TARGET_RESAMPLE_S = 5.0
+SUCCESS_DISTANCE = 0.02  # m: the cube within 2 cm of the target is a success (read at the episode's end)
 
 
 class FrankaLiftEnv(MujocoEnv):
@@ -126,7 +127,13 @@ class FrankaLiftEnv(MujocoEnv):
         weighted = {name: LIFT_REWARD_COEFFICIENTS[name] * value * dt for name, value in self.reward_terms(action).items()}
         self.last_action = action
         terminated = bool(self._cube[2] < -0.05)
-        info = {"reward_terms": weighted, "target": self.target.copy(), "cube_position": self._cube.copy()}
+        cube = self._cube.copy()
+        info = {
+            "reward_terms": weighted,
+            "target": self.target.copy(),
+            "cube_position": cube,
+            "is_success": bool(np.linalg.norm(cube - self.target) < SUCCESS_DISTANCE),  # SB3's and rl-zoo3's success key
+        }
         if self.elapsed >= TARGET_RESAMPLE_S:
             self._sample_target()
         if self.render_mode == "human":

@@ -665,3 +665,24 @@ def test_mjlab_ids_are_registered_and_name_the_install_when_mjlab_is_absent():
     if not mjlab_available():
         with pytest.raises(ImportError, match=r"scripts/setup\.sh --mjlab"):
             gym.make("Mjlab-Velocity-Flat-Unitree-G1")
+
+
+def test_franka_lift_reports_success_when_the_cube_is_within_2_cm_of_its_target():
+    from sgpo_envs.tasks.franka_lift import SUCCESS_DISTANCE
+
+    env = gym.make(LIFT)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+    assert info["is_success"] == (np.linalg.norm(info["cube_position"] - info["target"]) < SUCCESS_DISTANCE)
+    assert not info["is_success"]  # the cube starts on the table, the target above it
+    raw = env.unwrapped
+    gravity = raw.model.opt.gravity.copy()
+    for offset, expected in ((0.01, True), (0.03, False)):
+        raw.reset(seed=0)
+        raw.data.qpos[raw.cube_qpos : raw.cube_qpos + 3] = raw.target + np.array([offset, 0.0, 0.0])
+        raw.data.qvel[:] = 0.0
+        raw.model.opt.gravity[:] = 0.0  # the cube held where it was put for the one step
+        _, _, _, _, info = raw.step(np.zeros(raw.action_space.shape, dtype=np.float32))
+        raw.model.opt.gravity[:] = gravity
+        assert info["is_success"] is expected, (offset, info["cube_position"], info["target"])
+    env.close()
