@@ -1,0 +1,59 @@
+"""The success rate of a run's deterministic controllers on a task whose ``info`` says ``is_success`` (Franka lift:
+the cube within 2 cm of its target), read at each episode's end; episode i reset with seed ``--seed + i``.
+
+    python benchmarks/success_rate.py --env sgpo_envs/Lift-Cube-Franka-v0 --run RUN [--episodes 20] [--seed 6000] [--json F]
+
+Run folders hold SB3 model zips (unpickled): trusted input only.
+"""
+
+import argparse
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from sgpo_sb3.zoo.evaluation import controllers_of_run
+
+
+def success_rate(controller, env_id: str, episodes: int, seed: int) -> dict:
+    env = gym.make(env_id)
+    successes, returns = [], []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=seed + episode)
+        done, total, info = False, 0.0, {}
+        while not done:
+            obs, reward, terminated, truncated, info = env.step(controller(obs))
+            total += float(reward)
+            done = terminated or truncated
+        successes.append(bool(info["is_success"]))
+        returns.append(total)
+    env.close()
+    return {"success_rate": float(np.mean(successes)), "successes": successes, "return_mean": float(np.mean(returns))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", required=True)
+    parser.add_argument("--run", type=Path, required=True)
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--seed", type=int, default=6000)
+    parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON (never overwrites)")
+    args = parser.parse_args()
+    results = {"env": args.env, "run": str(args.run), "seeds": [args.seed, args.seed + args.episodes - 1], "controllers": {}}
+    for label, controller in controllers_of_run(args.run, args.env).items():
+        figures = success_rate(controller, args.env, args.episodes, args.seed)
+        results["controllers"][label] = figures
+        print(
+            f"{label}: success {figures['success_rate']:.0%} of {args.episodes} episodes, return {figures['return_mean']:.2f}"
+        )
+    if args.json is not None:
+        if args.json.exists():
+            raise SystemExit(f"success_rate: error: {args.json} exists; nothing was written")
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=1) + "\n")
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
