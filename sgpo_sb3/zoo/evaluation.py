@@ -21,9 +21,20 @@ def controller_from_model(algo: str, model_path: Path, statistics: Path | None, 
 
     GenPO: ``deterministic=True`` is GenPO-zero, ``False`` GenPO-random (z ~ N(0, sigma^2 I), torch's RNG).
     """
+    return controllers_from_model(algo, model_path, statistics, (deterministic,))[0]
+
+
+def controllers_from_model(
+    algo: str, model_path: Path, statistics: Path | None, deterministic: tuple[bool, ...]
+) -> list[Controller]:
+    """The controllers of one saved model, loaded once: one per ``deterministic`` flag (``controller_from_model``)."""
     model = algorithm_class(algo).load(model_path, device="cpu")
     normalizer = ObservationNormalizer.from_vecnormalize(statistics)
-    return lambda obs: model.predict(normalize_observation(normalizer, obs), deterministic=deterministic)[0]
+
+    def controller(flag: bool) -> Controller:
+        return lambda obs: model.predict(normalize_observation(normalizer, obs), deterministic=flag)[0]
+
+    return [controller(flag) for flag in deterministic]
 
 
 def rule_controller(steered: SteerGenPO, rule: str) -> Controller:
@@ -76,8 +87,8 @@ def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: 
     statistics = run_vecnormalize(run, env_id, model)
     if algo == "ppo":
         return {"ppo": controller_from_model("ppo", model, statistics)}
-    rules = ("zero", "random")
-    return {rule_label(algo, rule): controller_from_model("genpo", model, statistics, rule == "zero") for rule in rules}
+    zero, random = controllers_from_model("genpo", model, statistics, (True, False))
+    return {rule_label(algo, "zero"): zero, rule_label(algo, "random"): random}
 
 
 def controllers_of_runs(runs: list[Path], env_id: str, trust: bool = False) -> tuple[dict[str, Controller], dict[str, str]]:
