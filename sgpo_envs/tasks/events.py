@@ -14,7 +14,7 @@ A :class:`UniformNoise` adds u ~ U(low, high), drawn per entry, to an observatio
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -69,6 +69,32 @@ class EventTerm:
     def next_interval(self, rng: np.random.Generator) -> float:
         assert self.interval_range_s is not None  # checked at construction for interval events
         return float(rng.uniform(*self.interval_range_s))
+
+
+def with_params(term: EventTerm, name: str, params: dict[str, Any]) -> EventTerm:
+    """``term`` with some of its parameters replaced (a task's override of a term, as mjlab's task configs do); a key
+    the term does not take is an error that names it."""
+    unknown = sorted(set(params) - set(term.params))
+    if unknown:
+        raise ValueError(f"event {name!r} has no parameter(s) {unknown}; its parameters: {sorted(term.params)}")
+    for key, value in params.items():
+        _check_numbers(value, f"event {name!r} parameter {key!r}")
+    return replace(term, params={**term.params, **params}) if params else term
+
+
+def _check_numbers(value: Any, where: str) -> None:
+    """Every number in ``value`` finite, every pair of numbers a range low <= high (a NaN push would poison qvel)."""
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _check_numbers(item, f"{where}[{key!r}]")
+    elif isinstance(value, (list, tuple)):
+        numbers = [v for v in value if isinstance(v, (int, float)) and not isinstance(v, bool)]
+        if any(not math.isfinite(v) for v in numbers) or (len(value) == 2 == len(numbers) and numbers[0] > numbers[1]):
+            raise ValueError(f"{where} must hold finite ranges low <= high, got {value!r}")
+        for item in value:
+            _check_numbers(item, where)
+    elif isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isfinite(value):
+        raise ValueError(f"{where} must be finite, got {value!r}")
 
 
 def _uniform(rng: np.random.Generator, ranges: dict[str, tuple[float, float]], keys: tuple[str, ...]) -> list[float]:

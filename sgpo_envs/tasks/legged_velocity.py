@@ -49,6 +49,7 @@ from gymnasium.envs.mujoco import MujocoEnv
 
 from sgpo_envs.tasks import rewards
 from sgpo_envs.tasks.actions import checked_action
+from sgpo_envs.tasks.events import with_params
 from sgpo_envs.tasks.robots import ROBOTS, LeggedSpec
 from sgpo_envs.tasks.symmetry import SignedPermutation, feet_mirror, joint_mirror
 from sgpo_envs.tasks.terrain import HeightScanner, add_height_field
@@ -168,6 +169,8 @@ class LeggedVelocityEnv(MujocoEnv):
     :param command_curriculum: follow the generator's ``CommandCurriculum`` (if it has one); False samples its full
         ranges from the start
     :param events: the names of the spec's events (``sgpo_envs.tasks.events``) to run; None: all of them
+    :param event_params: per event name, parameters that replace the spec's (mjlab's per-task overrides of a term), e.g.
+        ``{"push_robot": {"velocity_range": {"x": (-1.0, 1.0), "y": (-1.0, 1.0)}}}``: mjlab's rough-task pushes
     :param noise_scale: the spec's observation noise ranges times this (0: clean observations)
     :param render_mode: ``"rgb_array"`` works headless with ``MUJOCO_GL=egl``
     """
@@ -183,6 +186,7 @@ class LeggedVelocityEnv(MujocoEnv):
         resample_commands: bool = True,
         command_curriculum: bool = True,
         events: "list[str] | tuple[str, ...] | None" = None,
+        event_params: "dict[str, dict[str, Any]] | None" = None,
         noise_scale: float = 1.0,
         render_mode: str | None = None,
         **kwargs: Any,
@@ -195,7 +199,16 @@ class LeggedVelocityEnv(MujocoEnv):
             raise ValueError(f"{self.robot.name}: unknown event(s) {unknown}; its events: {sorted(self.robot.events)}")
         if not (isinstance(noise_scale, (int, float)) and math.isfinite(noise_scale) and noise_scale >= 0):
             raise ValueError(f"noise_scale must be a finite number >= 0, got {noise_scale!r}")
-        self.events = {name: term for name, term in self.robot.events.items() if events is None or name in events}
+        self.events = {
+            name: with_params(term, name, (event_params or {}).get(name, {}))
+            for name, term in self.robot.events.items()
+            if events is None or name in events
+        }
+        unknown = sorted(set(event_params or ()) - set(self.events))
+        if unknown:
+            raise ValueError(
+                f"{self.robot.name}: event_params name event(s) {unknown} it does not run; it runs {sorted(self.events)}"
+            )
         self.noise_scale = float(noise_scale)
         self._started = False  # startup events run at the first reset
         self._event_clock: dict[str, float] = {}  # interval event -> seconds until it fires

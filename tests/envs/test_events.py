@@ -41,6 +41,25 @@ def test_a_push_adds_the_velocity_it_says_and_stays_in_its_range():
         assert np.allclose(np.subtract(push["after"], push["before"]), push["delta"])
 
 
+def test_event_params_replace_a_terms_parameters_and_are_checked():
+    rough_push = {"push_robot": {"velocity_range": {"x": (-1.0, 1.0), "y": (0.9, 1.0)}}}
+    env = gym.make(H1, events=["push_robot"], event_params=rough_push).unwrapped
+    assert env.robot.events["push_robot"].params["velocity_range"]["x"] == (-0.5, 0.5)  # the spec itself unchanged
+    env.reset(seed=0)
+    pushes = []
+    for _ in range(300):
+        info = env.step(np.zeros(env.action_space.shape))[4]
+        pushes += [info["events"]["push_robot"]["delta"]] if "push_robot" in info.get("events", {}) else []
+    assert pushes and all(-1.0 <= dx <= 1.0 and 0.9 <= dy <= 1.0 for dx, dy, _ in pushes)
+    with pytest.raises(ValueError, match="does not run"):
+        gym.make(H1, events=["foot_friction"], event_params=rough_push)
+    with pytest.raises(ValueError, match="no parameter"):
+        gym.make(H1, event_params={"push_robot": {"speed": 1.0}})
+    for bad in ((1.0, -1.0), (float("nan"), 1.0)):
+        with pytest.raises(ValueError, match="finite ranges"):
+            gym.make(H1, event_params={"push_robot": {"velocity_range": {"x": bad}}})
+
+
 def test_pushes_come_every_one_to_three_seconds():
     env = gym.make(H1, events=["push_robot"]).unwrapped
     env.reset(seed=1)
