@@ -206,7 +206,7 @@ sgpo_envs/Velocity-Flat-G1-Legs-v2:  # the legs-only G1 of -v1 with mjlab's nois
   callback:
     - sgpo_sb3.MirrorAugmentation
 
-sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
+sgpo_envs/Lift-Cube-Franka-v0: &franka_genpo  # paper table "Isaaclab-Franka-Arm-v0"
   n_envs: 8
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
@@ -226,6 +226,9 @@ sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
   compress_coef: 0.01
   compress_norm: 'l2'
   policy_kwargs: "dict(net_arch=dict(pi=[256, 128, 64], vf=[256, 128, 64]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.9)"
+
+sgpo_envs/Lift-Cube-Franka-v1:  # -v0 with the arm's action scale 1.0, so clipped actions reach the cube
+  <<: *franka_genpo
 
 sgpo_envs/Velocity-Flat-Spot-v0:  # paper table "Isaaclab-Anymal-D-v0" (Spot stands in for ANYmal-D)
   n_envs: 8

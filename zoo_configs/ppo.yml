@@ -179,7 +179,7 @@ sgpo_envs/Velocity-Flat-H1-v1:  # H1 with mjlab's noise, start poses, foot frict
 sgpo_envs/Velocity-Flat-G1-Legs-v2:  # the legs-only G1 of -v1 with mjlab's noise, start poses, foot friction and pushes
   <<: *h1_ppo
 
-sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
+sgpo_envs/Lift-Cube-Franka-v0: &franka_ppo  # paper table "Isaaclab-Franka-Arm-v0"
   n_envs: 8
   n_timesteps: !!float 1e6
   policy: 'MlpPolicy'
@@ -198,6 +198,9 @@ sgpo_envs/Lift-Cube-Franka-v0:  # paper table "Isaaclab-Franka-Arm-v0"
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
+
+sgpo_envs/Lift-Cube-Franka-v1:  # -v0 with the arm's action scale 1.0, so clipped actions reach the cube
+  <<: *franka_ppo
 
 sgpo_envs/Velocity-Flat-Spot-v0:  # paper table "Isaaclab-Anymal-D-v0" (Spot stands in for ANYmal-D)
   n_envs: 8

@@ -255,7 +255,7 @@ sgpo_envs/Velocity-Flat-G1-Legs-v2:  # the legs-only G1 of -v1 with mjlab's nois
     - sgpo_sb3.LatentWarmStart
     - sgpo_sb3.MirrorAugmentation
 
-sgpo_envs/Lift-Cube-Franka-v0:  # table column "Franka Arm"
+sgpo_envs/Lift-Cube-Franka-v0: &franka_steergenpo  # table column "Franka Arm"
   n_envs: 8
   n_timesteps: !!float 5e5
   policy: 'MlpPolicy'
@@ -278,6 +278,9 @@ sgpo_envs/Lift-Cube-Franka-v0:  # table column "Franka Arm"
   callback:
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.005
+
+sgpo_envs/Lift-Cube-Franka-v1:  # -v0 with the arm's action scale 1.0, so clipped actions reach the cube
+  <<: *franka_steergenpo
 
 sgpo_envs/Velocity-Flat-Spot-v0:  # table column "Anymal-D" (Spot stands in for ANYmal-D)
   n_envs: 8

@@ -30,11 +30,14 @@ for env_id, robot in LEGGED_VELOCITY_TASKS.items():
         max_episode_steps=1000,
     )
 
-register(
-    id="sgpo_envs/Lift-Cube-Franka-v0",
-    entry_point="sgpo_envs.tasks.franka_lift:FrankaLiftEnv",
-    max_episode_steps=250,  # 5 s at 50 Hz, Isaac Lab's episode length
-)
+# 5 s at 50 Hz, Isaac Lab's episode length; -v1 widens the arm's action scale so SB3's clipped actions reach the cube
+for version, action_scale in (("v0", 0.5), ("v1", 1.0)):
+    register(
+        id=f"sgpo_envs/Lift-Cube-Franka-{version}",
+        entry_point="sgpo_envs.tasks.franka_lift:FrankaLiftEnv",
+        kwargs={"action_scale": action_scale},
+        max_episode_steps=250,
+    )
 
 # Tasks mjlab 1.6.0 registers (mjlab.tasks.registry.list_tasks()), registered with Gymnasium without importing
 # mjlab (its import takes seconds); MjlabVecEnv takes any of mjlab's ids. Left out: the camera variants and the

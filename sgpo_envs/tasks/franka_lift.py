@@ -2,11 +2,17 @@
 
 Model: MuJoCo Menagerie's Panda in MuJoCo Playground's single-cube scene (position actuators, kp
 from the model), timestep 0.005 s, 4 substeps: 50 Hz. Isaac Lab's task definition otherwise:
-arm joint-position targets q_default + 0.5 a (7 joints), a binary gripper (a_8 > 0 opens to 0.04,
+arm joint-position targets q_default + s a (7 joints), a binary gripper (a_8 > 0 opens to 0.04,
 else closes), cube reset within x +/- 0.1, y +/- 0.25 of (0.5, 0, table), target position
 x in [0.4, 0.6], y in [-0.25, 0.25], z in [0.25, 0.5] resampled every 5 s, 5 s episodes,
 "lifted" meaning 1.5 cm above the resting height (Isaac Lab's 0.04 m for its smaller cube),
 termination when the cube drops below the table.
+
+Action scale s: Isaac Lab's 0.5 in ``-v0``. Isaac Lab's RSL-RL runner does not clip the Gaussian's actions, so its
+targets reach any joint angle; SB3 clips them to the Box [-1, 1], and from this scene's home pose 0.5 rad per joint
+leaves much of the cube's reset range out of reach with the hand pointing down (the cube at (0.4, 0) needs |a| = 1.7
+on one joint). ``-v1`` takes s = 1.0, which covers the cube and target ranges with |a| < 1
+(``benchmarks/franka_reach.py`` prints the smallest |a| each needs).
 
 Observation (32, float32): joint positions - default (9: 7 arm + 2 fingers), joint velocities (9),
 cube position in the robot base frame (3), target position (3), previous action (8). Isaac Lab's
@@ -38,7 +44,7 @@ LIFT_REWARD_COEFFICIENTS = {
     "joint_vel": -1e-4,
 }
 ARM_JOINTS = 7
-ACTION_SCALE = 0.5
+ACTION_SCALE = 0.5  # Isaac Lab's (-v0)
 GRIPPER_OPEN, GRIPPER_CLOSED = 0.04, 0.0
 CUBE_REST = np.array([0.5, 0.0, 0.03])  # Isaac Lab's (0.5, 0) on the table; this cube's half height is 0.03
 MINIMAL_HEIGHT = 0.045  # Isaac Lab: 0.04 for a cube resting at ~0.025, i.e. lifted by ~1.5 cm
@@ -54,7 +60,11 @@ class FrankaLiftEnv(MujocoEnv):
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}  # noqa: RUF012  (Gymnasium declares it an instance attribute)
     action_space: spaces.Box
 
-    def __init__(self, render_mode: str | None = None, **kwargs: Any):
+    def __init__(self, action_scale: float = ACTION_SCALE, render_mode: str | None = None, **kwargs: Any):
+        """:param action_scale: radians of arm joint target per unit of action (0.5 in ``-v0``, 1.0 in ``-v1``)"""
+        if not (isinstance(action_scale, (int, float)) and math.isfinite(action_scale) and action_scale > 0):
+            raise ValueError(f"action_scale must be a finite number > 0, got {action_scale!r}")
+        self.action_scale = float(action_scale)
         super().__init__(
             str(playground_manipulation_scene("franka_emika_panda", "mjx_single_cube.xml")),
             4,
@@ -118,7 +128,7 @@ class FrankaLiftEnv(MujocoEnv):
         action = checked_action(action, self.action_space)
         # MujocoEnv.do_simulation without mj_rnePostConstraint (no term reads cacc or cfrc_*), ctrl written in
         # place: arm targets q_default + scale * a, then the binary gripper
-        np.multiply(action[:ARM_JOINTS], ACTION_SCALE, out=self._arm_ctrl)
+        np.multiply(action[:ARM_JOINTS], self.action_scale, out=self._arm_ctrl)
         self._arm_ctrl += self.default_arm
         self._ctrl[ARM_JOINTS] = GRIPPER_OPEN if action[-1] > 0 else GRIPPER_CLOSED
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)

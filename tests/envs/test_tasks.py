@@ -44,7 +44,8 @@ SPOT = "sgpo_envs/Velocity-Flat-Spot-v0"
 H1_ROUGH = "sgpo_envs/Velocity-Rough-H1-v0"
 GO1_ROUGH = "sgpo_envs/Velocity-Rough-Go1-v0"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
-TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, LIFT]
+LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
+TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, LIFT, LIFT_V1]
 
 
 @pytest.mark.parametrize("env_id", TASKS)
@@ -241,7 +242,7 @@ def test_long_random_rollout_stays_finite_and_falls(env_id):
         if terminated or truncated:
             falls += int(terminated)
             env.reset()
-    if env_id != LIFT:
+    if env_id not in (LIFT, LIFT_V1):  # the arm has no fall; the cube rarely leaves the table
         assert falls > 0  # a random policy falls
 
 
@@ -686,3 +687,19 @@ def test_franka_lift_reports_success_when_the_cube_is_within_2_cm_of_its_target(
         raw.model.opt.gravity[:] = gravity
         assert info["is_success"] is expected, (offset, info["cube_position"], info["target"])
     env.close()
+
+
+@pytest.mark.parametrize("version, scale", [("v0", 0.5), ("v1", 1.0)])
+def test_franka_lift_arm_targets_are_the_default_plus_the_scaled_action(version, scale):
+    raw = gym.make(f"sgpo_envs/Lift-Cube-Franka-{version}").unwrapped
+    raw.reset(seed=0)
+    action = np.linspace(-1.0, 1.0, 8, dtype=np.float32)
+    raw.step(action)
+    assert np.allclose(raw.data.ctrl[:7], raw.default_arm + scale * action[:7])
+    assert raw.data.ctrl[7] == 0.04  # a_8 > 0 opens the gripper
+
+
+def test_franka_lift_refuses_a_bad_action_scale():
+    for scale in (0.0, -1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="action_scale"):
+            FrankaLiftEnv(action_scale=scale)
