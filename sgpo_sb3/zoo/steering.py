@@ -12,6 +12,7 @@ from sgpo_sb3.zoo.runs import (
     checkpoints,
     env_name,
     read_run_config,
+    recorded_run,
     run_model,
     run_vecnormalize,
     saved_timesteps,
@@ -141,7 +142,8 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
     """Stage 2 checked on validation start states (:mod:`sgpo_sb3.steer.validation`): the zero latent (step 0) and
     the steered controller of every checkpoint and of the final model, each on the same ``episodes`` episodes.
     Returns the validation table (also written to ``<run>/validation.json``; a table of the same episodes and models
-    already there is reused) and the winning controller (rule ``"zero"`` when no checkpoint beat the zero latent)."""
+    already there is reused) and the winning controller (rule ``"zero"`` when no checkpoint beat the zero latent).
+    The episodes run on the task as the run trained on it (its recorded ``env_kwargs``)."""
     import json
 
     import gymnasium as gym
@@ -151,13 +153,16 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
     controller, _ = controller_from_steer_run(steer_run, env_id, trust)
     candidates = _candidates(steer_run, env_id)
     protocol = {"episodes": episodes, "seed": VALIDATION_SEED, "models": [[steps, path.name] for steps, path in candidates]}
+    env_kwargs = recorded_run(steer_run)[0].get("env_kwargs") or {}  # the task as the run trained on it
+    if env_kwargs:
+        protocol["env_kwargs"] = env_kwargs
     record = steer_run / VALIDATION_FILE
     table = None
     if record.is_file():
         saved = json.loads(record.read_text())
         table = saved if saved.get("protocol") == protocol else None
     if table is None:
-        env = gym.make(env_id)
+        env = gym.make(env_id, **env_kwargs)
         controller.latent_rule = "zero"
         threads = th.get_num_threads()
         th.set_num_threads(1)  # single-observation inference

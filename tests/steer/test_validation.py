@@ -97,6 +97,20 @@ def test_the_paper_s_recipe_bundles_the_last_model_steered(steer_run, tmp_path):
     assert not (run / "validation.json").exists() and SteerGenPO.load(run / "steergenpo.zip").latent_rule == "steer"
 
 
+def test_validation_runs_on_the_task_as_the_steer_run_trained_on_it(steer_run, tmp_path):
+    _, base, _ = steer_run
+    flags = ["-f", str(tmp_path), "--seed", "2", "--no-progress", "--eval-freq", "-1", "--num-threads", "1"]
+    steer = ["steer", "--env", "Pendulum-v1", "--base", str(base), "-n", "2048", "--env-kwargs", "g:4.0", *flags]
+    assert main([*steer, "--validation-episodes", "2"]) == 0
+    run = tmp_path / "steergenpo" / "Pendulum-v1_1"
+    table = json.loads((run / "validation.json").read_text())
+    assert table["protocol"]["env_kwargs"] == {"g": 4.0}
+    bundle = SteerGenPO.load(run / "steergenpo.zip", device="cpu")
+    env = gym.make("Pendulum-v1", g=4.0)
+    returns, _ = rollout_episodes(lambda obs: bundle.predict(obs, deterministic=True)[0], env, 2, VALIDATION_SEED)
+    assert np.mean(returns) == pytest.approx(table["selected"]["mean_return"], abs=1e-6)
+
+
 @pytest.mark.parametrize("episodes", ["0", "1001", "many"])
 def test_bad_validation_episodes_are_refused_before_anything_is_written(steer_run, tmp_path, capsys, episodes):
     _, base, _ = steer_run
