@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.common.normalization import NormalizerStatistics, statistics_npz
 from sgpo_sb3.zoo.configs import LITERAL_KEYS, algorithm_arguments, check_hyperparameter_value
-from sgpo_sb3.zoo.literals import LiteralError, parse_literal
+from sgpo_sb3.zoo.literals import LiteralError, parse_literal, plain_data
 from sgpo_sb3.zoo.names import check_names
 from sgpo_sb3.zoo.runs import (
     checkpoint_curriculum,
@@ -429,6 +429,8 @@ class SgpoExperimentManager(ExperimentManager):
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         if self._resume_from is None:
+            for name in ("env_kwargs", "eval_env_kwargs"):  # args.yml as plain YAML (the envs exist already)
+                setattr(self.args, name, plain_data(getattr(self.args, name)))
             super()._save_config(saved_hyperparams)
         # a resumed run keeps the config.yml and args.yml it was started with
 

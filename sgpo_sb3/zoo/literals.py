@@ -144,6 +144,17 @@ def render_literal(value: Any) -> str:
     return repr(value)
 
 
+def plain_data(value: Any) -> Any:
+    """``value`` with every tuple a list and every container a new one: YAML that ``yaml.dump`` writes without Python
+    tags or aliases (rl-zoo3 evaluates ``--env-kwargs`` text, and equal tuple constants of one expression are one
+    object, which ``yaml.dump`` writes as an alias: files sgpo then refuses to read)."""
+    if isinstance(value, dict):
+        return {key: plain_data(element) for key, element in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [plain_data(element) for element in value]
+    return value
+
+
 class NoAliases:
     """A YAML loader mixin that refuses aliases (``*name``): a file of nested aliases (a "billion laughs") expands to
     gigabytes when its values are rendered, and no file sgpo reads from others needs one."""

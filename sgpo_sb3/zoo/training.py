@@ -23,7 +23,7 @@ from sgpo_sb3.zoo.configs import (
     parse_entries,
     register_algorithms,
 )
-from sgpo_sb3.zoo.literals import render_literal
+from sgpo_sb3.zoo.literals import plain_data, render_literal
 from sgpo_sb3.zoo.runs import env_name, latest_complete_checkpoint, recorded_run, run_lock, run_model, run_vecnormalize
 from sgpo_sb3.zoo.steering import latent_wrapper_with, saved_latent_wrapper, wrappers_with_base
 
@@ -139,7 +139,7 @@ def resumed_spec(spec: TrainSpec) -> TrainSpec:
     recorded_env_kwargs = args.get("env_kwargs") or {}
     if spec.env_kwargs is None:
         recorded["env_kwargs"] = recorded_env_kwargs or None
-    elif dict(spec.env_kwargs) != recorded_env_kwargs:
+    elif plain_data(dict(spec.env_kwargs)) != plain_data(recorded_env_kwargs):
         given = " ".join(f"{key}:{render_literal(value)}" for key, value in spec.env_kwargs.items())
         raise ValueError(f"cannot resume {run} with --env-kwargs {given}: it was started with {recorded_env_kwargs}")
     for key, value in spec.hyperparams.items():

@@ -67,3 +67,28 @@ def test_what_rl_zoo3_receives_from_a_stage2_spec(tmp_path):
     assert wrapper["sgpo_envs.LatentSteerVecEnv"]["latent_penalty"] == 0.25
     assert Path(wrapper["sgpo_envs.LatentSteerVecEnv"]["base"]) == (base / "Pendulum-v1.zip").resolve()
     assert config["n_steps"] == 256 and config["batch_size"] == 64 and args["seed"] == 5
+
+
+def test_a_run_trained_with_nested_env_kwargs_records_them_as_plain_yaml(tmp_path):
+    """rl-zoo3 evaluates ``--env-kwargs`` text, where equal tuples are one object: yaml.dump would write an alias and a
+    Python tag, which sgpo's run reader refuses. The run's args.yml holds plain lists instead, and reads back."""
+    pushes = {"push_robot": {"velocity_range": {"x": (-1.0, 1.0), "y": (-1.0, 1.0)}}}
+    small = {"n_envs": 1, "n_steps": 64, "batch_size": 64, "n_epochs": 1, "callback": []}
+    run = train(
+        TrainSpec(
+            "ppo",
+            "sgpo_envs/Velocity-Flat-H1-v1",
+            seed=0,
+            hyperparams=small,
+            env_kwargs={"event_params": pushes, "events": ["push_robot"]},
+            log_folder=tmp_path,
+            n_timesteps=64,
+            eval_freq=-1,
+            num_threads=1,
+            progress=False,
+        )
+    )
+    args_file = next(run.glob("*/args.yml")).read_text()
+    assert "&id" not in args_file and "!!python/tuple" not in args_file
+    velocity_range = {"x": [-1.0, 1.0], "y": [-1.0, 1.0]}
+    assert recorded_run(run)[0]["env_kwargs"]["event_params"] == {"push_robot": {"velocity_range": velocity_range}}
