@@ -18,18 +18,30 @@ from sgpo_sb3.zoo.evaluation import controllers_of_run
 
 def success_rate(controller, env_id: str, episodes: int, seed: int) -> dict:
     env = gym.make(env_id)
-    successes, returns = [], []
+    successes, returns, terms, heights = [], [], [], []
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
-        done, total, info = False, 0.0, {}
+        done, total, info, episode_terms, height = False, 0.0, {}, {}, -np.inf
         while not done:
             obs, reward, terminated, truncated, info = env.step(controller(obs))
             total += float(reward)
             done = terminated or truncated
+            for name, value in info.get("reward_terms", {}).items():
+                episode_terms[name] = episode_terms.get(name, 0.0) + float(value)
+            if "cube_position" in info:
+                height = max(height, float(info["cube_position"][2]))
         successes.append(bool(info["is_success"]))
         returns.append(total)
+        terms.append(episode_terms)
+        heights.append(height)
     env.close()
-    return {"success_rate": float(np.mean(successes)), "successes": successes, "return_mean": float(np.mean(returns))}
+    # what the return is made of (Franka: a lifting term without goal tracking is a cube thrown rather than carried)
+    term_means = {name: float(np.mean([t.get(name, 0.0) for t in terms])) for name in terms[0]} if terms else {}
+    figures = {"success_rate": float(np.mean(successes)), "successes": successes, "return_mean": float(np.mean(returns))}
+    figures["reward_terms_mean"] = term_means
+    if np.isfinite(heights).all():
+        figures["highest_cube_z"] = heights
+    return figures
 
 
 def main() -> None:
@@ -47,6 +59,7 @@ def main() -> None:
         print(
             f"{label}: success {figures['success_rate']:.0%} of {args.episodes} episodes, return {figures['return_mean']:.2f}"
         )
+        print("  per episode, by term: " + ", ".join(f"{k} {v:.2f}" for k, v in figures["reward_terms_mean"].items()))
     if args.json is not None:
         if args.json.exists():
             raise SystemExit(f"success_rate: error: {args.json} exists; nothing was written")
