@@ -10,9 +10,9 @@ termination when the cube drops below the table.
 
 Action scale s: Isaac Lab's 0.5 in ``-v0``. Isaac Lab's RSL-RL runner does not clip the Gaussian's actions, so its
 targets reach any joint angle; SB3 clips them to the Box [-1, 1], and from this scene's home pose 0.5 rad per joint
-leaves much of the cube's reset range out of reach with the hand pointing down (the cube at (0.4, 0) needs |a| = 1.7
-on one joint). ``-v1`` takes s = 1.0, which covers the cube and target ranges with |a| < 1
-(``benchmarks/franka_reach.py`` prints the smallest |a| each needs).
+leaves much of the cube's reset range out of reach with the hand pointing down (the cube at (0.4, 0) needs ``|a|`` = 1.7
+on one joint). ``-v1`` takes s = 1.0, which covers the cube and target ranges with ``|a|`` < 1
+(``benchmarks/franka_reach.py`` prints the smallest ``|a|`` each needs).
 
 Observation (32, float32): joint positions - default (9: 7 arm + 2 fingers), joint velocities (9),
 cube position in the robot base frame (3), target position (3), previous action (8). Isaac Lab's
