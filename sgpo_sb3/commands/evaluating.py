@@ -17,7 +17,7 @@ from sgpo_sb3.zoo.evaluation import (
     write_results,
 )
 from sgpo_sb3.zoo.robustness import FRICTIONS, NOISE_SCALES, PAYLOADS_KG, PUSH_DIRECTIONS, PUSH_MAGNITUDES
-from sgpo_sb3.zoo.runs import run_algo
+from sgpo_sb3.zoo.runs import run_algo, run_model
 from sgpo_sb3.zoo.steering import BUNDLE_FILE, controller_from_steer_run
 from sgpo_sb3.zoo.velocity import format_grid, format_tracking, track_command, track_grid, write_tracking
 
@@ -65,15 +65,23 @@ def track(args: argparse.Namespace, rest: list[str]) -> dict:
     run, env_id, episodes, seed = Path(args.run), args.env, args.episodes, args.seed
     algo = run_algo(run)
     controller = next(iter(controllers_of_run(run, env_id, args.trust_pickles).values()))
-    title = f"{env_id}: {algo} run {run}, {episodes} episodes (seeds {seed}..{seed + episodes - 1})"
+    # the file measured: an unfinished run's newest checkpoint changes while it trains
+    model = BUNDLE_FILE if (run / BUNDLE_FILE).is_file() else run_model(run, env_id).name
+    title = f"{env_id}: {algo} run {run} ({model}), {episodes} episodes (seeds {seed}..{seed + episodes - 1})"
     with one_thread():
         if args.grid:
-            results = {"algo": algo, "run": str(run), "env": env_id, **track_grid(controller, env_id, episodes, seed)}
+            results = {
+                "algo": algo,
+                "run": str(run),
+                "model": model,
+                "env": env_id,
+                **track_grid(controller, env_id, episodes, seed),
+            }
             print(format_grid(results, title))
             print(f"wrote {write_tracking(results, run, 'command_grid.json')}")
             return results
         command = tuple(args.velocity_command)
-        results = {"algo": algo, "run": str(run), **track_command(controller, env_id, command, episodes, seed)}
+        results = {"algo": algo, "run": str(run), "model": model, **track_command(controller, env_id, command, episodes, seed)}
     print(format_tracking(results, title))
     print(f"wrote {write_tracking(results, run)}")
     return results

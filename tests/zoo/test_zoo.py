@@ -272,6 +272,7 @@ def test_track_holds_a_command_and_measures_the_base(tmp_path, capsys):
     assert "forward" in capsys.readouterr().out
     results = yaml.safe_load((run / "command_tracking.json").read_text())
     assert results["algo"] == "ppo" and results["command"] == [0.5, 0.0, 0.0] and results["episodes"] == 1
+    assert results["model"] == "sgpo_envs-Velocity-Flat-Spot-v0.zip"  # the file measured
     assert all(np.isfinite(results[key]) for key in ("return_mean", "forward_velocity", "lateral_velocity", "yaw_rate"))
     assert main(track) == 0
     assert (run / "command_tracking_2.json").is_file() and yaml.safe_load(
