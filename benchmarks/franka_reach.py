@@ -55,8 +55,10 @@ def needed_action(env, point: np.ndarray, starts: int = 6) -> float | None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", default="sgpo_envs/Lift-Cube-Franka-v1")
-    parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON (never overwrites)")
     flags = parser.parse_args()
+    if flags.json is not None and flags.json.exists():
+        raise SystemExit(f"franka_reach: error: {flags.json} exists; nothing was written")
     env = gym.make(flags.env).unwrapped
     # the cube's reset range's corners, edge midpoints and centre; the target range's corners
     cube_offsets = itertools.product(*(np.linspace(low, high, 3) for low, high in CUBE_RANGE))
@@ -71,7 +73,7 @@ def main() -> None:
             print(f"{kind:6s} at ({point[0]:.2f}, {point[1]:+.2f}, {point[2]:.2f}): max |a| needed {shown}")
     reachable = sum(row["needed_abs_action"] is not None and row["needed_abs_action"] <= 1.0 for row in rows)
     print(f"{flags.env} (action scale {env.action_scale}): {reachable} of {len(rows)} points within |a| <= 1")
-    if flags.json:
+    if flags.json is not None:
         flags.json.parent.mkdir(parents=True, exist_ok=True)
         flags.json.write_text(json.dumps({"env": flags.env, "action_scale": env.action_scale, "points": rows}, indent=1))
 

@@ -199,12 +199,13 @@ class LeggedVelocityEnv(MujocoEnv):
             raise ValueError(f"{self.robot.name}: unknown event(s) {unknown}; its events: {sorted(self.robot.events)}")
         if not (isinstance(noise_scale, (int, float)) and math.isfinite(noise_scale) and noise_scale >= 0):
             raise ValueError(f"noise_scale must be a finite number >= 0, got {noise_scale!r}")
+        event_params = event_params or {}
         self.events = {
-            name: with_params(term, name, (event_params or {}).get(name, {}))
+            name: with_params(term, name, event_params.get(name, {}))
             for name, term in self.robot.events.items()
             if events is None or name in events
         }
-        unknown = sorted(set(event_params or ()) - set(self.events))
+        unknown = sorted(set(event_params) - set(self.events))
         if unknown:
             raise ValueError(
                 f"{self.robot.name}: event_params name event(s) {unknown} it does not run; it runs {sorted(self.events)}"
