@@ -7,7 +7,9 @@
 # install settles pillow at 11 (pip reports mjviser's bound; mjlab's simulation and sgpo's tests run with it).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-MJLAB_PACKAGES=("mjlab==1.6.0" "mujoco-warp==3.11.0" "torch==2.13.0")  # mjlab 1.6.0 keeps the project's MuJoCo 3.11
+# mjlab 1.6.0 keeps the project's MuJoCo 3.11. mjviser pinned: 0.0.17 depends on mujoco-core 4.x, which installs into
+# the same mujoco/ folder as the mujoco 3.11 wheel and leaves it unimportable (libmujoco.so.3.11.0 not found).
+MJLAB_PACKAGES=("mjlab==1.6.0" "mujoco-warp==3.11.0" "mjviser==0.0.14" "torch==2.13.0")
 mjlab=0
 extras="test"
 for flag in "$@"; do
