@@ -275,6 +275,17 @@ sgpo_envs/Velocity-Rough-Go1-v0:  # paper table "Isaaclab-Unitree-Go2-v0" (Go1 s
   compress_norm: 'l2'
   policy_kwargs: "dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.9)"
 
+# The quadrupeds on a command curriculum: the settings the humanoids learnt to walk with, as ppo.yml's entries
+sgpo_envs/Velocity-Flat-Spot-v1:
+  <<: *h1_genpo
+  n_timesteps: !!float 3e6
+  callback:
+    - sgpo_sb3.MirrorAugmentation
+
+sgpo_envs/Velocity-Rough-Go1-v1:
+  <<: *h1_genpo
+  n_timesteps: !!float 3e6
+
 # ----- gymnasium-robotics (not in the paper): as ppo.yml's entries (Dict observations: MultiInputPolicy), with the
 # flow's defaults (5 steps, mixing 0.95, Mish)
 FetchReachDense-v4: &robotics_genpo

@@ -246,6 +246,17 @@ sgpo_envs/Velocity-Rough-Go1-v0:  # paper table "Isaaclab-Unitree-Go2-v0" (Go1 s
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
 
+# The quadrupeds on a command curriculum take the settings G1 learnt to walk with (H1's CPU adaptations): on -v0's
+# settings (KL-adaptive rate from 1e-3, std 1, entropy bonus) PPO stood on both (docs/results/robots/README.md)
+sgpo_envs/Velocity-Flat-Spot-v1:
+  <<: *h1_ppo
+  n_timesteps: !!float 3e6
+
+sgpo_envs/Velocity-Rough-Go1-v1:
+  <<: *h1_ppo
+  n_timesteps: !!float 3e6
+  callback: []  # no mirror images: the height scan observation has no mirror map (MirrorAugmentation refuses it)
+
 # ----- gymnasium-robotics (not in the paper). Goal-conditioned tasks give Dict observations: MultiInputPolicy
 # (SB3's CombinedExtractor), VecNormalize per key. Dense-reward variants: PPO-family methods learn little from the
 # sparse ones within CPU budgets. GenPO and SteerGenPO use the same settings (genpo.yml, steergenpo.yml).

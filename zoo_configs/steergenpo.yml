@@ -333,6 +333,20 @@ sgpo_envs/Velocity-Rough-Go1-v0:  # table column "Unitree-Go2" (Go1 stands in fo
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.005
 
+# The quadrupeds on a command curriculum: stage 2 as the humanoids', on the full command ranges the generator ends on
+sgpo_envs/Velocity-Flat-Spot-v1:
+  <<: *h1_steergenpo
+  env_kwargs:
+    command_curriculum: false
+  callback:
+    - sgpo_sb3.LatentWarmStart
+    - sgpo_sb3.MirrorAugmentation
+
+sgpo_envs/Velocity-Rough-Go1-v1:
+  <<: *h1_steergenpo
+  env_kwargs:
+    command_curriculum: false
+
 # ----- gymnasium-robotics (not in the paper): stage 2 over the genpo.yml entries; the MuJoCo studies' recipe
 # (initial latent std = the prior's, 0.5 here; LatentWarmStart). The latent actor sees the same Dict observations.
 FetchReachDense-v4: &robotics_steergenpo

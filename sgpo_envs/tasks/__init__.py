@@ -20,6 +20,9 @@ LEGGED_VELOCITY_TASKS = {
     "sgpo_envs/Velocity-Rough-H1-v0": "H1-rough",
     "sgpo_envs/Velocity-Flat-Spot-v0": "Spot",  # stands in for the paper's ANYmal-D
     "sgpo_envs/Velocity-Rough-Go1-v0": "Go1-rough",  # stands in for the paper's Go2
+    # the same on a command curriculum (sgpo_envs.tasks.robots.QUADRUPED_CURRICULUM_COMMANDS)
+    "sgpo_envs/Velocity-Flat-Spot-v1": "Spot-curriculum",
+    "sgpo_envs/Velocity-Rough-Go1-v1": "Go1-rough-curriculum",
 }
 
 for env_id, robot in LEGGED_VELOCITY_TASKS.items():

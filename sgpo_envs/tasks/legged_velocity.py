@@ -163,7 +163,7 @@ class StepState:
 class LeggedVelocityEnv(MujocoEnv):
     """Velocity tracking for a legged robot described by a :class:`LeggedSpec`.
 
-    :param robot: a name in ``ROBOTS`` ("G1", "H1", "H1-rough", "Spot", "Go1-rough") or a :class:`LeggedSpec`
+    :param robot: a name in ``ROBOTS`` ("G1", "H1", "H1-rough", "Spot", "Go1-rough", ...) or a :class:`LeggedSpec`
     :param resample_commands: draw commands from the spec's generator; False holds them
         fixed (set them with ``set_command`` or ``reset(options={"command": (vx, vy, wz)})``)
     :param command_curriculum: follow the generator's ``CommandCurriculum`` (if it has one); False samples its full

@@ -327,6 +327,13 @@ def spot_flat_spec() -> LeggedSpec:
     )
 
 
+# The quadrupeds' commands of the curriculum tasks (Spot -v1, Go1 -v1): Isaac Lab's quadruped ranges (+/-1 m/s in x and
+# y, +/-1 rad/s) on the generator G1 learnt to walk with, curriculum included (G1_COMMANDS: mjlab's resampling every
+# 3-8 s, standing, heading control, this project's turning in place). On the uniform 10 s commands of -v0 PPO found
+# the standing optimum on both quadrupeds (docs/results/robots/README.md), as G1's PPO did before its curriculum.
+QUADRUPED_CURRICULUM_COMMANDS = replace(G1_COMMANDS, ranges=((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0)))
+
+
 # Isaac Lab's Go2 rough velocity task (UnitreeGo2RoughEnvCfg): the base terms with its overrides; it turns
 # undesired contacts and flat orientation off (Go1's feet-only model has no other colliding geoms anyway).
 ISAAC_LAB_GO2_ROUGH_REWARDS = {
@@ -367,6 +374,16 @@ def go1_rough_spec() -> LeggedSpec:
         # stands a full episode (tests/envs/test_tasks.py, test_default_pose_policy_stands_a_full_episode)
         default_pose_gains={"hip": 2.0, "thigh": 2.0, "calf": 2.0},
     )
+
+
+def spot_flat_curriculum_spec() -> LeggedSpec:
+    """Spot flat on QUADRUPED_CURRICULUM_COMMANDS, all else as spot_flat_spec."""
+    return replace(spot_flat_spec(), name="Spot-curriculum", commands=QUADRUPED_CURRICULUM_COMMANDS)
+
+
+def go1_rough_curriculum_spec() -> LeggedSpec:
+    """Go1 rough on QUADRUPED_CURRICULUM_COMMANDS, all else as go1_rough_spec."""
+    return replace(go1_rough_spec(), name="Go1-rough-curriculum", commands=QUADRUPED_CURRICULUM_COMMANDS)
 
 
 # mjlab's velocity task (mjlab/tasks/velocity/velocity_env_cfg.py) with its G1 flat overrides, the values of the
@@ -426,6 +443,8 @@ ROBOTS = {
     "G1-legs-isaac-lab-disturbed": g1_legs_disturbed_spec,
     "Spot": spot_flat_spec,
     "Go1-rough": go1_rough_spec,
+    "Spot-curriculum": spot_flat_curriculum_spec,
+    "Go1-rough-curriculum": go1_rough_curriculum_spec,
 }
 # each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction
 DISTURBED_ROBOTS = {"H1": "H1-disturbed", "G1-legs-isaac-lab": "G1-legs-isaac-lab-disturbed"}

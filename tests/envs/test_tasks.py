@@ -26,6 +26,7 @@ from sgpo_envs.tasks.franka_lift import LIFT_REWARD_COEFFICIENTS, MINIMAL_HEIGHT
 from sgpo_envs.tasks.legged_velocity import LeggedVelocityEnv, _contiguous
 from sgpo_envs.tasks.rewards import RewardTerm
 from sgpo_envs.tasks.robots import (
+    G1_COMMANDS,
     G1_REWARDS,
     HUMANOID_COMMANDS,
     ISAAC_LAB_G1_REWARDS,
@@ -43,9 +44,11 @@ H1 = "sgpo_envs/Velocity-Flat-H1-v0"
 SPOT = "sgpo_envs/Velocity-Flat-Spot-v0"
 H1_ROUGH = "sgpo_envs/Velocity-Rough-H1-v0"
 GO1_ROUGH = "sgpo_envs/Velocity-Rough-Go1-v0"
+SPOT_CURRICULUM = "sgpo_envs/Velocity-Flat-Spot-v1"
+GO1_ROUGH_CURRICULUM = "sgpo_envs/Velocity-Rough-Go1-v1"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
-TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, LIFT, LIFT_V1]
+TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, SPOT_CURRICULUM, GO1_ROUGH_CURRICULUM, LIFT, LIFT_V1]
 
 
 @pytest.mark.parametrize("env_id", TASKS)
@@ -519,6 +522,19 @@ def test_a_uniform_command_generator_draws_what_uniform_draws():
         env._sample_command()
         np.testing.assert_array_equal(env.command, generator.uniform(env.command_low, env.command_high))
         assert env.command_hold_s == 10.0 and env.heading_target is None
+
+
+@pytest.mark.parametrize("curriculum_id, base_id", [(SPOT_CURRICULUM, SPOT), (GO1_ROUGH_CURRICULUM, GO1_ROUGH)])
+def test_a_quadruped_curriculum_task_changes_only_its_commands(curriculum_id, base_id):
+    task, base = gym.make(curriculum_id).unwrapped, gym.make(base_id).unwrapped
+    assert replace(task.robot, name=base.robot.name, commands=base.robot.commands) == base.robot
+    assert task.commands.curriculum == G1_COMMANDS.curriculum and base.commands.curriculum is None
+    np.testing.assert_array_equal(task.command_low, base.command_low)  # Isaac Lab's +-1 m/s, +-1 rad/s at the top
+    np.testing.assert_array_equal(task.command_high, base.command_high)
+    task.reset(seed=0)
+    np.testing.assert_array_equal(task.command_ranges, [(-0.1, 0.1), (-0.1, 0.1), (-0.2, 0.2)])  # G1's first level
+    kinds = {task.commands.kind(task.np_random) for _ in range(200)}
+    assert kinds == set(COMMAND_KINDS)  # standing and turning in place, which sgpo track's grid asks for, occur
 
 
 def test_command_generator_draws_each_kind_in_its_share():

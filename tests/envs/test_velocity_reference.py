@@ -3,9 +3,9 @@
 The reference (``tests/data/velocity_reference.npz``) holds seeded rollouts of every robot, with random
 actions, falls and resets, command resampling and a held command. A change that is meant to leave the
 tasks as they are (a refactor, a speed-up) must reproduce it to 1e-12; a change that is meant to alter a
-task records it anew, stated in the commit:
+task records it anew, stated in the commit; a new task records its own rollouts, the others' kept as they are:
 
-    python tests/envs/test_velocity_reference.py --record
+    python tests/envs/test_velocity_reference.py --record [ENV_ID ...]
 """
 
 import sys
@@ -66,17 +66,19 @@ def test_velocity_task_matches_recorded_reference(env_id):
         np.testing.assert_allclose(now[name], recorded[f"{key}/{name}"], rtol=0, atol=1e-12, err_msg=f"{env_id}: {name}")
 
 
-def record() -> None:
-    arrays = {
-        f"{env_id.replace('/', '_')}/{name}": value
-        for env_id in sorted(LEGGED_VELOCITY_TASKS)
-        for name, value in rollout(env_id).items()
-    }
+def record(env_ids: list[str]) -> None:
+    """Record the rollouts of ``env_ids`` (every task when empty), keeping the other tasks' recorded ones."""
+    unknown = sorted(set(env_ids) - set(LEGGED_VELOCITY_TASKS))
+    if unknown:
+        raise SystemExit(f"not velocity tasks: {unknown}")
+    arrays = dict(np.load(REFERENCE)) if env_ids and REFERENCE.exists() else {}
+    for env_id in sorted(env_ids or LEGGED_VELOCITY_TASKS):
+        arrays.update({f"{env_id.replace('/', '_')}/{name}": value for name, value in rollout(env_id).items()})
     REFERENCE.parent.mkdir(exist_ok=True)
     np.savez_compressed(REFERENCE, **arrays)
     falls = {key.split("/")[0]: int(value.sum()) for key, value in arrays.items() if key.endswith("/done")}
     print(f"wrote {REFERENCE} ({REFERENCE.stat().st_size / 1e3:.0f} kB); episode ends per task: {falls}")
 
 
-if __name__ == "__main__" and sys.argv[1:] == ["--record"]:
-    record()
+if __name__ == "__main__" and sys.argv[1:2] == ["--record"]:
+    record(sys.argv[2:])
