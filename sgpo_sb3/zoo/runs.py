@@ -232,6 +232,11 @@ def recorded_run(run_dir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
     return read("args.yml"), read("config.yml")
 
 
+def recorded_env_kwargs(run_dir: Path) -> dict[str, Any]:
+    """The ``--env-kwargs`` a run was started with ({} without): the task as the run trained on it."""
+    return recorded_run(run_dir)[0].get("env_kwargs") or {}
+
+
 def run_algo(run_dir: Path) -> str:
     """The algorithm of a run folder: what its ``args.yml`` records, else the folder it lies in (rl-zoo3's
     ``<log>/<algo>/<ENV>_<id>``), so a run folder moved elsewhere is still recognised."""

@@ -12,7 +12,7 @@ from sgpo_sb3.zoo.runs import (
     checkpoints,
     env_name,
     read_run_config,
-    recorded_run,
+    recorded_env_kwargs,
     run_model,
     run_vecnormalize,
     saved_timesteps,
@@ -153,7 +153,7 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
     controller, _ = controller_from_steer_run(steer_run, env_id, trust)
     candidates = _candidates(steer_run, env_id)
     protocol = {"episodes": episodes, "seed": VALIDATION_SEED, "models": [[steps, path.name] for steps, path in candidates]}
-    env_kwargs = recorded_run(steer_run)[0].get("env_kwargs") or {}  # the task as the run trained on it
+    env_kwargs = recorded_env_kwargs(steer_run)
     if env_kwargs:
         protocol["env_kwargs"] = env_kwargs
     record = steer_run / VALIDATION_FILE

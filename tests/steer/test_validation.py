@@ -97,7 +97,7 @@ def test_the_paper_s_recipe_bundles_the_last_model_steered(steer_run, tmp_path):
     assert not (run / "validation.json").exists() and SteerGenPO.load(run / "steergenpo.zip").latent_rule == "steer"
 
 
-def test_validation_runs_on_the_task_as_the_steer_run_trained_on_it(steer_run, tmp_path):
+def test_validation_and_eval_run_on_the_task_as_the_steer_run_trained_on_it(steer_run, tmp_path):
     _, base, _ = steer_run
     flags = ["-f", str(tmp_path), "--seed", "2", "--no-progress", "--eval-freq", "-1", "--num-threads", "1"]
     steer = ["steer", "--env", "Pendulum-v1", "--base", str(base), "-n", "2048", "--env-kwargs", "g:4.0", *flags]
@@ -109,6 +109,10 @@ def test_validation_runs_on_the_task_as_the_steer_run_trained_on_it(steer_run, t
     env = gym.make("Pendulum-v1", g=4.0)
     returns, _ = rollout_episodes(lambda obs: bundle.predict(obs, deterministic=True)[0], env, 2, VALIDATION_SEED)
     assert np.mean(returns) == pytest.approx(table["selected"]["mean_return"], abs=1e-6)
+    evaluate = ["eval", "--env", "Pendulum-v1", "--run", str(run), "--episodes", "2", "--seed", str(VALIDATION_SEED)]
+    assert main([*evaluate, "--trust-pickles"]) == 0  # the base lies in the fixture's own log folder
+    evaluated = json.loads((run / "latent_rules.json").read_text())  # sgpo eval: on the same task
+    assert evaluated["deployed"]["mean"] == pytest.approx(table["selected"]["mean_return"], abs=1e-6)
 
 
 @pytest.mark.parametrize("episodes", ["0", "1001", "many"])
