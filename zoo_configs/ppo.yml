@@ -246,7 +246,7 @@ sgpo_envs/Velocity-Rough-Go1-v0:  # paper table "Isaaclab-Unitree-Go2-v0" (Go1 s
     - sgpo_sb3.KLAdaptiveLR:
         desired_kl: 0.01
 
-# The quadrupeds on a command curriculum take the settings G1 learnt to walk with (H1's CPU adaptations): on -v0's
+# The quadrupeds on a command curriculum take the humanoids' settings (H1's CPU adaptations, mirror images): on -v0's
 # settings (KL-adaptive rate from 1e-3, std 1, entropy bonus) PPO stood on both (docs/results/robots/README.md)
 sgpo_envs/Velocity-Flat-Spot-v1:
   <<: *h1_ppo

@@ -328,9 +328,9 @@ def spot_flat_spec() -> LeggedSpec:
 
 
 # The quadrupeds' commands of the curriculum tasks (Spot -v1, Go1 -v1): Isaac Lab's quadruped ranges (+/-1 m/s in x and
-# y, +/-1 rad/s) on the generator G1 learnt to walk with, curriculum included (G1_COMMANDS: mjlab's resampling every
-# 3-8 s, standing, heading control, this project's turning in place). On the uniform 10 s commands of -v0 PPO found
-# the standing optimum on both quadrupeds (docs/results/robots/README.md), as G1's PPO did before its curriculum.
+# y, +/-1 rad/s) on G1_COMMANDS (the humanoids' generator: mjlab's resampling every 3-8 s, standing, heading control,
+# this project's turning in place; with Unitree RL Lab's command curriculum). On -v0's uniform commands every 10 s
+# PPO stood on both quadrupeds (docs/results/robots/README.md).
 QUADRUPED_CURRICULUM_COMMANDS = replace(G1_COMMANDS, ranges=((-1.0, 1.0), (-1.0, 1.0), (-1.0, 1.0)))
 
 
