@@ -282,7 +282,17 @@ sgpo_envs/Velocity-Flat-Spot-v1:
   callback:
     - sgpo_sb3.MirrorAugmentation
 
+sgpo_envs/Velocity-Flat-Spot-v2:  # -v1 with a trot term
+  <<: *h1_genpo
+  n_timesteps: !!float 3e6
+  callback:
+    - sgpo_sb3.MirrorAugmentation
+
 sgpo_envs/Velocity-Rough-Go1-v1:
+  <<: *h1_genpo
+  n_timesteps: !!float 3e6
+
+sgpo_envs/Velocity-Rough-Go1-v2:  # -v1 with a trot term
   <<: *h1_genpo
   n_timesteps: !!float 3e6
 

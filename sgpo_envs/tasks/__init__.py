@@ -23,6 +23,9 @@ LEGGED_VELOCITY_TASKS = {
     # the same on a command curriculum (sgpo_envs.tasks.robots.QUADRUPED_CURRICULUM_COMMANDS)
     "sgpo_envs/Velocity-Flat-Spot-v1": "Spot-curriculum",
     "sgpo_envs/Velocity-Rough-Go1-v1": "Go1-rough-curriculum",
+    # and with a trot term (sgpo_envs.tasks.robots.QUADRUPED_GAIT)
+    "sgpo_envs/Velocity-Flat-Spot-v2": "Spot-curriculum-gait",
+    "sgpo_envs/Velocity-Rough-Go1-v2": "Go1-rough-curriculum-gait",
 }
 
 for env_id, robot in LEGGED_VELOCITY_TASKS.items():

@@ -386,6 +386,25 @@ def go1_rough_curriculum_spec() -> LeggedSpec:
     return replace(go1_rough_spec(), name="Go1-rough-curriculum", commands=QUADRUPED_CURRICULUM_COMMANDS)
 
 
+# The quadrupeds' gait term (Spot -v2, Go1 -v2): the humanoids' phase-contact match (Unitree RL Lab's gait, G1_REWARDS'
+# weight and stance share) on the trot phases of gait_offsets. Under -v1's command curriculum Spot's PPO still kept
+# its feet on the ground (leaning into commands, falling at 0.5 m/s; docs/results/robots/README.md); Isaac Lab's own
+# Spot flat task also pays a trot (its GaitReward, with Spot-specific terms beside it).
+QUADRUPED_GAIT = RewardTerm(rewards.gait, 0.5, {"stance_fraction": 0.55})
+
+
+def spot_flat_gait_spec() -> LeggedSpec:
+    """spot_flat_curriculum_spec with QUADRUPED_GAIT added to its rewards."""
+    spec = spot_flat_curriculum_spec()
+    return replace(spec, name="Spot-curriculum-gait", rewards={**spec.rewards, "gait": QUADRUPED_GAIT})
+
+
+def go1_rough_gait_spec() -> LeggedSpec:
+    """go1_rough_curriculum_spec with QUADRUPED_GAIT added to its rewards."""
+    spec = go1_rough_curriculum_spec()
+    return replace(spec, name="Go1-rough-curriculum-gait", rewards={**spec.rewards, "gait": QUADRUPED_GAIT})
+
+
 # mjlab's velocity task (mjlab/tasks/velocity/velocity_env_cfg.py) with its G1 flat overrides, the values of the
 # disturbed tasks: uniform noise on the policy's proprioceptive terms (the command, the previous action and the gait
 # phase stay clean)
@@ -445,6 +464,8 @@ ROBOTS = {
     "Go1-rough": go1_rough_spec,
     "Spot-curriculum": spot_flat_curriculum_spec,
     "Go1-rough-curriculum": go1_rough_curriculum_spec,
+    "Spot-curriculum-gait": spot_flat_gait_spec,
+    "Go1-rough-curriculum-gait": go1_rough_gait_spec,
 }
 # each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction
 DISTURBED_ROBOTS = {"H1": "H1-disturbed", "G1-legs-isaac-lab": "G1-legs-isaac-lab-disturbed"}

@@ -32,6 +32,7 @@ from sgpo_envs.tasks.robots import (
     ISAAC_LAB_G1_REWARDS,
     ISAAC_LAB_H1_REWARDS,
     ISAAC_LAB_QUADRUPED_REWARDS,
+    QUADRUPED_GAIT,
     g1_legs_flat_spec,
     h1_flat_spec,
 )
@@ -46,9 +47,11 @@ H1_ROUGH = "sgpo_envs/Velocity-Rough-H1-v0"
 GO1_ROUGH = "sgpo_envs/Velocity-Rough-Go1-v0"
 SPOT_CURRICULUM = "sgpo_envs/Velocity-Flat-Spot-v1"
 GO1_ROUGH_CURRICULUM = "sgpo_envs/Velocity-Rough-Go1-v1"
+SPOT_GAIT = "sgpo_envs/Velocity-Flat-Spot-v2"
+GO1_ROUGH_GAIT = "sgpo_envs/Velocity-Rough-Go1-v2"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
-TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, SPOT_CURRICULUM, GO1_ROUGH_CURRICULUM, LIFT, LIFT_V1]
+TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, SPOT_CURRICULUM, GO1_ROUGH_CURRICULUM, SPOT_GAIT, GO1_ROUGH_GAIT, LIFT, LIFT_V1]
 
 
 @pytest.mark.parametrize("env_id", TASKS)
@@ -535,6 +538,18 @@ def test_a_quadruped_curriculum_task_changes_only_its_commands(curriculum_id, ba
     np.testing.assert_array_equal(task.command_ranges, [(-0.1, 0.1), (-0.1, 0.1), (-0.2, 0.2)])  # G1's first level
     kinds = {task.commands.kind(task.np_random) for _ in range(200)}
     assert kinds == set(COMMAND_KINDS)  # standing and turning in place, which sgpo track's grid asks for, occur
+
+
+@pytest.mark.parametrize("gait_id, curriculum_id", [(SPOT_GAIT, SPOT_CURRICULUM), (GO1_ROUGH_GAIT, GO1_ROUGH_CURRICULUM)])
+def test_a_quadruped_gait_task_adds_only_the_trot_term(gait_id, curriculum_id):
+    task, base = gym.make(gait_id).unwrapped, gym.make(curriculum_id).unwrapped
+    rewards_without_gait = {name: term for name, term in task.robot.rewards.items() if name != "gait"}
+    assert replace(task.robot, name=base.robot.name, rewards=rewards_without_gait) == base.robot
+    assert task.robot.rewards["gait"] == QUADRUPED_GAIT
+    phases = rewards.gait_phases(0.3, task.robot.gait_offsets)
+    assert phases[0] == phases[3] and phases[1] == phases[2] and phases[0] != phases[1]  # diagonal pairs: a trot
+    state = SimpleNamespace(command=np.array([0.5, 0.0, 0.0]), contacts=[True, False, False, True], foot_phases=phases)
+    assert rewards.gait(state, stance_fraction=0.55) == 4.0  # the diagonal in stance down, the other in swing up
 
 
 def test_command_generator_draws_each_kind_in_its_share():
