@@ -8,6 +8,7 @@ import torch as th
 from sgpo_sb3.commands.arguments import Command, add_trust_flag, bounded_int, one_thread, positive_int, seed_int
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES
 from sgpo_sb3.zoo.evaluation import (
+    controller_file,
     controllers_of_run,
     controllers_of_runs,
     format_table,
@@ -17,7 +18,7 @@ from sgpo_sb3.zoo.evaluation import (
     write_results,
 )
 from sgpo_sb3.zoo.robustness import FRICTIONS, NOISE_SCALES, PAYLOADS_KG, PUSH_DIRECTIONS, PUSH_MAGNITUDES
-from sgpo_sb3.zoo.runs import recorded_env_kwargs, run_algo, run_model
+from sgpo_sb3.zoo.runs import recorded_env_kwargs, run_algo
 from sgpo_sb3.zoo.steering import BUNDLE_FILE, controller_from_steer_run
 from sgpo_sb3.zoo.velocity import format_grid, format_tracking, track_command, track_grid, write_tracking
 
@@ -69,8 +70,7 @@ def track(args: argparse.Namespace, rest: list[str]) -> dict:
     run, env_id, episodes, seed = Path(args.run), args.env, args.episodes, args.seed
     algo = run_algo(run)
     controller = next(iter(controllers_of_run(run, env_id, args.trust_pickles).values()))
-    # the file measured: an unfinished run's newest checkpoint changes while it trains
-    model = BUNDLE_FILE if (run / BUNDLE_FILE).is_file() else run_model(run, env_id).name
+    model = controller_file(run, env_id).name  # the file measured: an unfinished run's newest checkpoint moves on
     title = f"{env_id}: {algo} run {run} ({model}), {episodes} episodes (seeds {seed}..{seed + episodes - 1})"
     with one_thread():
         if args.grid:

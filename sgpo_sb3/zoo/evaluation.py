@@ -54,6 +54,17 @@ def rule_label(algo: str, rule: str) -> str:
     return algo if rule in ("deterministic", "steer") else f"{algo}-{rule}"
 
 
+def controller_file(run: Path, env_id: str, every_rule: bool = False) -> Path:
+    """The file ``controllers_of_run`` measures: a steergenpo run's bundle where it has one (unless ``every_rule``),
+    else the run's model (``run_model``: its final zip, or an unfinished run's newest checkpoint)."""
+    from sgpo_sb3.zoo.steering import BUNDLE_FILE
+
+    bundle = Path(run) / BUNDLE_FILE
+    if not every_rule and run_algo(Path(run)) == "steergenpo" and bundle.is_file():
+        return bundle
+    return run_model(Path(run), env_id)
+
+
 def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: bool = False) -> dict[str, Controller]:
     """The deterministic controllers of one run folder, by label (``rule_label``): a ppo run's policy; a genpo run's
     zero and random latent rules; a steergenpo run's deployed controller, its bundle (``steergenpo.zip``: what
@@ -72,8 +83,8 @@ def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: 
     if algo == "steergenpo":
         from sgpo_sb3.zoo.steering import BUNDLE_FILE, controller_from_steer_run
 
-        if not every_rule and (run / BUNDLE_FILE).is_file():
-            deployed = SteerGenPO.load(run / BUNDLE_FILE, device="cpu")
+        if (measured := controller_file(run, env_id, every_rule)).name == BUNDLE_FILE:
+            deployed = SteerGenPO.load(measured, device="cpu")
             return {algo: rule_controller(deployed, deployed.latent_rule)}
         steered = controller_from_steer_run(run, env_id, trust)[0]
         rules = LATENT_RULES if every_rule else ("steer",)
@@ -83,7 +94,7 @@ def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: 
             f"{run} is a {algo!r} run (its args.yml, or the folder it lies in): not ppo, genpo or steergenpo (a run folder "
             "of an rl-zoo3 log is <log>/<algo>/<ENV>_<id>)"
         )
-    model = run_model(run, env_id)
+    model = controller_file(run, env_id)
     statistics = run_vecnormalize(run, env_id, model)
     if algo == "ppo":
         return {"ppo": controller_from_model("ppo", model, statistics)}
