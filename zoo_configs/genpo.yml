@@ -288,11 +288,21 @@ sgpo_envs/Velocity-Flat-Spot-v2:  # -v1 with a trot term
   callback:
     - sgpo_sb3.MirrorAugmentation
 
+sgpo_envs/Velocity-Flat-Spot-v3:  # -v2 with w_z at its full range from the start
+  <<: *h1_genpo
+  n_timesteps: !!float 3e6
+  callback:
+    - sgpo_sb3.MirrorAugmentation
+
 sgpo_envs/Velocity-Rough-Go1-v1:
   <<: *h1_genpo
   n_timesteps: !!float 3e6
 
 sgpo_envs/Velocity-Rough-Go1-v2:  # -v1 with a trot term
+  <<: *h1_genpo
+  n_timesteps: !!float 3e6
+
+sgpo_envs/Velocity-Rough-Go1-v3:  # -v2 with w_z at its full range from the start
   <<: *h1_genpo
   n_timesteps: !!float 3e6
 

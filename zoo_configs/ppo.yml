@@ -256,12 +256,21 @@ sgpo_envs/Velocity-Flat-Spot-v2:  # -v1 with a trot term
   <<: *h1_ppo
   n_timesteps: !!float 3e6
 
+sgpo_envs/Velocity-Flat-Spot-v3:  # -v2 with w_z at its full range from the start
+  <<: *h1_ppo
+  n_timesteps: !!float 3e6
+
 sgpo_envs/Velocity-Rough-Go1-v1:
   <<: *h1_ppo
   n_timesteps: !!float 3e6
   callback: []  # no mirror images: the height scan observation has no mirror map (MirrorAugmentation refuses it)
 
 sgpo_envs/Velocity-Rough-Go1-v2:  # -v1 with a trot term
+  <<: *h1_ppo
+  n_timesteps: !!float 3e6
+  callback: []  # no mirror images: the height scan observation has no mirror map (MirrorAugmentation refuses it)
+
+sgpo_envs/Velocity-Rough-Go1-v3:  # -v2 with w_z at its full range from the start
   <<: *h1_ppo
   n_timesteps: !!float 3e6
   callback: []  # no mirror images: the height scan observation has no mirror map (MirrorAugmentation refuses it)

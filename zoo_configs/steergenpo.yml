@@ -350,12 +350,25 @@ sgpo_envs/Velocity-Flat-Spot-v2:  # -v1 with a trot term
     - sgpo_sb3.LatentWarmStart
     - sgpo_sb3.MirrorAugmentation
 
+sgpo_envs/Velocity-Flat-Spot-v3:  # -v2 with w_z at its full range from the start
+  <<: *h1_steergenpo
+  env_kwargs:
+    command_curriculum: false
+  callback:
+    - sgpo_sb3.LatentWarmStart
+    - sgpo_sb3.MirrorAugmentation
+
 sgpo_envs/Velocity-Rough-Go1-v1:
   <<: *h1_steergenpo
   env_kwargs:
     command_curriculum: false
 
 sgpo_envs/Velocity-Rough-Go1-v2:  # -v1 with a trot term
+  <<: *h1_steergenpo
+  env_kwargs:
+    command_curriculum: false
+
+sgpo_envs/Velocity-Rough-Go1-v3:  # -v2 with w_z at its full range from the start
   <<: *h1_steergenpo
   env_kwargs:
     command_curriculum: false

@@ -26,6 +26,9 @@ LEGGED_VELOCITY_TASKS = {
     # and with a trot term (sgpo_envs.tasks.robots.QUADRUPED_GAIT)
     "sgpo_envs/Velocity-Flat-Spot-v2": "Spot-curriculum-gait",
     "sgpo_envs/Velocity-Rough-Go1-v2": "Go1-rough-curriculum-gait",
+    # and with the yaw-rate command at its full range from the start (QUADRUPED_LINEAR_CURRICULUM_COMMANDS)
+    "sgpo_envs/Velocity-Flat-Spot-v3": "Spot-curriculum-gait-full-yaw",
+    "sgpo_envs/Velocity-Rough-Go1-v3": "Go1-rough-curriculum-gait-full-yaw",
 }
 
 for env_id, robot in LEGGED_VELOCITY_TASKS.items():

@@ -405,6 +405,27 @@ def go1_rough_gait_spec() -> LeggedSpec:
     return replace(spec, name="Go1-rough-curriculum-gait", rewards={**spec.rewards, "gait": QUADRUPED_GAIT})
 
 
+# -v3: the gait tasks with w_z at its full range from the start, only v_x and v_y widening. Under -v2's gate Spot's yaw
+# range stayed at +/-0.2 rad/s: its track_ang_vel_z scored 0.69-0.78 of the weight against the 0.8 gate (the stochastic
+# policy's yaw noise, as on G1: docs/experiments.md, "G1"), so it never met the turning commands of sgpo track's grid.
+QUADRUPED_LINEAR_CURRICULUM_COMMANDS = replace(
+    QUADRUPED_CURRICULUM_COMMANDS,
+    curriculum=CommandCurriculum(start=((-0.1, 0.1), (-0.1, 0.1), (-1.0, 1.0)), step=(0.1, 0.1, 0.1)),
+)
+
+
+def spot_flat_gait_full_yaw_spec() -> LeggedSpec:
+    """spot_flat_gait_spec on QUADRUPED_LINEAR_CURRICULUM_COMMANDS."""
+    return replace(spot_flat_gait_spec(), name="Spot-curriculum-gait-full-yaw", commands=QUADRUPED_LINEAR_CURRICULUM_COMMANDS)
+
+
+def go1_rough_gait_full_yaw_spec() -> LeggedSpec:
+    """go1_rough_gait_spec on QUADRUPED_LINEAR_CURRICULUM_COMMANDS."""
+    return replace(
+        go1_rough_gait_spec(), name="Go1-rough-curriculum-gait-full-yaw", commands=QUADRUPED_LINEAR_CURRICULUM_COMMANDS
+    )
+
+
 # mjlab's velocity task (mjlab/tasks/velocity/velocity_env_cfg.py) with its G1 flat overrides, the values of the
 # disturbed tasks: uniform noise on the policy's proprioceptive terms (the command, the previous action and the gait
 # phase stay clean)
@@ -466,6 +487,8 @@ ROBOTS = {
     "Go1-rough-curriculum": go1_rough_curriculum_spec,
     "Spot-curriculum-gait": spot_flat_gait_spec,
     "Go1-rough-curriculum-gait": go1_rough_gait_spec,
+    "Spot-curriculum-gait-full-yaw": spot_flat_gait_full_yaw_spec,
+    "Go1-rough-curriculum-gait-full-yaw": go1_rough_gait_full_yaw_spec,
 }
 # each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction
 DISTURBED_ROBOTS = {"H1": "H1-disturbed", "G1-legs-isaac-lab": "G1-legs-isaac-lab-disturbed"}

@@ -49,9 +49,11 @@ SPOT_CURRICULUM = "sgpo_envs/Velocity-Flat-Spot-v1"
 GO1_ROUGH_CURRICULUM = "sgpo_envs/Velocity-Rough-Go1-v1"
 SPOT_GAIT = "sgpo_envs/Velocity-Flat-Spot-v2"
 GO1_ROUGH_GAIT = "sgpo_envs/Velocity-Rough-Go1-v2"
+SPOT_FULL_YAW = "sgpo_envs/Velocity-Flat-Spot-v3"
+GO1_ROUGH_FULL_YAW = "sgpo_envs/Velocity-Rough-Go1-v3"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
-TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, SPOT_CURRICULUM, GO1_ROUGH_CURRICULUM, SPOT_GAIT, GO1_ROUGH_GAIT, LIFT, LIFT_V1]
+TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, SPOT_CURRICULUM, GO1_ROUGH_CURRICULUM, SPOT_GAIT, GO1_ROUGH_GAIT, SPOT_FULL_YAW, GO1_ROUGH_FULL_YAW, LIFT, LIFT_V1]
 
 
 @pytest.mark.parametrize("env_id", TASKS)
@@ -550,6 +552,20 @@ def test_a_quadruped_gait_task_adds_only_the_trot_term(gait_id, curriculum_id):
     assert phases[0] == phases[3] and phases[1] == phases[2] and phases[0] != phases[1]  # diagonal pairs: a trot
     state = SimpleNamespace(command=np.array([0.5, 0.0, 0.0]), contacts=[True, False, False, True], foot_phases=phases)
     assert rewards.gait(state, stance_fraction=0.55) == 4.0  # the diagonal in stance down, the other in swing up
+
+
+@pytest.mark.parametrize("full_yaw_id, gait_id", [(SPOT_FULL_YAW, SPOT_GAIT), (GO1_ROUGH_FULL_YAW, GO1_ROUGH_GAIT)])
+def test_a_quadruped_full_yaw_task_samples_every_yaw_rate_from_the_start(full_yaw_id, gait_id):
+    task, base = gym.make(full_yaw_id).unwrapped, gym.make(gait_id).unwrapped
+    assert replace(task.robot, name=base.robot.name, commands=base.robot.commands) == base.robot
+    task.reset(seed=0)
+    np.testing.assert_array_equal(task.command_ranges, [(-0.1, 0.1), (-0.1, 0.1), (-1.0, 1.0)])
+    yaw_rates = []
+    for _ in range(300):
+        task._sample_command()
+        assert np.all(np.abs(task.command[:2]) <= 0.1)
+        yaw_rates.append(task.command[2])
+    assert max(np.abs(yaw_rates)) > 0.8  # the grid's turning in place (0.8 rad/s) is trained from the first episode
 
 
 def test_command_generator_draws_each_kind_in_its_share():
