@@ -294,6 +294,12 @@ sgpo_envs/Velocity-Flat-Spot-v3:  # -v2 with w_z at its full range from the star
   callback:
     - sgpo_sb3.MirrorAugmentation
 
+sgpo_envs/Velocity-Flat-Spot-v4:  # -v3 at action scale 0.3
+  <<: *h1_genpo
+  n_timesteps: !!float 3e6
+  callback:
+    - sgpo_sb3.MirrorAugmentation
+
 sgpo_envs/Velocity-Rough-Go1-v1:
   <<: *h1_genpo
   n_timesteps: !!float 3e6

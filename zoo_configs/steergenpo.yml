@@ -358,6 +358,14 @@ sgpo_envs/Velocity-Flat-Spot-v3:  # -v2 with w_z at its full range from the star
     - sgpo_sb3.LatentWarmStart
     - sgpo_sb3.MirrorAugmentation
 
+sgpo_envs/Velocity-Flat-Spot-v4:  # -v3 at action scale 0.3
+  <<: *h1_steergenpo
+  env_kwargs:
+    command_curriculum: false
+  callback:
+    - sgpo_sb3.LatentWarmStart
+    - sgpo_sb3.MirrorAugmentation
+
 sgpo_envs/Velocity-Rough-Go1-v1:
   <<: *h1_steergenpo
   env_kwargs:

@@ -29,6 +29,7 @@ LEGGED_VELOCITY_TASKS = {
     # and with the yaw-rate command at its full range from the start (QUADRUPED_LINEAR_CURRICULUM_COMMANDS)
     "sgpo_envs/Velocity-Flat-Spot-v3": "Spot-curriculum-gait-full-yaw",
     "sgpo_envs/Velocity-Rough-Go1-v3": "Go1-rough-curriculum-gait-full-yaw",
+    "sgpo_envs/Velocity-Flat-Spot-v4": "Spot-curriculum-gait-full-yaw-scale-0.3",  # MuJoCo Playground's action scale
 }
 
 for env_id, robot in LEGGED_VELOCITY_TASKS.items():

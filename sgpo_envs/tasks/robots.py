@@ -419,6 +419,13 @@ def spot_flat_gait_full_yaw_spec() -> LeggedSpec:
     return replace(spot_flat_gait_spec(), name="Spot-curriculum-gait-full-yaw", commands=QUADRUPED_LINEAR_CURRICULUM_COMMANDS)
 
 
+def spot_flat_wide_action_spec() -> LeggedSpec:
+    """spot_flat_gait_full_yaw_spec at action scale 0.3, MuJoCo Playground's Spot joystick value (its tanh policy bounds
+    actions to [-1, 1] as SB3's clipping does; Isaac Lab's 0.2 is for unclipped actions): on -v3 PPO's walk topped out
+    near 0.5 m/s, the trot's stride at 0.2 rad per joint and 1.25 Hz."""
+    return replace(spot_flat_gait_full_yaw_spec(), name="Spot-curriculum-gait-full-yaw-scale-0.3", action_scale=0.3)
+
+
 def go1_rough_gait_full_yaw_spec() -> LeggedSpec:
     """go1_rough_gait_spec on QUADRUPED_LINEAR_CURRICULUM_COMMANDS."""
     return replace(
@@ -489,6 +496,7 @@ ROBOTS = {
     "Go1-rough-curriculum-gait": go1_rough_gait_spec,
     "Spot-curriculum-gait-full-yaw": spot_flat_gait_full_yaw_spec,
     "Go1-rough-curriculum-gait-full-yaw": go1_rough_gait_full_yaw_spec,
+    "Spot-curriculum-gait-full-yaw-scale-0.3": spot_flat_wide_action_spec,
 }
 # each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction
 DISTURBED_ROBOTS = {"H1": "H1-disturbed", "G1-legs-isaac-lab": "G1-legs-isaac-lab-disturbed"}

@@ -51,9 +51,18 @@ SPOT_GAIT = "sgpo_envs/Velocity-Flat-Spot-v2"
 GO1_ROUGH_GAIT = "sgpo_envs/Velocity-Rough-Go1-v2"
 SPOT_FULL_YAW = "sgpo_envs/Velocity-Flat-Spot-v3"
 GO1_ROUGH_FULL_YAW = "sgpo_envs/Velocity-Rough-Go1-v3"
+SPOT_WIDE_ACTION = "sgpo_envs/Velocity-Flat-Spot-v4"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
-QUADRUPED_VERSIONS = [SPOT_CURRICULUM, GO1_ROUGH_CURRICULUM, SPOT_GAIT, GO1_ROUGH_GAIT, SPOT_FULL_YAW, GO1_ROUGH_FULL_YAW]
+QUADRUPED_VERSIONS = [
+    SPOT_CURRICULUM,
+    GO1_ROUGH_CURRICULUM,
+    SPOT_GAIT,
+    GO1_ROUGH_GAIT,
+    SPOT_FULL_YAW,
+    GO1_ROUGH_FULL_YAW,
+    SPOT_WIDE_ACTION,
+]
 TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, *QUADRUPED_VERSIONS, LIFT, LIFT_V1]
 
 
@@ -567,6 +576,19 @@ def test_a_quadruped_full_yaw_task_samples_every_yaw_rate_from_the_start(full_ya
         assert np.all(np.abs(task.command[:2]) <= 0.1)
         yaw_rates.append(task.command[2])
     assert max(np.abs(yaw_rates)) > 0.8  # the grid's turning in place (0.8 rad/s) is trained from the first episode
+
+
+def test_spot_wide_action_task_moves_its_joint_targets_by_0_3_per_unit_of_action():
+    task, base = gym.make(SPOT_WIDE_ACTION).unwrapped, gym.make(SPOT_FULL_YAW).unwrapped
+    assert replace(task.robot, name=base.robot.name, action_scale=base.robot.action_scale) == base.robot
+    targets = []
+    for env in (task, base):
+        env.reset(seed=0)
+        env.step(np.full(env.action_space.shape, 0.5, dtype=np.float32))
+        targets.append(env.data.ctrl.copy())
+    default = gym.make(SPOT_FULL_YAW).unwrapped.model.key("home").qpos[7:]
+    np.testing.assert_allclose(targets[0] - default, 0.15, atol=1e-12)  # 0.3 x 0.5
+    np.testing.assert_allclose(targets[1] - default, 0.10, atol=1e-12)  # -v3: 0.2 x 0.5
 
 
 def test_command_generator_draws_each_kind_in_its_share():
