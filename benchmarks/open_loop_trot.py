@@ -68,13 +68,11 @@ def main() -> None:
         standing = [t for t in trots if not t["fell"]]
         best = max(standing, key=lambda t: abs(t["speed"])) if standing else None
         results["by_scale"][str(scale)] = {"fastest": best, "trots": trots}
-        shown = (
-            "every trot fell"
-            if best is None
-            else (
-                f"{abs(best['speed']):.2f} m/s ({best['rate_hz']} Hz, hip sign {best['hip_sign']:+.0f}, knee {best['knee_amplitude']})"
-            )
-        )
+        if best is None:
+            shown = "every trot fell"
+        else:
+            how = f"{best['rate_hz']} Hz, hip sign {best['hip_sign']:+.0f}, knee {best['knee_amplitude']}"
+            shown = f"{abs(best['speed']):.2f} m/s ({how})"
         print(f"{args.env} at action scale {scale}: fastest open-loop trot without a fall {shown}")
     if args.json is not None:
         args.json.write_text(json.dumps(results, indent=2))
