@@ -2,7 +2,9 @@
 its reward as one RewardTerm per term (function, weight, params), as Isaac Lab's manager-based tasks write them."""
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 
 from sgpo_envs.tasks import rewards
@@ -376,61 +378,52 @@ def go1_rough_spec() -> LeggedSpec:
     )
 
 
-def spot_flat_curriculum_spec() -> LeggedSpec:
-    """Spot flat on QUADRUPED_CURRICULUM_COMMANDS, all else as spot_flat_spec."""
-    return replace(spot_flat_spec(), name="Spot-curriculum", commands=QUADRUPED_CURRICULUM_COMMANDS)
-
-
-def go1_rough_curriculum_spec() -> LeggedSpec:
-    """Go1 rough on QUADRUPED_CURRICULUM_COMMANDS, all else as go1_rough_spec."""
-    return replace(go1_rough_spec(), name="Go1-rough-curriculum", commands=QUADRUPED_CURRICULUM_COMMANDS)
-
-
-# The quadrupeds' gait term (Spot -v2, Go1 -v2): the humanoids' phase-contact match (Unitree RL Lab's gait, G1_REWARDS'
-# weight and stance share) on the trot phases of gait_offsets. Under -v1's command curriculum Spot's PPO still kept
-# its feet on the ground (leaning into commands, falling at 0.5 m/s; docs/results/robots/README.md); Isaac Lab's own
-# Spot flat task also pays a trot (its GaitReward, with Spot-specific terms beside it).
+# The quadrupeds' trot term (-v2): the humanoids' phase-contact match (Unitree RL Lab's gait, G1_REWARDS' weight and
+# stance share) on the trot phases of gait_offsets. Under -v1's curriculum Spot's PPO kept its feet on the ground
+# (docs/results/robots/README.md); Isaac Lab's own Spot flat task pays a trot too (its GaitReward).
 QUADRUPED_GAIT = RewardTerm(rewards.gait, 0.5, {"stance_fraction": 0.55})
 
-
-def spot_flat_gait_spec() -> LeggedSpec:
-    """spot_flat_curriculum_spec with QUADRUPED_GAIT added to its rewards."""
-    spec = spot_flat_curriculum_spec()
-    return replace(spec, name="Spot-curriculum-gait", rewards={**spec.rewards, "gait": QUADRUPED_GAIT})
-
-
-def go1_rough_gait_spec() -> LeggedSpec:
-    """go1_rough_curriculum_spec with QUADRUPED_GAIT added to its rewards."""
-    spec = go1_rough_curriculum_spec()
-    return replace(spec, name="Go1-rough-curriculum-gait", rewards={**spec.rewards, "gait": QUADRUPED_GAIT})
-
-
-# -v3: the gait tasks with w_z at its full range from the start, only v_x and v_y widening. Under -v2's gate Spot's yaw
-# range stayed at +/-0.2 rad/s: its track_ang_vel_z scored 0.69-0.78 of the weight against the 0.8 gate (the stochastic
-# policy's yaw noise, as on G1: docs/experiments.md, "G1"), so it never met the turning commands of sgpo track's grid.
+# -v3's commands: w_z at its full range from the start, only v_x and v_y widening. Under -v2's gate Spot's yaw range
+# never widened (the stochastic policy's yaw noise keeps track_ang_vel_z under the gate, as on G1: docs/experiments.md,
+# "G1"), so it never met the turning commands of sgpo track's grid.
 QUADRUPED_LINEAR_CURRICULUM_COMMANDS = replace(
     QUADRUPED_CURRICULUM_COMMANDS,
     curriculum=CommandCurriculum(start=((-0.1, 0.1), (-0.1, 0.1), (-1.0, 1.0)), step=(0.1, 0.1, 0.1)),
 )
 
 
-def spot_flat_gait_full_yaw_spec() -> LeggedSpec:
-    """spot_flat_gait_spec on QUADRUPED_LINEAR_CURRICULUM_COMMANDS."""
-    return replace(spot_flat_gait_spec(), name="Spot-curriculum-gait-full-yaw", commands=QUADRUPED_LINEAR_CURRICULUM_COMMANDS)
+def on_command_curriculum(spec: LeggedSpec) -> LeggedSpec:
+    """-v1's change: QUADRUPED_CURRICULUM_COMMANDS."""
+    return replace(spec, name=f"{spec.name}-curriculum", commands=QUADRUPED_CURRICULUM_COMMANDS)
+
+
+def with_trot_term(spec: LeggedSpec) -> LeggedSpec:
+    """-v2's change: QUADRUPED_GAIT added to the rewards."""
+    return replace(spec, name=f"{spec.name}-gait", rewards={**spec.rewards, "gait": QUADRUPED_GAIT})
+
+
+def with_full_yaw_range(spec: LeggedSpec) -> LeggedSpec:
+    """-v3's change: QUADRUPED_LINEAR_CURRICULUM_COMMANDS."""
+    return replace(spec, name=f"{spec.name}-full-yaw", commands=QUADRUPED_LINEAR_CURRICULUM_COMMANDS)
+
+
+QUADRUPED_CHANGES = (on_command_curriculum, with_trot_term, with_full_yaw_range)  # -v1, -v2, -v3: each adds the next
+
+
+def quadruped_version(base: Callable[[], LeggedSpec], version: int) -> LeggedSpec:
+    """A quadruped's ``-v<version>`` spec: its ``-v0`` spec with the first ``version`` of QUADRUPED_CHANGES applied."""
+    spec = base()
+    for change in QUADRUPED_CHANGES[:version]:
+        spec = change(spec)
+    return spec
 
 
 def spot_flat_wide_action_spec() -> LeggedSpec:
-    """spot_flat_gait_full_yaw_spec at action scale 0.3, MuJoCo Playground's Spot joystick value (its tanh policy bounds
-    actions to [-1, 1] as SB3's clipping does; Isaac Lab's 0.2 is for unclipped actions): on -v3 PPO's walk topped out
-    near 0.5 m/s, the trot's stride at 0.2 rad per joint and 1.25 Hz."""
-    return replace(spot_flat_gait_full_yaw_spec(), name="Spot-curriculum-gait-full-yaw-scale-0.3", action_scale=0.3)
-
-
-def go1_rough_gait_full_yaw_spec() -> LeggedSpec:
-    """go1_rough_gait_spec on QUADRUPED_LINEAR_CURRICULUM_COMMANDS."""
-    return replace(
-        go1_rough_gait_spec(), name="Go1-rough-curriculum-gait-full-yaw", commands=QUADRUPED_LINEAR_CURRICULUM_COMMANDS
-    )
+    """Spot's -v4: -v3 at action scale 0.3, MuJoCo Playground's Spot joystick value (its tanh policy bounds actions to
+    [-1, 1] as SB3's clipping does; Isaac Lab's 0.2 is for unclipped actions): on -v3 the trot's stride at 0.2 rad per
+    joint and 1.25 Hz capped PPO's walking speed (docs/results/robots/README.md)."""
+    spec = quadruped_version(spot_flat_spec, 3)
+    return replace(spec, name=f"{spec.name}-scale-0.3", action_scale=0.3)
 
 
 # mjlab's velocity task (mjlab/tasks/velocity/velocity_env_cfg.py) with its G1 flat overrides, the values of the
@@ -480,7 +473,7 @@ def g1_legs_disturbed_spec() -> LeggedSpec:
     )
 
 
-ROBOTS = {
+ROBOTS: dict[str, Callable[[], LeggedSpec]] = {
     "G1": g1_flat_spec,
     "G1-legs": g1_legs_flat_spec,
     "G1-legs-isaac-lab": g1_legs_isaac_lab_flat_spec,
@@ -490,12 +483,12 @@ ROBOTS = {
     "G1-legs-isaac-lab-disturbed": g1_legs_disturbed_spec,
     "Spot": spot_flat_spec,
     "Go1-rough": go1_rough_spec,
-    "Spot-curriculum": spot_flat_curriculum_spec,
-    "Go1-rough-curriculum": go1_rough_curriculum_spec,
-    "Spot-curriculum-gait": spot_flat_gait_spec,
-    "Go1-rough-curriculum-gait": go1_rough_gait_spec,
-    "Spot-curriculum-gait-full-yaw": spot_flat_gait_full_yaw_spec,
-    "Go1-rough-curriculum-gait-full-yaw": go1_rough_gait_full_yaw_spec,
+    "Spot-curriculum": partial(quadruped_version, spot_flat_spec, 1),
+    "Go1-rough-curriculum": partial(quadruped_version, go1_rough_spec, 1),
+    "Spot-curriculum-gait": partial(quadruped_version, spot_flat_spec, 2),
+    "Go1-rough-curriculum-gait": partial(quadruped_version, go1_rough_spec, 2),
+    "Spot-curriculum-gait-full-yaw": partial(quadruped_version, spot_flat_spec, 3),
+    "Go1-rough-curriculum-gait-full-yaw": partial(quadruped_version, go1_rough_spec, 3),
     "Spot-curriculum-gait-full-yaw-scale-0.3": spot_flat_wide_action_spec,
 }
 # each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction
