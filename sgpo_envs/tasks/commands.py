@@ -19,7 +19,8 @@ improves (below); ``set_command`` (a planner, ``sgpo track``) accepts the full r
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 
@@ -135,6 +136,23 @@ class VelocityCommands:
         if not (all(math.isfinite(v) for v in self.heading_range) and self.heading_range[0] <= self.heading_range[1]):
             raise ValueError(f"heading_range must be a finite (low, high), got {self.heading_range}")
 
+    def with_params(self, params: dict[str, Any]) -> "VelocityCommands":
+        """The generator with some of its fields replaced (a task's override, as ``event_params`` overrides an event
+        term), checked as any generator is; a field it does not have is an error that names it. The curriculum is
+        not one of them: ``command_curriculum`` switches it."""
+        names = sorted(f.name for f in fields(self) if f.name != "curriculum")
+        unknown = sorted(set(params) - set(names))
+        if unknown:
+            raise ValueError(f"command_params name field(s) {unknown} the command generator does not have; its fields: {names}")
+        values = {}
+        for name, value in params.items():
+            shape = getattr(self, name)
+            try:
+                values[name] = _like(shape, value)
+            except (TypeError, ValueError):
+                raise ValueError(f"command_params {name!r} must be shaped like {shape!r}, got {value!r}") from None
+        return replace(self, **values)
+
     @property
     def low(self) -> np.ndarray:
         """(3,) lower bounds of (v_x, v_y, w_z)."""
@@ -188,3 +206,15 @@ class VelocityCommands:
         """w_z = clip(heading_stiffness * wrap(target - yaw), w_z range) (``yaw_range``: a curriculum's current one)."""
         low, high = self.ranges[2] if yaw_range is None else yaw_range
         return min(max(self.heading_stiffness * wrap_angle(target - yaw), low), high)
+
+
+def _like(shape: Any, value: Any) -> Any:
+    """``value`` as floats nested the way ``shape`` is (a share, a (low, high) pair, three pairs): lists from a command
+    line become tuples; a bool, a string or another nesting is a TypeError or ValueError."""
+    if isinstance(shape, tuple):
+        if not isinstance(value, (tuple, list)) or len(value) != len(shape):
+            raise ValueError(value)
+        return tuple(_like(s, v) for s, v in zip(shape, value))
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError(value)
+    return float(value)

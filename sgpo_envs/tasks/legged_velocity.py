@@ -171,6 +171,8 @@ class LeggedVelocityEnv(MujocoEnv):
     :param events: the names of the spec's events (``sgpo_envs.tasks.events``) to run; None: all of them
     :param event_params: per event name, parameters that replace the spec's (mjlab's per-task overrides of a term), e.g.
         ``{"push_robot": {"velocity_range": {"x": (-1.0, 1.0), "y": (-1.0, 1.0)}}}``: mjlab's rough-task pushes
+    :param command_params: fields of the spec's command generator that replace its own, e.g.
+        ``{"turn_in_place_share": 0.4}`` (``VelocityCommands.with_params``)
     :param noise_scale: the spec's observation noise ranges times this (0: clean observations)
     :param render_mode: ``"rgb_array"`` works headless with ``MUJOCO_GL=egl``
     """
@@ -187,6 +189,7 @@ class LeggedVelocityEnv(MujocoEnv):
         command_curriculum: bool = True,
         events: "list[str] | tuple[str, ...] | None" = None,
         event_params: "dict[str, dict[str, Any]] | None" = None,
+        command_params: "dict[str, Any] | None" = None,
         noise_scale: float = 1.0,
         render_mode: str | None = None,
         **kwargs: Any,
@@ -215,6 +218,11 @@ class LeggedVelocityEnv(MujocoEnv):
         self._event_clock: dict[str, float] = {}  # interval event -> seconds until it fires
         if not command_curriculum:  # the full ranges from the start (stage 2 on a generator trained to them, evaluation)
             self.robot = replace(self.robot, commands=replace(self.robot.commands, curriculum=None))
+        if command_params:
+            try:
+                self.robot = replace(self.robot, commands=self.robot.commands.with_params(command_params))
+            except ValueError as error:
+                raise ValueError(f"{self.robot.name}: {error}") from None
         self.resample_commands = resample_commands
         self._policy_dt = self.robot.physics_dt * self.robot.frame_skip  # MujocoEnv.dt reads model.opt at each call
         if "camera_id" not in kwargs and "camera_name" not in kwargs:  # Gymnasium's own default is a free camera

@@ -606,6 +606,26 @@ def test_command_generator_draws_each_kind_in_its_share():
         assert target is None or abs(target - 1.0) <= math.pi
 
 
+def test_command_params_replace_the_generators_fields_and_are_checked():
+    g1 = "sgpo_envs/Velocity-Flat-G1-Legs-v2"
+    env = gym.make(g1, command_params={"turn_in_place_share": 0.4, "resample_s": [2.0, 4.0]}).unwrapped
+    assert env.robot.commands.turn_in_place_share == 0.4 and env.robot.commands.resample_s == (2.0, 4.0)
+    assert gym.make(g1).unwrapped.robot.commands.turn_in_place_share == 0.2  # the spec itself unchanged
+    rng = np.random.default_rng(0)
+    kinds = [env.robot.commands.kind(rng) for _ in range(10_000)]
+    assert abs(kinds.count("turn_in_place") / len(kinds) - 0.4) < 0.015
+    for params, message in [
+        ({"turn_rate": 0.4}, "does not have"),
+        ({"curriculum": None}, "does not have"),
+        ({"turn_in_place_share": 0.7}, "sum to at most 1"),
+        ({"turn_in_place_share": "0.4"}, "shaped like"),
+        ({"resample_s": (2.0,)}, "shaped like"),
+        ({"ranges": ((0.0, 1.0), (0.0, 0.0), (1.0, -1.0))}, "low <= high"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            gym.make(g1, command_params=params)
+
+
 def test_standing_and_turning_in_place_commands_have_no_planar_speed():
     for kind, draw in (("standing", 0.05), ("turn_in_place", 0.2)):
         rng = SimpleNamespace(random=lambda size=None, u=draw: u if size is None else np.full(size, u))
