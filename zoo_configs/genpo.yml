@@ -300,6 +300,12 @@ sgpo_envs/Velocity-Flat-Spot-v4:  # -v3 at action scale 0.3
   callback:
     - sgpo_sb3.MirrorAugmentation
 
+sgpo_envs/Velocity-Flat-Spot-v5:  # -v4 with mjlab's tracking weights
+  <<: *h1_genpo
+  n_timesteps: !!float 3e6
+  callback:
+    - sgpo_sb3.MirrorAugmentation
+
 sgpo_envs/Velocity-Rough-Go1-v1:
   <<: *h1_genpo
   n_timesteps: !!float 3e6

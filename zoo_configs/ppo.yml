@@ -264,6 +264,10 @@ sgpo_envs/Velocity-Flat-Spot-v4:  # -v3 at action scale 0.3
   <<: *h1_ppo
   n_timesteps: !!float 3e6
 
+sgpo_envs/Velocity-Flat-Spot-v5:  # -v4 with mjlab's tracking weights
+  <<: *h1_ppo
+  n_timesteps: !!float 3e6
+
 sgpo_envs/Velocity-Rough-Go1-v1:
   <<: *h1_ppo
   n_timesteps: !!float 3e6

@@ -366,6 +366,14 @@ sgpo_envs/Velocity-Flat-Spot-v4:  # -v3 at action scale 0.3
     - sgpo_sb3.LatentWarmStart
     - sgpo_sb3.MirrorAugmentation
 
+sgpo_envs/Velocity-Flat-Spot-v5:  # -v4 with mjlab's tracking weights
+  <<: *h1_steergenpo
+  env_kwargs:
+    command_curriculum: false
+  callback:
+    - sgpo_sb3.LatentWarmStart
+    - sgpo_sb3.MirrorAugmentation
+
 sgpo_envs/Velocity-Rough-Go1-v1:
   <<: *h1_steergenpo
   env_kwargs:

@@ -52,6 +52,7 @@ GO1_ROUGH_GAIT = "sgpo_envs/Velocity-Rough-Go1-v2"
 SPOT_FULL_YAW = "sgpo_envs/Velocity-Flat-Spot-v3"
 GO1_ROUGH_FULL_YAW = "sgpo_envs/Velocity-Rough-Go1-v3"
 SPOT_WIDE_ACTION = "sgpo_envs/Velocity-Flat-Spot-v4"
+SPOT_MJLAB_TRACKING = "sgpo_envs/Velocity-Flat-Spot-v5"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
 QUADRUPED_VERSIONS = [
@@ -62,6 +63,7 @@ QUADRUPED_VERSIONS = [
     SPOT_FULL_YAW,
     GO1_ROUGH_FULL_YAW,
     SPOT_WIDE_ACTION,
+    SPOT_MJLAB_TRACKING,
 ]
 TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, *QUADRUPED_VERSIONS, LIFT, LIFT_V1]
 
@@ -589,6 +591,15 @@ def test_spot_wide_action_task_moves_its_joint_targets_by_0_3_per_unit_of_action
     default = gym.make(SPOT_FULL_YAW).unwrapped.model.key("home").qpos[7:]
     np.testing.assert_allclose(targets[0] - default, 0.15, atol=1e-12)  # 0.3 x 0.5
     np.testing.assert_allclose(targets[1] - default, 0.10, atol=1e-12)  # -v3: 0.2 x 0.5
+
+
+def test_spot_mjlab_tracking_task_changes_only_its_tracking_weights():
+    task, base = gym.make(SPOT_MJLAB_TRACKING).unwrapped.robot, gym.make(SPOT_WIDE_ACTION).unwrapped.robot
+    assert {name: term.weight for name, term in task.rewards.items() if term != base.rewards[name]} == {
+        "track_lin_vel_xy": 2.0,
+        "track_ang_vel_z": 2.0,
+    }
+    assert replace(task, name=base.name, rewards=base.rewards) == base
 
 
 def test_command_generator_draws_each_kind_in_its_share():
