@@ -143,7 +143,7 @@ class VelocityCommands:
         names = sorted(f.name for f in fields(self) if f.name != "curriculum")
         unknown = sorted(set(params) - set(names))
         if unknown:
-            raise ValueError(f"command_params name field(s) {unknown} the command generator does not have; its fields: {names}")
+            raise ValueError(f"command_params name field(s) {unknown} the command generator lacks; its fields: {names}")
         values = {}
         for name, value in params.items():
             shape = getattr(self, name)
@@ -151,7 +151,7 @@ class VelocityCommands:
                 values[name] = _like(shape, value)
             except (TypeError, ValueError):
                 raise ValueError(f"command_params {name!r} must be shaped like {shape!r}, got {value!r}") from None
-        return replace(self, **values)
+        return replace(self, **values) if values else self
 
     @property
     def low(self) -> np.ndarray:

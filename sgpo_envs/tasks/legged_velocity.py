@@ -160,6 +160,21 @@ class StepState:
         return dict(zip(self.env.joint_groups, (self.limit_violation @ self.env.group_membership).tolist()))
 
 
+def _task_spec(robot: "str | LeggedSpec", command_curriculum: bool, command_params: dict[str, Any]) -> LeggedSpec:
+    """The spec a task runs: the named (or given) robot's, its command generator as the task's arguments change it."""
+    if isinstance(robot, str) and robot not in ROBOTS:
+        raise ValueError(f"unknown robot {robot!r}; choose one of {sorted(ROBOTS)} or pass a LeggedSpec")
+    spec = ROBOTS[robot]() if isinstance(robot, str) else robot
+    commands = spec.commands
+    if not command_curriculum:  # the full ranges from the start (stage 2 on a generator trained to them, evaluation)
+        commands = replace(commands, curriculum=None)
+    try:
+        commands = commands.with_params(command_params)
+    except ValueError as error:
+        raise ValueError(f"{spec.name}: {error}") from None
+    return spec if commands == spec.commands else replace(spec, commands=commands)
+
+
 class LeggedVelocityEnv(MujocoEnv):
     """Velocity tracking for a legged robot described by a :class:`LeggedSpec`.
 
@@ -194,9 +209,7 @@ class LeggedVelocityEnv(MujocoEnv):
         render_mode: str | None = None,
         **kwargs: Any,
     ):
-        if isinstance(robot, str) and robot not in ROBOTS:
-            raise ValueError(f"unknown robot {robot!r}; choose one of {sorted(ROBOTS)} or pass a LeggedSpec")
-        self.robot = ROBOTS[robot]() if isinstance(robot, str) else robot
+        self.robot = _task_spec(robot, command_curriculum, command_params or {})
         unknown = sorted(set(events or ()) - set(self.robot.events))
         if unknown:
             raise ValueError(f"{self.robot.name}: unknown event(s) {unknown}; its events: {sorted(self.robot.events)}")
@@ -216,13 +229,6 @@ class LeggedVelocityEnv(MujocoEnv):
         self.noise_scale = float(noise_scale)
         self._started = False  # startup events run at the first reset
         self._event_clock: dict[str, float] = {}  # interval event -> seconds until it fires
-        if not command_curriculum:  # the full ranges from the start (stage 2 on a generator trained to them, evaluation)
-            self.robot = replace(self.robot, commands=replace(self.robot.commands, curriculum=None))
-        if command_params:
-            try:
-                self.robot = replace(self.robot, commands=self.robot.commands.with_params(command_params))
-            except ValueError as error:
-                raise ValueError(f"{self.robot.name}: {error}") from None
         self.resample_commands = resample_commands
         self._policy_dt = self.robot.physics_dt * self.robot.frame_skip  # MujocoEnv.dt reads model.opt at each call
         if "camera_id" not in kwargs and "camera_name" not in kwargs:  # Gymnasium's own default is a free camera

@@ -436,7 +436,9 @@ def spot_flat_mjlab_tracking_spec() -> LeggedSpec:
     than the trot term (at most 2.0), and PPO walked and turned slower than every command asked
     (docs/results/robots/README.md)."""
     spec = spot_flat_wide_action_spec()
-    rewards = {name: replace(term, weight=MJLAB_TRACKING_WEIGHTS.get(name, term.weight)) for name, term in spec.rewards.items()}
+    rewards = {
+        name: replace(term, weight=MJLAB_TRACKING_WEIGHTS.get(name, term.weight)) for name, term in spec.rewards.items()
+    }
     return replace(spec, name=f"{spec.name}-mjlab-tracking", rewards=rewards)
 
 

@@ -626,8 +626,8 @@ def test_command_params_replace_the_generators_fields_and_are_checked():
     kinds = [env.robot.commands.kind(rng) for _ in range(10_000)]
     assert abs(kinds.count("turn_in_place") / len(kinds) - 0.4) < 0.015
     for params, message in [
-        ({"turn_rate": 0.4}, "does not have"),
-        ({"curriculum": None}, "does not have"),
+        ({"turn_rate": 0.4}, "lacks"),
+        ({"curriculum": None}, "lacks"),
         ({"turn_in_place_share": 0.7}, "sum to at most 1"),
         ({"turn_in_place_share": "0.4"}, "shaped like"),
         ({"resample_s": (2.0,)}, "shaped like"),
