@@ -318,6 +318,10 @@ sgpo_envs/Velocity-Rough-Go1-v3:  # -v2 with w_z at its full range from the star
   <<: *h1_genpo
   n_timesteps: !!float 3e6
 
+sgpo_envs/Velocity-Rough-Go1-v4:  # -v3 with mjlab's tracking weights
+  <<: *h1_genpo
+  n_timesteps: !!float 3e6
+
 # ----- gymnasium-robotics (not in the paper): as ppo.yml's entries (Dict observations: MultiInputPolicy), with the
 # flow's defaults (5 steps, mixing 0.95, Mish)
 FetchReachDense-v4: &robotics_genpo

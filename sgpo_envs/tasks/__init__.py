@@ -30,7 +30,9 @@ LEGGED_VELOCITY_TASKS = {
     "sgpo_envs/Velocity-Flat-Spot-v3": "Spot-curriculum-gait-full-yaw",
     "sgpo_envs/Velocity-Rough-Go1-v3": "Go1-rough-curriculum-gait-full-yaw",
     "sgpo_envs/Velocity-Flat-Spot-v4": "Spot-curriculum-gait-full-yaw-scale-0.3",  # MuJoCo Playground's action scale
-    "sgpo_envs/Velocity-Flat-Spot-v5": "Spot-curriculum-gait-full-yaw-scale-0.3-mjlab-tracking",  # mjlab's tracking weights
+    # and with mjlab's tracking weights (sgpo_envs.tasks.robots.MJLAB_TRACKING_WEIGHTS)
+    "sgpo_envs/Velocity-Flat-Spot-v5": "Spot-curriculum-gait-full-yaw-scale-0.3-mjlab-tracking",
+    "sgpo_envs/Velocity-Rough-Go1-v4": "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking",
 }
 
 for env_id, robot in LEGGED_VELOCITY_TASKS.items():

@@ -427,15 +427,16 @@ def spot_flat_wide_action_spec() -> LeggedSpec:
 
 
 # mjlab's velocity task's tracking weights (mjlab/tasks/velocity/velocity_env_cfg.py: track_linear_velocity and
-# track_angular_velocity, 2.0 each), against Isaac Lab's ANYmal-D 1.0 and 0.5
+# track_angular_velocity, 2.0 each; its Go1 task keeps them), against Isaac Lab's ANYmal-D 1.0 and 0.5 and Go2 1.5 and
+# 0.75
 MJLAB_TRACKING_WEIGHTS = {"track_lin_vel_xy": 2.0, "track_ang_vel_z": 2.0}
 
 
-def spot_flat_mjlab_tracking_spec() -> LeggedSpec:
-    """Spot's -v5: -v4 with MJLAB_TRACKING_WEIGHTS. On -v4 the tracking terms (at most 1.5 per second) weighed less
-    than the trot term (at most 2.0), and PPO walked and turned slower than every command asked
-    (docs/results/robots/README.md)."""
-    spec = spot_flat_wide_action_spec()
+def with_mjlab_tracking_weights(base: Callable[[], LeggedSpec]) -> LeggedSpec:
+    """Spot's -v5 (on its -v4) and Go1's -v4 (on its -v3): the base's spec with MJLAB_TRACKING_WEIGHTS. On the bases
+    the tracking terms weighed less than the trot term (at most 2.0 per second): Spot's PPO walked and turned slower
+    than every command asked, Go1's trotted in place (docs/results/robots/README.md)."""
+    spec = base()
     rewards = {
         name: replace(term, weight=MJLAB_TRACKING_WEIGHTS.get(name, term.weight)) for name, term in spec.rewards.items()
     }
@@ -506,7 +507,10 @@ ROBOTS: dict[str, Callable[[], LeggedSpec]] = {
     "Spot-curriculum-gait-full-yaw": partial(quadruped_version, spot_flat_spec, 3),
     "Go1-rough-curriculum-gait-full-yaw": partial(quadruped_version, go1_rough_spec, 3),
     "Spot-curriculum-gait-full-yaw-scale-0.3": spot_flat_wide_action_spec,
-    "Spot-curriculum-gait-full-yaw-scale-0.3-mjlab-tracking": spot_flat_mjlab_tracking_spec,
+    "Spot-curriculum-gait-full-yaw-scale-0.3-mjlab-tracking": partial(with_mjlab_tracking_weights, spot_flat_wide_action_spec),
+    "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking": partial(
+        with_mjlab_tracking_weights, partial(quadruped_version, go1_rough_spec, 3)
+    ),
 }
 # each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction
 DISTURBED_ROBOTS = {"H1": "H1-disturbed", "G1-legs-isaac-lab": "G1-legs-isaac-lab-disturbed"}

@@ -53,6 +53,7 @@ SPOT_FULL_YAW = "sgpo_envs/Velocity-Flat-Spot-v3"
 GO1_ROUGH_FULL_YAW = "sgpo_envs/Velocity-Rough-Go1-v3"
 SPOT_WIDE_ACTION = "sgpo_envs/Velocity-Flat-Spot-v4"
 SPOT_MJLAB_TRACKING = "sgpo_envs/Velocity-Flat-Spot-v5"
+GO1_ROUGH_MJLAB_TRACKING = "sgpo_envs/Velocity-Rough-Go1-v4"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
 QUADRUPED_VERSIONS = [
@@ -64,6 +65,7 @@ QUADRUPED_VERSIONS = [
     GO1_ROUGH_FULL_YAW,
     SPOT_WIDE_ACTION,
     SPOT_MJLAB_TRACKING,
+    GO1_ROUGH_MJLAB_TRACKING,
 ]
 TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, *QUADRUPED_VERSIONS, LIFT, LIFT_V1]
 
@@ -593,8 +595,11 @@ def test_spot_wide_action_task_moves_its_joint_targets_by_0_3_per_unit_of_action
     np.testing.assert_allclose(targets[1] - default, 0.10, atol=1e-12)  # -v3: 0.2 x 0.5
 
 
-def test_spot_mjlab_tracking_task_changes_only_its_tracking_weights():
-    task, base = gym.make(SPOT_MJLAB_TRACKING).unwrapped.robot, gym.make(SPOT_WIDE_ACTION).unwrapped.robot
+@pytest.mark.parametrize(
+    "task_id, base_id", [(SPOT_MJLAB_TRACKING, SPOT_WIDE_ACTION), (GO1_ROUGH_MJLAB_TRACKING, GO1_ROUGH_FULL_YAW)]
+)
+def test_a_mjlab_tracking_task_changes_only_its_tracking_weights(task_id, base_id):
+    task, base = gym.make(task_id).unwrapped.robot, gym.make(base_id).unwrapped.robot
     assert {name: term.weight for name, term in task.rewards.items() if term != base.rewards[name]} == {
         "track_lin_vel_xy": 2.0,
         "track_ang_vel_z": 2.0,
