@@ -58,7 +58,7 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON (never overwrites)")
     flags = parser.parse_args()
     if flags.json is not None and flags.json.exists():
-        raise SystemExit(f"franka_reach: error: {flags.json} exists; nothing was written")
+        parser.error(f"{flags.json} exists; nothing was written")
     env = gym.make(flags.env).unwrapped
     # the cube's reset range's corners, edge midpoints and centre; the target range's corners
     cube_offsets = itertools.product(*(np.linspace(low, high, 3) for low, high in CUBE_RANGE))

@@ -52,6 +52,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=6000)
     parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON (never overwrites)")
     args = parser.parse_args()
+    if args.json is not None and args.json.exists():
+        parser.error(f"{args.json} exists; nothing was written")
+    if args.episodes < 1:
+        parser.error(f"--episodes must be at least 1, got {args.episodes}")
     results = {"env": args.env, "run": str(args.run), "seeds": [args.seed, args.seed + args.episodes - 1], "controllers": {}}
     for label, controller in controllers_of_run(args.run, args.env).items():
         figures = success_rate(controller, args.env, args.episodes, args.seed)
@@ -61,8 +65,6 @@ def main() -> None:
         )
         print("  per episode, by term: " + ", ".join(f"{k} {v:.2f}" for k, v in figures["reward_terms_mean"].items()))
     if args.json is not None:
-        if args.json.exists():
-            raise SystemExit(f"success_rate: error: {args.json} exists; nothing was written")
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(results, indent=1) + "\n")
         print(f"wrote {args.json}")
