@@ -1,4 +1,4 @@
-"""The robot-row benchmark scripts refuse to overwrite a result file, before any work is done."""
+"""The robot benchmark scripts refuse to overwrite a result file, before any work is done."""
 
 import subprocess
 import sys
@@ -15,6 +15,7 @@ ROOT = Path(__file__).parents[2]
         ("success_rate.py", ["--env", "sgpo_envs/Lift-Cube-Franka-v1", "--run", "no-such-run"]),
         ("franka_reach.py", []),
         ("open_loop_trot.py", []),
+        ("stage2_path_candidates.py", ["--env", "sgpo_envs/Velocity-Flat-G1-Legs-v2", "--run", "no-such-run"]),
     ],
 )
 def test_an_existing_json_is_refused_with_rc_2_and_kept(tmp_path, script, args):

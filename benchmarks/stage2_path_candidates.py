@@ -1,0 +1,92 @@
+"""Would validating stage 2 on the disturbed paths choose another checkpoint than validating it on return? For each
+steer run on a velocity task with a disturbed version (H1, legs-only G1): the zero latent and every checkpoint's
+steered controller on the five reference paths under the training pushes and noise (``sgpo robustness --paths``'s
+task), from validation start states (seeds 900000 + i, which no trial set of docs/results/robustness uses), beside the
+return-based choice of the run's ``validation.json``.
+
+    python benchmarks/stage2_path_candidates.py --env sgpo_envs/Velocity-Flat-G1-Legs-v2 --run RUN [--run ...] \\
+        [--episodes 2] [--turn-speed 0.3] [--json F]
+
+A steer run's zips are SB3 models (unpickled): trusted input only.
+"""
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from sgpo_envs.planning import PlannerParams, reference_paths
+from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED
+from sgpo_sb3.zoo.path_following import path_study
+from sgpo_sb3.zoo.robustness import disturbed_path_kwargs
+from sgpo_sb3.zoo.runs import checkpoints, env_name, saved_timesteps
+from sgpo_sb3.zoo.steering import checkpoint_controller, controller_from_steer_run
+
+
+def candidates(run: Path, env_id: str) -> dict[str, Any]:
+    """Label -> deterministic controller (obs -> action): the zero latent, then every checkpoint and the final model."""
+    base, _ = controller_from_steer_run(run, env_id, trust=True)
+    base.latent_rule = "zero"
+    found = dict(checkpoints(run))
+    final = run / f"{env_name(env_id)}.zip"
+    if final.is_file():
+        found[saved_timesteps(final)] = final
+    controllers = {"zero": base}
+    for steps, model in sorted(found.items()):
+        controllers[str(steps)] = checkpoint_controller(base, run, env_id, model)
+    return {label: (lambda obs, c=c: c.predict(obs, deterministic=True)[0]) for label, c in controllers.items()}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", required=True)
+    parser.add_argument("--run", type=Path, action="append", required=True, help="a steer run folder (repeatable)")
+    parser.add_argument("--episodes", type=int, default=2, help="episodes per path and candidate")
+    parser.add_argument("--turn-speed", type=float, default=0.3, help="the planner's forward speed while turning (m/s)")
+    parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON (never overwrites)")
+    args = parser.parse_args()
+    if args.json is not None and args.json.exists():
+        parser.error(f"{args.json} exists; nothing was written")
+    if args.episodes < 1:
+        parser.error(f"--episodes must be at least 1, got {args.episodes}")
+    try:
+        disturbed = disturbed_path_kwargs(args.env)
+    except ValueError as error:
+        parser.error(str(error))
+    paths = reference_paths()
+    results: dict[str, Any] = {"env": args.env, "env_kwargs": disturbed, "episodes": args.episodes, "runs": {}}
+    results["seeds"] = [VALIDATION_SEED, VALIDATION_SEED + args.episodes - 1]
+    for run in args.run:
+        study = path_study(
+            candidates(run, args.env),
+            args.env,
+            paths,
+            args.episodes,
+            VALIDATION_SEED,
+            params=PlannerParams(turn_speed=args.turn_speed),
+            env_kwargs=disturbed,
+        )
+        per_path = study["results"]
+        labels = next(iter(per_path.values())).keys()
+        rows = {
+            label: {
+                "completed": sum(per_path[p][label]["summary"]["completed"] for p in per_path),
+                "falls": sum(per_path[p][label]["summary"]["falls"] for p in per_path),
+                "episodes": sum(per_path[p][label]["summary"]["episodes"] for p in per_path),
+            }
+            for label in labels
+        }
+        validation = run / VALIDATION_FILE
+        chosen = json.loads(validation.read_text())["selected"] if validation.is_file() else None
+        results["runs"][str(run)] = {"candidates": rows, "validation_selected": chosen}
+        shown = ", ".join(f"{label} {r['completed']}/{r['episodes']} ({r['falls']} falls)" for label, r in rows.items())
+        picked = "none" if chosen is None else f"{chosen['rule']} at {chosen['steps']}"
+        print(f"{run}: paths completed by candidate: {shown}; validation on return chose {picked}")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(results, indent=1) + "\n")
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
