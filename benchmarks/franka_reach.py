@@ -10,12 +10,11 @@ Needs scipy (the ``report`` extra).
 
 import argparse
 import itertools
-import json
-from pathlib import Path
 
 import gymnasium as gym
 import mujoco
 import numpy as np
+from result_files import add_json_flag, refuse_existing, write_figures
 from scipy.optimize import minimize
 
 import sgpo_envs  # noqa: F401  (registers the tasks)
@@ -55,10 +54,9 @@ def needed_action(env, point: np.ndarray, starts: int = 6) -> float | None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", default="sgpo_envs/Lift-Cube-Franka-v1")
-    parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON (never overwrites)")
+    add_json_flag(parser)
     flags = parser.parse_args()
-    if flags.json is not None and flags.json.exists():
-        parser.error(f"{flags.json} exists; nothing was written")
+    refuse_existing(parser, flags.json)
     env = gym.make(flags.env).unwrapped
     # the cube's reset range's corners, edge midpoints and centre; the target range's corners
     cube_offsets = itertools.product(*(np.linspace(low, high, 3) for low, high in CUBE_RANGE))
@@ -73,9 +71,7 @@ def main() -> None:
             print(f"{kind:6s} at ({point[0]:.2f}, {point[1]:+.2f}, {point[2]:.2f}): max |a| needed {shown}")
     reachable = sum(row["needed_abs_action"] is not None and row["needed_abs_action"] <= 1.0 for row in rows)
     print(f"{flags.env} (action scale {env.action_scale}): {reachable} of {len(rows)} points within |a| <= 1")
-    if flags.json is not None:
-        flags.json.parent.mkdir(parents=True, exist_ok=True)
-        flags.json.write_text(json.dumps({"env": flags.env, "action_scale": env.action_scale, "points": rows}, indent=1))
+    write_figures(flags.json, {"env": flags.env, "action_scale": env.action_scale, "points": rows})
 
 
 if __name__ == "__main__":

@@ -10,12 +10,11 @@ trot that does not fall is printed per scale:
 
 import argparse
 import itertools
-import json
 from dataclasses import replace
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from result_files import add_json_flag, refuse_existing, write_figures
 
 import sgpo_envs  # noqa: F401  (registers the tasks)
 
@@ -53,10 +52,9 @@ def main() -> None:
     parser.add_argument("--env", default="sgpo_envs/Velocity-Flat-Spot-v3")
     parser.add_argument("--scales", type=float, nargs="+", default=[0.2, 0.3])
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", type=Path, default=None)
+    add_json_flag(parser)
     args = parser.parse_args()
-    if args.json is not None and args.json.exists():
-        parser.error(f"{args.json} exists; choose another file")
+    refuse_existing(parser, args.json)
     if any(not np.isfinite(s) or s <= 0 for s in args.scales):
         parser.error(f"--scales must be finite and > 0, got {args.scales}")
     results = {"env": args.env, "seed": args.seed, "by_scale": {}}
@@ -74,9 +72,7 @@ def main() -> None:
             how = f"{best['rate_hz']} Hz, hip sign {best['hip_sign']:+.0f}, knee {best['knee_amplitude']}"
             shown = f"{abs(best['speed']):.2f} m/s ({how})"
         print(f"{args.env} at action scale {scale}: fastest open-loop trot without a fall {shown}")
-    if args.json is not None:
-        args.json.write_text(json.dumps(results, indent=2))
-        print(f"wrote {args.json}")
+    write_figures(args.json, results)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from result_files import add_json_flag, refuse_existing, write_figures
+
 from sgpo_envs.planning import PlannerParams, reference_paths
 from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED
 from sgpo_sb3.zoo.path_following import path_study
@@ -43,10 +45,9 @@ def main() -> None:
     parser.add_argument("--run", type=Path, action="append", required=True, help="a steer run folder (repeatable)")
     parser.add_argument("--episodes", type=int, default=2, help="episodes per path and candidate")
     parser.add_argument("--turn-speed", type=float, default=0.3, help="the planner's forward speed while turning (m/s)")
-    parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON (never overwrites)")
+    add_json_flag(parser)
     args = parser.parse_args()
-    if args.json is not None and args.json.exists():
-        parser.error(f"{args.json} exists; nothing was written")
+    refuse_existing(parser, args.json)
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}")
     try:
@@ -82,10 +83,7 @@ def main() -> None:
         shown = ", ".join(f"{label} {r['completed']}/{r['episodes']} ({r['falls']} falls)" for label, r in rows.items())
         picked = "none" if chosen is None else f"{chosen['rule']} at {chosen['steps']}"
         print(f"{run}: paths completed by candidate: {shown}; validation on return chose {picked}")
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=1) + "\n")
-        print(f"wrote {args.json}")
+    write_figures(args.json, results)
 
 
 if __name__ == "__main__":

@@ -7,11 +7,11 @@ Run folders hold SB3 model zips (unpickled): trusted input only.
 """
 
 import argparse
-import json
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from result_files import add_json_flag, refuse_existing, write_figures
 
 from sgpo_sb3.zoo.evaluation import controllers_of_run
 
@@ -50,10 +50,9 @@ def main() -> None:
     parser.add_argument("--run", type=Path, required=True)
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=6000)
-    parser.add_argument("--json", type=Path, default=None, help="also write the figures as JSON (never overwrites)")
+    add_json_flag(parser)
     args = parser.parse_args()
-    if args.json is not None and args.json.exists():
-        parser.error(f"{args.json} exists; nothing was written")
+    refuse_existing(parser, args.json)
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}")
     results = {"env": args.env, "run": str(args.run), "seeds": [args.seed, args.seed + args.episodes - 1], "controllers": {}}
@@ -64,10 +63,7 @@ def main() -> None:
             f"{label}: success {figures['success_rate']:.0%} of {args.episodes} episodes, return {figures['return_mean']:.2f}"
         )
         print("  per episode, by term: " + ", ".join(f"{k} {v:.2f}" for k, v in figures["reward_terms_mean"].items()))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(results, indent=1) + "\n")
-        print(f"wrote {args.json}")
+    write_figures(args.json, results)
 
 
 if __name__ == "__main__":
