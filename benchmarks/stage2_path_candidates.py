@@ -20,7 +20,7 @@ from result_files import add_json_flag, refuse_existing, write_figures
 from sgpo_envs.planning import PlannerParams, reference_paths
 from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED
 from sgpo_sb3.zoo.path_following import path_study
-from sgpo_sb3.zoo.robustness import disturbed_path_kwargs
+from sgpo_sb3.zoo.robustness import disturbed_path_kwargs, disturbed_robot
 from sgpo_sb3.zoo.runs import checkpoints, env_name, saved_timesteps
 from sgpo_sb3.zoo.steering import checkpoint_controller, controller_from_steer_run
 
@@ -51,7 +51,7 @@ def main() -> None:
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}")
     try:
-        disturbed = disturbed_path_kwargs(args.env)
+        disturbed = disturbed_path_kwargs(disturbed_robot(args.env))
     except ValueError as error:
         parser.error(str(error))
     paths = reference_paths()

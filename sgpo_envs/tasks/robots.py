@@ -410,12 +410,17 @@ def with_full_yaw_range(spec: LeggedSpec) -> LeggedSpec:
 QUADRUPED_CHANGES = (on_command_curriculum, with_trot_term, with_full_yaw_range)  # -v1, -v2, -v3: each adds the next
 
 
-def quadruped_version(base: Callable[[], LeggedSpec], version: int) -> LeggedSpec:
-    """A quadruped's ``-v<version>`` spec: its ``-v0`` spec with the first ``version`` of QUADRUPED_CHANGES applied."""
+def changed(base: Callable[[], LeggedSpec], *changes: Callable[[LeggedSpec], LeggedSpec]) -> LeggedSpec:
+    """``base``'s spec with ``changes`` applied in order (each a task version's one change)."""
     spec = base()
-    for change in QUADRUPED_CHANGES[:version]:
+    for change in changes:
         spec = change(spec)
     return spec
+
+
+def quadruped_version(base: Callable[[], LeggedSpec], version: int) -> LeggedSpec:
+    """A quadruped's ``-v<version>`` spec: its ``-v0`` spec with the first ``version`` of QUADRUPED_CHANGES applied."""
+    return changed(base, *QUADRUPED_CHANGES[:version])
 
 
 def spot_flat_wide_action_spec() -> LeggedSpec:
@@ -432,11 +437,10 @@ def spot_flat_wide_action_spec() -> LeggedSpec:
 MJLAB_TRACKING_WEIGHTS = {"track_lin_vel_xy": 2.0, "track_ang_vel_z": 2.0}
 
 
-def with_mjlab_tracking_weights(base: Callable[[], LeggedSpec]) -> LeggedSpec:
-    """Spot's -v5 (on its -v4) and Go1's -v4 (on its -v3): the base's spec with MJLAB_TRACKING_WEIGHTS. On the bases
-    the tracking terms weighed less than the trot term (at most 2.0 per second): Spot's PPO walked and turned slower
-    than every command asked, Go1's trotted in place (docs/results/robots/README.md)."""
-    spec = base()
+def with_mjlab_tracking_weights(spec: LeggedSpec) -> LeggedSpec:
+    """Spot's -v5 (on its -v4) and Go1's -v4 (on its -v3): MJLAB_TRACKING_WEIGHTS. On the bases the tracking terms
+    weighed less than the trot term (at most 2.0 per second): Spot's PPO walked and turned slower than every command
+    asked, Go1's trotted in place (docs/results/robots/README.md)."""
     rewards = {
         name: replace(term, weight=MJLAB_TRACKING_WEIGHTS.get(name, term.weight)) for name, term in spec.rewards.items()
     }
@@ -507,9 +511,11 @@ ROBOTS: dict[str, Callable[[], LeggedSpec]] = {
     "Spot-curriculum-gait-full-yaw": partial(quadruped_version, spot_flat_spec, 3),
     "Go1-rough-curriculum-gait-full-yaw": partial(quadruped_version, go1_rough_spec, 3),
     "Spot-curriculum-gait-full-yaw-scale-0.3": spot_flat_wide_action_spec,
-    "Spot-curriculum-gait-full-yaw-scale-0.3-mjlab-tracking": partial(with_mjlab_tracking_weights, spot_flat_wide_action_spec),
+    "Spot-curriculum-gait-full-yaw-scale-0.3-mjlab-tracking": partial(
+        changed, spot_flat_wide_action_spec, with_mjlab_tracking_weights
+    ),
     "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking": partial(
-        with_mjlab_tracking_weights, partial(quadruped_version, go1_rough_spec, 3)
+        changed, go1_rough_spec, *QUADRUPED_CHANGES, with_mjlab_tracking_weights
     ),
 }
 # each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction

@@ -165,10 +165,10 @@ def push_recovery(
     }
 
 
-def disturbed_path_kwargs(env_id: str) -> dict[str, Any]:
-    """The task arguments of the paths under the training disturbances: the robot's disturbed spec with its pushes
-    and observation noise (no start-pose or friction events: a path starts where the planner expects the robot)."""
-    return {"robot": disturbed_robot(env_id), "events": ["push_robot"], "noise_scale": 1.0}
+def disturbed_path_kwargs(robot: str) -> dict[str, Any]:
+    """The task arguments of the paths under the training disturbances on ``robot`` (``disturbed_robot``'s answer): its
+    pushes and observation noise (no start-pose or friction events: a path starts where the planner expects the robot)."""
+    return {"robot": robot, "events": ["push_robot"], "noise_scale": 1.0}
 
 
 def tracking_under(
@@ -221,7 +221,7 @@ def robustness(
         if paths:
             from sgpo_sb3.zoo.path_following import path_study
 
-            disturbed = disturbed_path_kwargs(env_id)
+            disturbed = disturbed_path_kwargs(robot)
             study = path_study(controllers, env_id, paths, episodes, seed, params=planner, env_kwargs=disturbed)
             results["paths"] = {
                 "env_kwargs": disturbed,
