@@ -21,20 +21,15 @@ from sgpo_envs.planning import PlannerParams, reference_paths
 from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED
 from sgpo_sb3.zoo.path_following import path_study
 from sgpo_sb3.zoo.robustness import disturbed_path_kwargs, disturbed_robot
-from sgpo_sb3.zoo.runs import checkpoints, env_name, saved_timesteps
-from sgpo_sb3.zoo.steering import checkpoint_controller, controller_from_steer_run
+from sgpo_sb3.zoo.steering import checkpoint_controller, controller_from_steer_run, steer_candidates
 
 
 def candidates(run: Path, env_id: str) -> dict[str, Any]:
     """Label -> deterministic controller (obs -> action): the zero latent, then every checkpoint and the final model."""
     base, _ = controller_from_steer_run(run, env_id, trust=True)
     base.latent_rule = "zero"
-    found = dict(checkpoints(run))
-    final = run / f"{env_name(env_id)}.zip"
-    if final.is_file():
-        found[saved_timesteps(final)] = final
     controllers = {"zero": base}
-    for steps, model in sorted(found.items()):
+    for steps, model in steer_candidates(run, env_id):
         controllers[str(steps)] = checkpoint_controller(base, run, env_id, model)
     return {label: (lambda obs, c=c: c.predict(obs, deterministic=True)[0]) for label, c in controllers.items()}
 

@@ -129,8 +129,9 @@ def checkpoint_controller(controller: SteerGenPO, run: Path, env_id: str, latent
     )
 
 
-def _candidates(steer_run: Path, env_id: str) -> list[tuple[int, Path]]:
-    """(env steps, model) of every checkpoint and of the final model, oldest first."""
+def steer_candidates(steer_run: Path, env_id: str) -> list[tuple[int, Path]]:
+    """(env steps, model) of every checkpoint and of the final model of a steer run, oldest first: what validation
+    ranks beside the zero latent."""
     found = dict(checkpoints(steer_run))
     final = Path(steer_run) / f"{env_name(env_id)}.zip"
     if final.is_file():
@@ -151,7 +152,7 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
 
     steer_run = Path(steer_run)
     controller, _ = controller_from_steer_run(steer_run, env_id, trust)
-    candidates = _candidates(steer_run, env_id)
+    candidates = steer_candidates(steer_run, env_id)
     protocol = {"episodes": episodes, "seed": VALIDATION_SEED, "models": [[steps, path.name] for steps, path in candidates]}
     env_kwargs = recorded_env_kwargs(steer_run)
     if env_kwargs:
