@@ -21,6 +21,7 @@ with contextlib.redirect_stderr(
 if TYPE_CHECKING:  # the names as type checkers and IDEs see them
     from sgpo_envs.latent_steer import LatentSteerVecEnv, LatentSteerWrapper
     from sgpo_envs.mjlab_vec_env import MjlabEnv, MjlabVecEnv
+    from sgpo_envs.path_commands import PathCommands
     from sgpo_envs.planning import PathPlanner, PlannerParams, ReferencePath, load_path_file, reference_paths
     from sgpo_envs.tasks.default_pose import DefaultPosePolicy
 
@@ -31,6 +32,7 @@ _LAZY = {
     "LatentSteerWrapper": "sgpo_envs.latent_steer",
     "MjlabEnv": "sgpo_envs.mjlab_vec_env",
     "MjlabVecEnv": "sgpo_envs.mjlab_vec_env",
+    "PathCommands": "sgpo_envs.path_commands",
     "PathPlanner": "sgpo_envs.planning",
     "PlannerParams": "sgpo_envs.planning",
     "ReferencePath": "sgpo_envs.planning",
@@ -44,6 +46,7 @@ __all__ = [
     "LatentSteerWrapper",
     "MjlabEnv",
     "MjlabVecEnv",
+    "PathCommands",
     "PathPlanner",
     "PlannerParams",
     "ReferencePath",

@@ -170,6 +170,33 @@ def reference_paths(size: float = 2.0, speed: float = 0.5) -> dict[str, Referenc
     return paths
 
 
+def random_path(
+    rng: np.random.Generator,
+    legs: tuple[int, int] = (2, 4),
+    leg_length: tuple[float, float] = (0.5, 2.0),
+    max_turn: float = math.radians(150.0),
+    time_limit_s: float = 20.0,
+) -> ReferencePath:
+    """A random polyline from (0, 0) heading +x, what stage 2 trains on under the planner (``PathCommands``)::
+
+        n ~ U{legs},  length_i ~ U(leg_length),  turn_i ~ U(-max_turn, max_turn)  (turn_0 = 0: the first leg is +x)
+        vertex_i = vertex_(i-1) + length_i (cos theta_i, sin theta_i),  theta_i = theta_(i-1) + turn_i
+
+    Turns above CORNER_ANGLE are corners the planner turns at; the smaller ones it walks through.
+    """
+    low, high = legs
+    if not (1 <= low <= high) or not (0 < leg_length[0] <= leg_length[1]) or not 0 <= max_turn <= math.pi:
+        raise ValueError(
+            f"random paths need 1 <= legs, 0 < leg_length and max_turn in [0, pi]; got {legs}, {leg_length}, {max_turn}"
+        )
+    count = int(rng.integers(low, high + 1))
+    lengths = rng.uniform(*leg_length, size=count)
+    headings = np.cumsum(np.concatenate([[0.0], rng.uniform(-max_turn, max_turn, size=count - 1)]))
+    steps = np.stack([lengths * np.cos(headings), lengths * np.sin(headings)], axis=1)
+    vertices = np.concatenate([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
+    return ReferencePath("random", _polyline([tuple(v) for v in vertices]), time_limit_s)
+
+
 def load_path_file(path: Path) -> ReferencePath:
     """A user's path: JSON ``{"name": ..., "points": [[x, y], ...], "time_limit_s": ...}`` (clear errors)."""
     path = Path(path)
@@ -236,6 +263,30 @@ class PlannerParams:
                 )
         if self.approach_speed > self.speed:
             raise ValueError(f"planner parameter approach_speed ({self.approach_speed}) must not exceed speed ({self.speed})")
+
+
+@dataclass(frozen=True)
+class PathFrame:
+    """The frame a path is written in: the base's pose when it started (a path starts at (0, 0) heading +x).
+
+    :param origin: the base's world (x, y) at the start (m)
+    :param yaw: its world yaw at the start (rad)
+    """
+
+    origin: np.ndarray
+    yaw: float
+
+    @classmethod
+    def at_start(cls, info: dict) -> "PathFrame":
+        """The frame at the pose a velocity task's ``info`` gives (``base_position``, ``base_yaw``)."""
+        return cls(np.array(info["base_position"][:2], dtype=np.float64), float(info["base_yaw"]))
+
+    def pose(self, info: dict) -> tuple[np.ndarray, float]:
+        """The base's (x, y) and yaw in this frame, from a velocity task's ``info``."""
+        cos_yaw, sin_yaw = math.cos(self.yaw), math.sin(self.yaw)
+        offset = np.asarray(info["base_position"][:2], dtype=np.float64) - self.origin
+        xy = np.array([cos_yaw * offset[0] + sin_yaw * offset[1], -sin_yaw * offset[0] + cos_yaw * offset[1]])
+        return xy, float(info["base_yaw"]) - self.yaw
 
 
 class PathPlanner:

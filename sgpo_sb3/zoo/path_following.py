@@ -23,7 +23,7 @@ import numpy as np
 import torch as th
 
 import sgpo_envs  # noqa: F401  (registers the project's tasks)
-from sgpo_envs.planning import PathPlanner, PlannerParams, ReferencePath
+from sgpo_envs.planning import PathFrame, PathPlanner, PlannerParams, ReferencePath
 from sgpo_sb3.common.extras import require
 from sgpo_sb3.zoo.evaluation import Controller, unique_path
 from sgpo_sb3.zoo.velocity import velocity_task, velocity_task_env
@@ -91,12 +91,11 @@ def follow_path(
     task = velocity_task(env, env.spec.id if env.spec else type(env.unwrapped).__name__)
     th.manual_seed(seed)
     _, info = env.reset(seed=seed, options={"command": (0.0, 0.0, 0.0)})
-    origin, origin_yaw = np.array(info["base_position"][:2]), float(info["base_yaw"])
-    rotation = np.array([[math.cos(origin_yaw), math.sin(origin_yaw)], [-math.sin(origin_yaw), math.cos(origin_yaw)]])
+    frame = PathFrame.at_start(info)
     planner = PathPlanner(path, task.command_low, task.command_high, params or PlannerParams())
     poses, actions, cross_track, heading, fell = [], [], [], [], False
     while True:
-        xy, yaw = rotation @ (np.array(info["base_position"][:2]) - origin), float(info["base_yaw"]) - origin_yaw
+        xy, yaw = frame.pose(info)
         command = planner.update(xy, yaw)
         poses.append([float(xy[0]), float(xy[1]), yaw])
         cross_track.append(planner.cross_track)

@@ -9,13 +9,18 @@ import re
 import warnings
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 from huggingface_sb3 import EnvironmentName
 
 from sgpo_sb3.common.files import atomic_write, file_sha256
 from sgpo_sb3.zoo.literals import NoAliases
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    import gymnasium as gym
 
 CHECKPOINT_PATTERN = re.compile(r"rl_model_(\d+)_steps\.zip$")
 
@@ -235,6 +240,20 @@ def recorded_run(run_dir: Path) -> tuple[dict[str, Any], dict[str, Any]]:
 def recorded_env_kwargs(run_dir: Path) -> dict[str, Any]:
     """The ``--env-kwargs`` a run was started with ({} without): the task as the run trained on it."""
     return recorded_run(run_dir)[0].get("env_kwargs") or {}
+
+
+def recorded_env_wrapper(run_dir: Path) -> "Callable[[gym.Env], gym.Env] | None":
+    """The ``env_wrapper`` a run was trained with (rl-zoo3's forms), its names checked before anything is imported
+    (:mod:`sgpo_sb3.zoo.names`); None for a run without one."""
+    wrapper = recorded_run(run_dir)[1].get("env_wrapper")
+    if not wrapper:
+        return None
+    from rl_zoo3.utils import get_wrapper_class
+
+    from sgpo_sb3.zoo.names import check_names
+
+    check_names({"env_wrapper": wrapper}, f"{run_dir}: config.yml")
+    return get_wrapper_class({"env_wrapper": wrapper})
 
 
 def run_algo(run_dir: Path) -> str:

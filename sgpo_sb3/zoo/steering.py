@@ -13,6 +13,8 @@ from sgpo_sb3.zoo.runs import (
     env_name,
     read_run_config,
     recorded_env_kwargs,
+    recorded_env_wrapper,
+    recorded_run,
     run_model,
     run_vecnormalize,
     saved_timesteps,
@@ -144,7 +146,7 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
     the steered controller of every checkpoint and of the final model, each on the same ``episodes`` episodes.
     Returns the validation table (also written to ``<run>/validation.json``; a table of the same episodes and models
     already there is reused) and the winning controller (rule ``"zero"`` when no checkpoint beat the zero latent).
-    The episodes run on the task as the run trained on it (its recorded ``env_kwargs``)."""
+    The episodes run on the task as the run trained on it (its recorded ``env_kwargs`` and ``env_wrapper``)."""
     import json
 
     import gymnasium as gym
@@ -157,6 +159,9 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
     env_kwargs = recorded_env_kwargs(steer_run)
     if env_kwargs:
         protocol["env_kwargs"] = env_kwargs
+    wrap = recorded_env_wrapper(steer_run)
+    if wrap is not None:
+        protocol["env_wrapper"] = recorded_run(steer_run)[1]["env_wrapper"]
     record = steer_run / VALIDATION_FILE
     table = None
     if record.is_file():
@@ -164,6 +169,7 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
         table = saved if saved.get("protocol") == protocol else None
     if table is None:
         env = gym.make(env_id, **env_kwargs)
+        env = env if wrap is None else wrap(env)
         controller.latent_rule = "zero"
         threads = th.get_num_threads()
         th.set_num_threads(1)  # single-observation inference
