@@ -236,6 +236,10 @@ class PlannerParams:
         reaches it
     :param turn_speed: forward speed (m/s) while turning at a corner or on a large heading error: 0 turns in place,
         more turns while walking (for controllers that track walking turns better than turning in place)
+    :param reachable_turns: on a large heading error, walk while turning only where the look-ahead point lies outside
+        that turn's circle (radius turn_speed / turn_rate), else turn in place: a base that overshoots the end point by
+        more than the goal tolerance otherwise circles it for ever. False keeps the planner of the results measured
+        before this parameter existed.
     """
 
     lookahead: float = 0.4
@@ -250,9 +254,14 @@ class PlannerParams:
     projection_window: float = 0.5
     approach_speed: float = 0.2
     turn_speed: float = 0.0
+    reachable_turns: bool = False
 
     def __post_init__(self):
+        if not isinstance(self.reachable_turns, bool):
+            raise ValueError(f"planner parameter reachable_turns must be True or False, got {self.reachable_turns!r}")
         for name, value in vars(self).items():
+            if name == "reachable_turns":
+                continue
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
                 raise ValueError(f"planner parameter {name} must be a finite number, got {value!r}")
             if value < 0 or (
@@ -369,7 +378,9 @@ class PathPlanner:
         elif self._aligning:
             v_x, w_z = p.turn_speed, math.copysign(p.turn_rate, float(np.angle(np.exp(1j * (next_tangent - yaw)))))
         elif abs(alpha) > p.turn_in_place:
-            v_x, w_z = p.turn_speed, math.copysign(p.turn_rate, alpha)
+            # a point at distance d and bearing alpha lies on the turn's circle (radius R) where d = 2 R |sin alpha|
+            inside = p.reachable_turns and reach < 2.0 * p.turn_speed / p.turn_rate * abs(math.sin(alpha))
+            v_x, w_z = 0.0 if inside else p.turn_speed, math.copysign(p.turn_rate, alpha)
         else:
             arrive = max(p.approach_speed, reach / max(p.lookahead, 1e-6) * p.speed)  # slowing towards a corner or the end
             v_x = min(p.speed, arrive) * max(0.0, math.cos(alpha))

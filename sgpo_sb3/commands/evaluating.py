@@ -5,6 +5,7 @@ from pathlib import Path
 
 import torch as th
 
+from sgpo_envs.planning import PlannerParams
 from sgpo_sb3.commands.arguments import Command, add_trust_flag, bounded_int, one_thread, positive_int, seed_int
 from sgpo_sb3.steer.steer_genpo import LATENT_RULES
 from sgpo_sb3.zoo.evaluation import (
@@ -127,18 +128,29 @@ def add_run_folders(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_turn_speed(parser: argparse.ArgumentParser) -> None:
+def add_planner_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--turn-speed",
         type=float,
         default=0.0,
         help="the shared planner's forward speed while turning (m/s; 0: turn in place)",
     )
+    parser.add_argument(
+        "--reachable-turns",
+        action="store_true",
+        help="with --turn-speed: turn in place where the walking turn's circle holds the look-ahead point (a base that "
+        "overshot the goal circles it otherwise)",
+    )
+
+
+def planner_params(args: argparse.Namespace) -> PlannerParams:
+    """The shared planner's parameters the command was given."""
+    return PlannerParams(turn_speed=args.turn_speed, reachable_turns=args.reachable_turns)
 
 
 def paths(args: argparse.Namespace, rest: list[str]) -> dict:
     """Every controller of the given runs on every path; the table printed, results written."""
-    from sgpo_envs.planning import PlannerParams, load_path_file, reference_paths
+    from sgpo_envs.planning import load_path_file, reference_paths
     from sgpo_sb3.zoo.path_following import format_path_table, path_study, velocity_env, write_path_results
 
     known = reference_paths()
@@ -153,7 +165,7 @@ def paths(args: argparse.Namespace, rest: list[str]) -> dict:
     velocity_env(args.env, 1.0).close()  # a non-velocity task fails here, before any model is loaded
     controllers, sources = controllers_of_runs(args.runs, args.env, args.trust_pickles)
     record = args.output if args.record else None
-    params = PlannerParams(turn_speed=args.turn_speed)
+    params = planner_params(args)
     results = path_study(controllers, args.env, selected, args.episodes, args.seed, record=record, params=params)
     results["runs"] = sources  # the run folder of each controller
     return printed_and_written(results, format_path_table(results), write_path_results(results, args.output))
@@ -171,7 +183,7 @@ def add_paths_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "-o", "--output", type=Path, default=Path("path_following"), help="folder for the JSON, CSV and figure"
     )
-    add_turn_speed(parser)
+    add_planner_arguments(parser)
     parser.add_argument(
         "--record",
         action="store_true",
@@ -185,7 +197,7 @@ def robustness(args: argparse.Namespace, rest: list[str]) -> dict:
     controller of the runs; the table printed, JSON, CSV and figure written."""
     import gymnasium as gym
 
-    from sgpo_envs.planning import PlannerParams, reference_paths
+    from sgpo_envs.planning import reference_paths
     from sgpo_sb3.zoo.robustness import check_values, disturbed_robot, format_robustness, robustness, write_robustness
     from sgpo_sb3.zoo.velocity import velocity_task
 
@@ -206,7 +218,7 @@ def robustness(args: argparse.Namespace, rest: list[str]) -> dict:
         args.frictions,
         args.payloads,
         reference_paths() if args.paths else None,
-        PlannerParams(turn_speed=args.turn_speed),
+        planner_params(args),
     )
     results["runs"] = sources
     return printed_and_written(results, format_robustness(results), write_robustness(results, args.output))
@@ -224,7 +236,7 @@ def add_robustness_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frictions", type=float, nargs="+", default=list(FRICTIONS), help="foot friction values")
     parser.add_argument("--payloads", type=float, nargs="+", default=list(PAYLOADS_KG), help="mass added to the base (kg)")
     parser.add_argument("--paths", action="store_true", help="also the five paths under the training pushes and noise")
-    add_turn_speed(parser)
+    add_planner_arguments(parser)
     parser.add_argument("--episodes", type=positive_int, default=3, help="episodes per noise / friction / payload value")
     parser.add_argument("--seed", type=seed_int, default=3000)
     parser.add_argument("-o", "--output", type=Path, default=Path("robustness"), help="folder for the JSON, CSV and figure")

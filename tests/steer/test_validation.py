@@ -115,6 +115,37 @@ def test_validation_and_eval_run_on_the_task_as_the_steer_run_trained_on_it(stee
     assert evaluated["deployed"]["mean"] == pytest.approx(table["selected"]["mean_return"], abs=1e-6)
 
 
+def test_validation_runs_under_the_env_wrapper_the_steer_run_trained_with(steer_run, tmp_path):
+    _, base, _ = steer_run
+    flags = ["-f", str(tmp_path), "--seed", "3", "--no-progress", "--eval-freq", "-1", "--num-threads", "1"]
+    clip = "env_wrapper:[{'gymnasium.wrappers.ClipReward': {'min_reward': -1.0, 'max_reward': 0.0}}]"
+    steer = ["steer", "--env", "Pendulum-v1", "--base", str(base), "-n", "2048", "-params", clip, *flags]
+    assert main([*steer, "--validation-episodes", "2"]) == 0
+    run = tmp_path / "steergenpo" / "Pendulum-v1_1"
+    table = json.loads((run / "validation.json").read_text())
+    assert table["protocol"]["env_wrapper"] == [{"gymnasium.wrappers.ClipReward": {"min_reward": -1.0, "max_reward": 0.0}}]
+    bundle = SteerGenPO.load(run / "steergenpo.zip", device="cpu")
+    env = gym.wrappers.ClipReward(gym.make("Pendulum-v1"), -1.0, 0.0)
+    returns, _ = rollout_episodes(lambda obs: bundle.predict(obs, deterministic=True)[0], env, 2, VALIDATION_SEED)
+    assert np.mean(returns) == pytest.approx(table["selected"]["mean_return"], abs=1e-6) and np.mean(returns) >= -200.0
+
+
+def test_a_recorded_env_wrapper_is_checked_before_it_is_imported(steer_run, tmp_path):
+    from sgpo_sb3.zoo.runs import recorded_env_wrapper
+
+    _, _, run = steer_run
+    assert recorded_env_wrapper(run) is None
+    config = tmp_path / "run" / "Pendulum-v1" / "config.yml"
+    config.parent.mkdir(parents=True)
+    config.write_text(  # as rl-zoo3 writes it
+        "!!python/object/apply:collections.OrderedDict\n"
+        "- - - env_wrapper\n    - - pydoc.pipepager:\n          cmd: touch PWNED\n"
+    )
+    with pytest.raises(ValueError, match=r"pydoc\.pipepager"):
+        recorded_env_wrapper(tmp_path / "run")
+    assert not (tmp_path / "PWNED").exists()
+
+
 @pytest.mark.parametrize("episodes", ["0", "1001", "many"])
 def test_bad_validation_episodes_are_refused_before_anything_is_written(steer_run, tmp_path, capsys, episodes):
     _, base, _ = steer_run
