@@ -141,3 +141,10 @@ print(task.mujoco_renderer.camera_id == camera, frame.shape == (48, 64, 3), drif
     through_camera, frame_shape, drift, base_x = done.stdout.split()[-4:]
     assert through_camera == frame_shape == "True"
     assert float(drift) < 0.01 and float(base_x) > 3.5
+
+
+def test_the_planner_s_flags_reach_the_planner_and_its_record(tiny_run, short_path, tmp_path):
+    command = [*paths_on_the_line(tiny_run, short_path), "--episodes", "1", "-o", str(tmp_path / "out")]
+    assert main([*command, "--turn-speed", "0.3", "--reachable-turns"]) == 0
+    planner = json.loads((tmp_path / "out" / "path_following.json").read_text())["planner"]
+    assert planner["turn_speed"] == 0.3 and planner["reachable_turns"] is True
