@@ -5,7 +5,7 @@ task), from validation start states (seeds 900000 + i, which no trial set of doc
 return-based choice of the run's ``validation.json``.
 
     python benchmarks/stage2_path_candidates.py --env sgpo_envs/Velocity-Flat-G1-Legs-v2 --run RUN [--run ...] \\
-        [--episodes 2] [--turn-speed 0.3] [--json F]
+        [--episodes 2] [--turn-speed 0.3] [--reachable-turns] [--json F]
 
 A steer run's zips are SB3 models (unpickled): trusted input only.
 """
@@ -40,6 +40,7 @@ def main() -> None:
     parser.add_argument("--run", type=Path, action="append", required=True, help="a steer run folder (repeatable)")
     parser.add_argument("--episodes", type=int, default=2, help="episodes per path and candidate")
     parser.add_argument("--turn-speed", type=float, default=0.3, help="the planner's forward speed while turning (m/s)")
+    parser.add_argument("--reachable-turns", action="store_true", help="the planner's reachable_turns (sgpo paths' flag)")
     add_json_flag(parser)
     args = parser.parse_args()
     refuse_existing(parser, args.json)
@@ -52,6 +53,8 @@ def main() -> None:
     paths = reference_paths()
     results: dict[str, Any] = {"env": args.env, "env_kwargs": disturbed, "episodes": args.episodes, "runs": {}}
     results["seeds"] = [VALIDATION_SEED, VALIDATION_SEED + args.episodes - 1]
+    planner = PlannerParams(turn_speed=args.turn_speed, reachable_turns=args.reachable_turns)
+    results["planner"] = {"turn_speed": planner.turn_speed, "reachable_turns": planner.reachable_turns}
     for run in args.run:
         study = path_study(
             candidates(run, args.env),
@@ -59,7 +62,7 @@ def main() -> None:
             paths,
             args.episodes,
             VALIDATION_SEED,
-            params=PlannerParams(turn_speed=args.turn_speed),
+            params=planner,
             env_kwargs=disturbed,
         )
         per_path = study["results"]
