@@ -40,7 +40,7 @@ class PathCommands(gym.Wrapper, gym.utils.RecordConstructorArgs):
         legs: tuple[int, int] = (2, 4),
         leg_length: tuple[float, float] = (0.5, 2.0),
         max_turn_deg: float = 150.0,
-        **planner: float,
+        **planner: Any,
     ):
         arguments: dict[str, Any] = dict(share=share, legs=legs, leg_length=leg_length, max_turn_deg=max_turn_deg, **planner)
         gym.utils.RecordConstructorArgs.__init__(self, **arguments)
