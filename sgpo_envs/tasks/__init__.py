@@ -33,6 +33,7 @@ LEGGED_VELOCITY_TASKS = {
     # and with mjlab's tracking weights (sgpo_envs.tasks.robots.MJLAB_TRACKING_WEIGHTS)
     "sgpo_envs/Velocity-Flat-Spot-v5": "Spot-curriculum-gait-full-yaw-scale-0.3-mjlab-tracking",
     "sgpo_envs/Velocity-Rough-Go1-v4": "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking",
+    "sgpo_envs/Velocity-Rough-Go1-v5": "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking-scale-0.5",  # Playground's scale
 }
 
 for env_id, robot in LEGGED_VELOCITY_TASKS.items():

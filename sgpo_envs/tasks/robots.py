@@ -423,12 +423,16 @@ def quadruped_version(base: Callable[[], LeggedSpec], version: int) -> LeggedSpe
     return changed(base, *QUADRUPED_CHANGES[:version])
 
 
+def with_action_scale(spec: LeggedSpec, scale: float) -> LeggedSpec:
+    """A quadruped at MuJoCo Playground's joystick action scale for its scene and gains (its policies' actions are
+    bounded to [-1, 1] as SB3's clipping bounds them; Isaac Lab's smaller scales are for unclipped actions)."""
+    return replace(spec, name=f"{spec.name}-scale-{scale:g}", action_scale=scale)
+
+
 def spot_flat_wide_action_spec() -> LeggedSpec:
-    """Spot's -v4: -v3 at action scale 0.3, MuJoCo Playground's Spot joystick value (its tanh policy bounds actions to
-    [-1, 1] as SB3's clipping does; Isaac Lab's 0.2 is for unclipped actions): on -v3 the trot's stride at 0.2 rad per
+    """Spot's -v4: -v3 at action scale 0.3, Playground's Spot joystick value: on -v3 the trot's stride at 0.2 rad per
     joint and 1.25 Hz capped PPO's walking speed (docs/results/robots/README.md)."""
-    spec = quadruped_version(spot_flat_spec, 3)
-    return replace(spec, name=f"{spec.name}-scale-0.3", action_scale=0.3)
+    return with_action_scale(quadruped_version(spot_flat_spec, 3), 0.3)
 
 
 # mjlab's velocity task's tracking weights (mjlab/tasks/velocity/velocity_env_cfg.py: track_linear_velocity and
@@ -516,6 +520,10 @@ ROBOTS: dict[str, Callable[[], LeggedSpec]] = {
     ),
     "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking": partial(
         changed, go1_rough_spec, *QUADRUPED_CHANGES, with_mjlab_tracking_weights
+    ),
+    # Go1's -v5: -v4 at 0.5, Playground's Go1 joystick value for the same scene and kp 35 (-v4 steps in place at 0.25)
+    "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking-scale-0.5": partial(
+        changed, go1_rough_spec, *QUADRUPED_CHANGES, with_mjlab_tracking_weights, partial(with_action_scale, scale=0.5)
     ),
 }
 # each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction

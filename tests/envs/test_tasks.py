@@ -54,6 +54,7 @@ GO1_ROUGH_FULL_YAW = "sgpo_envs/Velocity-Rough-Go1-v3"
 SPOT_WIDE_ACTION = "sgpo_envs/Velocity-Flat-Spot-v4"
 SPOT_MJLAB_TRACKING = "sgpo_envs/Velocity-Flat-Spot-v5"
 GO1_ROUGH_MJLAB_TRACKING = "sgpo_envs/Velocity-Rough-Go1-v4"
+GO1_ROUGH_WIDE_ACTION = "sgpo_envs/Velocity-Rough-Go1-v5"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
 QUADRUPED_VERSIONS = [
@@ -66,6 +67,7 @@ QUADRUPED_VERSIONS = [
     SPOT_WIDE_ACTION,
     SPOT_MJLAB_TRACKING,
     GO1_ROUGH_MJLAB_TRACKING,
+    GO1_ROUGH_WIDE_ACTION,
 ]
 TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, *QUADRUPED_VERSIONS, LIFT, LIFT_V1]
 
@@ -582,19 +584,6 @@ def test_a_quadruped_full_yaw_task_samples_every_yaw_rate_from_the_start(full_ya
     assert max(np.abs(yaw_rates)) > 0.8  # the grid's turning in place (0.8 rad/s) is trained from the first episode
 
 
-def test_spot_wide_action_task_moves_its_joint_targets_by_0_3_per_unit_of_action():
-    task, base = gym.make(SPOT_WIDE_ACTION).unwrapped, gym.make(SPOT_FULL_YAW).unwrapped
-    assert replace(task.robot, name=base.robot.name, action_scale=base.robot.action_scale) == base.robot
-    targets = []
-    for env in (task, base):
-        env.reset(seed=0)
-        env.step(np.full(env.action_space.shape, 0.5, dtype=np.float32))
-        targets.append(env.data.ctrl.copy())
-    default = gym.make(SPOT_FULL_YAW).unwrapped.model.key("home").qpos[7:]
-    np.testing.assert_allclose(targets[0] - default, 0.15, atol=1e-12)  # 0.3 x 0.5
-    np.testing.assert_allclose(targets[1] - default, 0.10, atol=1e-12)  # -v3: 0.2 x 0.5
-
-
 @pytest.mark.parametrize(
     "task_id, base_id", [(SPOT_MJLAB_TRACKING, SPOT_WIDE_ACTION), (GO1_ROUGH_MJLAB_TRACKING, GO1_ROUGH_FULL_YAW)]
 )
@@ -605,6 +594,22 @@ def test_a_mjlab_tracking_task_changes_only_its_tracking_weights(task_id, base_i
         "track_ang_vel_z": 2.0,
     }
     assert replace(task, name=base.name, rewards=base.rewards) == base
+
+
+@pytest.mark.parametrize(
+    "task_id, base_id, scale", [(SPOT_WIDE_ACTION, SPOT_FULL_YAW, 0.3), (GO1_ROUGH_WIDE_ACTION, GO1_ROUGH_MJLAB_TRACKING, 0.5)]
+)
+def test_a_wide_action_task_changes_only_its_action_scale(task_id, base_id, scale):
+    task, base = gym.make(task_id).unwrapped, gym.make(base_id).unwrapped
+    assert task.robot.name == f"{base.robot.name}-scale-{scale:g}"
+    assert replace(task.robot, name=base.robot.name, action_scale=base.robot.action_scale) == base.robot
+    targets = []
+    for env in (task, base):
+        env.reset(seed=0)
+        env.step(np.full(env.action_space.shape, 0.5, dtype=np.float32))
+        targets.append(env.data.ctrl - env.default_ctrl)
+    np.testing.assert_allclose(targets[0], scale * 0.5, atol=1e-12)
+    np.testing.assert_allclose(targets[1], base.robot.action_scale * 0.5, atol=1e-12)
 
 
 def test_command_generator_draws_each_kind_in_its_share():
