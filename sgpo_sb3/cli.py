@@ -1,7 +1,8 @@
 """The ``sgpo`` command: rl-zoo3 with GenPO and SteerGenPO registered and the project's configs as defaults.
 
 sgpo train --algo {ppo,genpo} --env ENV [--resume RUN_DIR] [rl-zoo3 train flags]
-sgpo steer --env ENV --base RUN_DIR [--resume RUN_DIR] [--validation-episodes K | --last-checkpoint] [rl-zoo3 train flags]
+sgpo steer --env ENV --base RUN_DIR [--resume RUN_DIR] [--validation-episodes K | --last-checkpoint]
+                [--validate-on return|paths [--turn-speed V] [--reachable-turns]] [rl-zoo3 train flags]
 sgpo pipeline [--env ENV (Hopper-v5)] [--seed S] [--n-timesteps N] [--steer-timesteps M] [--log-folder DIR]
 sgpo eval --env ENV --run RUN_DIR [--episodes K] [--ppo-run RUN_DIR]
 sgpo track --env ENV --run RUN_DIR [--command VX VY WZ] [--episodes K]   (velocity tasks, held command)

@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from sgpo_sb3.commands.arguments import Command, add_trust_package_flag, positive_int, seed_int, validation_episodes
-from sgpo_sb3.commands.evaluating import evaluate
+from sgpo_sb3.commands.evaluating import add_planner_arguments, evaluate, planner_params
 from sgpo_sb3.steer.validation import DEFAULT_VALIDATION_EPISODES
 from sgpo_sb3.zoo.configs import RL_ZOO3_TUNED, register_algorithms
 from sgpo_sb3.zoo.evaluation import unique_path
@@ -62,6 +62,14 @@ def add_steer_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="the paper's recipe: bundle the last model, steered, with no validation and no selection",
     )
+    parser.add_argument(
+        "--validate-on",
+        choices=["return", "paths"],
+        default="return",
+        help="rank the candidates by validation return, or (velocity tasks) by the reference-path episodes they complete "
+        "behind the shared planner (--validation-episodes per path)",
+    )
+    add_planner_arguments(parser)
 
 
 def train_command(args: argparse.Namespace, rest: list[str]) -> None:
@@ -69,10 +77,22 @@ def train_command(args: argparse.Namespace, rest: list[str]) -> None:
 
 
 def steer_command(args: argparse.Namespace, rest: list[str]) -> None:
-    run = train(spec_from_command_line("steergenpo", args.env, rest, resume=args.resume, base_run=args.base))
+    spec = spec_from_command_line("steergenpo", args.env, rest, resume=args.resume, base_run=args.base)
+    paths_planner = None
+    if args.validate_on == "paths":
+        if args.last_checkpoint:
+            raise ValueError("--validate-on paths ranks candidates; --last-checkpoint deploys the last one unranked")
+        import gymnasium as gym
+
+        from sgpo_sb3.zoo.velocity import velocity_task
+
+        velocity_task(gym.make(args.env), args.env)  # a task without velocity commands fails here, before any training
+        paths_planner = planner_params(args)
+    run = train(spec)
     if OPTIMIZE_FLAGS & set(rest):  # a tuning: its trials are the result, no trained controller to deploy
         return
-    deploy_steer_run(run, args.env, None if args.last_checkpoint else args.validation_episodes, trust=True)
+    validation = None if args.last_checkpoint else args.validation_episodes
+    deploy_steer_run(run, args.env, validation, trust=True, paths_planner=paths_planner)
 
 
 def add_pipeline_arguments(parser: argparse.ArgumentParser) -> None:

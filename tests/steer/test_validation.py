@@ -173,3 +173,34 @@ def test_the_callback_validates_live_and_keeps_the_winner(steer_run):
     )
     assert np.mean(returns) == pytest.approx(table["selected"]["mean_return"], abs=1e-6)
     assert latent.policy.training and latent.policy.log_std.requires_grad  # the live policy trains on after validating
+
+
+def test_stage_two_validated_on_the_paths_deploys_the_candidate_that_completes_the_most(tmp_path, capsys):
+    h1 = "sgpo_envs/Velocity-Flat-H1-v0"
+    tiny = ["-params", "n_envs:1", "n_steps:64", "batch_size:64"]
+    flags = ["-f", str(tmp_path), "--seed", "0", "--no-progress", "--eval-freq", "-1", "--num-threads", "1"]
+    assert main(["train", "--algo", "genpo", "--env", h1, "-n", "64", *flags, *tiny]) == 0
+    base = tmp_path / "genpo" / "sgpo_envs-Velocity-Flat-H1-v0_1"
+    steer = ["steer", "--env", h1, "--base", str(base), "-n", "128", "--save-freq", "64", *flags, *tiny]
+    assert main([*steer, "--validation-episodes", "1", "--validate-on", "paths", "--turn-speed", "0.3"]) == 0
+    run = tmp_path / "steergenpo" / "sgpo_envs-Velocity-Flat-H1-v0_1"
+    table = json.loads((run / "validation_paths.json").read_text())
+    assert [(e["steps"], e["rule"]) for e in table["entries"]] == [(0, "zero"), (64, "steer"), (128, "steer")]
+    assert all(e["episodes"] == 5 for e in table["entries"]) and table["protocol"]["planner"]["turn_speed"] == 0.3
+    best = max(table["entries"], key=lambda e: (e["completed"], -e["falls"]))
+    assert table["selected"] == best and "validated on the reference paths" in capsys.readouterr().out
+    assert SteerGenPO.load(run / "steergenpo.zip", device="cpu").latent_rule == best["rule"]
+    assert not (run / "validation.json").exists()  # ranked on the paths only
+
+
+@pytest.mark.parametrize(
+    "env_id, extra, message",
+    [("Pendulum-v1", [], "velocity"), ("sgpo_envs/Velocity-Flat-H1-v0", ["--last-checkpoint"], "--last-checkpoint")],
+)
+def test_path_validation_is_refused_where_it_cannot_run_before_anything_is_written(
+    steer_run, tmp_path, capsys, env_id, extra, message
+):
+    _, base, _ = steer_run
+    command = ["steer", "--env", env_id, "--base", str(base), "-f", str(tmp_path / "logs"), "--validate-on", "paths", *extra]
+    assert main(command) == 2
+    assert message in capsys.readouterr().err and not (tmp_path / "logs").exists()
