@@ -91,8 +91,12 @@ def steer_command(args: argparse.Namespace, rest: list[str]) -> None:
     run = train(spec)
     if OPTIMIZE_FLAGS & set(rest):  # a tuning: its trials are the result, no trained controller to deploy
         return
-    validation = None if args.last_checkpoint else args.validation_episodes
-    deploy_steer_run(run, args.env, validation, trust=True, paths_planner=paths_planner)
+    if paths_planner is not None:
+        from sgpo_sb3.zoo.path_validation import deploy_steer_run_on_paths
+
+        deploy_steer_run_on_paths(run, args.env, args.validation_episodes, paths_planner, trust=True)
+    else:
+        deploy_steer_run(run, args.env, None if args.last_checkpoint else args.validation_episodes, trust=True)
 
 
 def add_pipeline_arguments(parser: argparse.ArgumentParser) -> None:

@@ -1,7 +1,7 @@
 """Stage 2 on rl-zoo3: the latent wrapper's arguments for a frozen run, and the controller of a steer run."""
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from sgpo_sb3.common.files import atomic_write, file_sha256
 from sgpo_sb3.steer.frozen_genpo import load_frozen_genpo
@@ -20,11 +20,7 @@ from sgpo_sb3.zoo.runs import (
     saved_timesteps,
 )
 
-if TYPE_CHECKING:
-    from sgpo_envs.planning import PlannerParams
-
 LATENT_WRAPPER = "sgpo_envs.LatentSteerVecEnv"
-PATH_VALIDATION_FILE = "validation_paths.json"  # beside validation.json: the candidates on the reference paths
 # the latent wrapper's arguments that `sgpo steer` adds for one base run (not settings of the method)
 BASE_ARGUMENTS = ("base", "base_sha256", "base_normalization", "device")
 
@@ -178,10 +174,10 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
         threads = th.get_num_threads()
         th.set_num_threads(1)  # single-observation inference
         try:
-            entries = [validation_entry(0, "zero", _deterministic(controller), env, episodes, VALIDATION_SEED)]
+            entries = [validation_entry(0, "zero", deterministic(controller), env, episodes, VALIDATION_SEED)]
             for steps, model in candidates:
                 steered = checkpoint_controller(controller, steer_run, env_id, model)
-                entries.append(validation_entry(steps, "steer", _deterministic(steered), env, episodes, VALIDATION_SEED))
+                entries.append(validation_entry(steps, "steer", deterministic(steered), env, episodes, VALIDATION_SEED))
         finally:
             th.set_num_threads(threads)
             env.close()
@@ -198,131 +194,32 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
     return table, winner
 
 
-def validate_steer_run_on_paths(
-    steer_run: Path, env_id: str, episodes: int, params: "PlannerParams", trust: bool = False
-) -> tuple[dict[str, Any], SteerGenPO]:
-    """Stage 2 checked where it is deployed behind the shared planner: the zero latent and every candidate of
-    ``steer_candidates`` on the five reference paths, ``episodes`` each from validation start states (seeds
-    VALIDATION_SEED + i), on the task as the run trained on it (its recorded ``env_kwargs``; the planner sets the
-    commands, so no ``env_wrapper``). The candidate that completes the most path episodes wins, then the one with fewer
-    falls, then the earliest (the zero latent first). Returns the table (also ``<run>/validation_paths.json``, reused
-    when its protocol matches) and the winning controller."""
-    import json
-
-    from sgpo_envs.planning import reference_paths
-    from sgpo_sb3.zoo.path_following import path_study
-
-    steer_run = Path(steer_run)
-    controller, _ = controller_from_steer_run(steer_run, env_id, trust)
-    candidates = steer_candidates(steer_run, env_id)
-    env_kwargs = recorded_env_kwargs(steer_run)
-    protocol = {
-        "episodes": episodes,
-        "seed": VALIDATION_SEED,
-        "models": [[steps, path.name] for steps, path in candidates],
-        "planner": {key: value for key, value in vars(params).items()},
-        "env_kwargs": env_kwargs,
-    }
-    record = steer_run / PATH_VALIDATION_FILE
-    table = None
-    if record.is_file():
-        saved = json.loads(record.read_text())
-        table = saved if saved.get("protocol") == protocol else None
-    controllers = {"0": controller}
-    for steps, model in candidates:
-        controllers[str(steps)] = checkpoint_controller(controller, steer_run, env_id, model)
-    if table is None:
-        controller.latent_rule = "zero"
-        study = path_study(
-            {label: _deterministic(c) for label, c in controllers.items()},
-            env_id,
-            reference_paths(),
-            episodes,
-            VALIDATION_SEED,
-            params=params,
-            env_kwargs=env_kwargs,
-        )
-        summaries = study["results"].values()
-        entries: list[dict[str, Any]] = [
-            {
-                "steps": int(label),
-                "rule": "zero" if label == "0" else "steer",
-                "completed": int(sum(s[label]["summary"]["completed"] for s in summaries)),
-                "falls": int(sum(s[label]["summary"]["falls"] for s in summaries)),
-                "episodes": int(sum(s[label]["summary"]["episodes"] for s in summaries)),
-            }
-            for label in controllers
-        ]
-        best = max(entries, key=lambda e: (e["completed"], -e["falls"]))  # max keeps the first (earliest) of equals
-        table = {
-            "criterion": "paths",
-            "episodes": episodes,
-            "seeds": [VALIDATION_SEED, VALIDATION_SEED + episodes - 1],
-            "paths": list(study["results"]),
-            "zero_latent_completed": entries[0]["completed"],
-            "entries": entries,
-            "selected": best,
-            "steering_helped": best["rule"] == "steer",
-            "protocol": protocol,
-        }
-        atomic_write(record, json.dumps(table, indent=1) + "\n")
-    winner = controllers[str(table["selected"]["steps"])]
-    winner.latent_rule = table["selected"]["rule"]
-    return table, winner
-
-
-def format_path_validation(table: dict[str, Any]) -> str:
-    """The path validation as a table and one plain sentence (what ``sgpo steer --validate-on paths`` prints)."""
-    lines = [f"{'steps':>9} {'rule':<6} {'path episodes completed':>24} {'falls':>6}"]
-    for entry in table["entries"]:
-        mark = "  <- selected" if entry["steps"] == table["selected"]["steps"] else ""
-        done = f"{entry['completed']} of {entry['episodes']}"
-        lines.append(f"{entry['steps']:>9} {entry['rule']:<6} {done:>24} {entry['falls']:>6}{mark}")
-    selected, where = table["selected"], f"on {table['episodes']} validation episodes per path"
-    if table["steering_helped"]:
-        lines.append(
-            f"steering beat the zero latent {where} ({selected['completed']} of {selected['episodes']} completed against "
-            f"{table['zero_latent_completed']}): the controller deployed is the one at {selected['steps']} steps"
-        )
-    else:
-        lines.append(
-            f"steering did NOT beat the zero latent {where} (no checkpoint completed more than "
-            f"{table['zero_latent_completed']} of {selected['episodes']}): the controller deployed uses the zero latent"
-        )
-    return "\n".join(lines)
-
-
-def deploy_steer_run(
-    steer_run: Path,
-    env_id: str,
-    validation_episodes: int | None,
-    trust: bool = False,
-    paths_planner: "PlannerParams | None" = None,
-) -> Path:
+def deploy_steer_run(steer_run: Path, env_id: str, validation_episodes: int | None, trust: bool = False) -> Path:
     """Write the steer run's controller to ``<run>/steergenpo.zip``: the validated winner (``validate_steer_run``,
-    its table printed with a plain sentence on whether steering beat the zero latent; with ``paths_planner``,
-    ``validate_steer_run_on_paths`` with that planner instead), or with ``validation_episodes=None`` the paper's recipe,
-    the last model steered with no selection. Returns the bundle."""
+    its table printed with a plain sentence on whether steering beat the zero latent), or with
+    ``validation_episodes=None`` the paper's recipe, the last model steered with no selection. Returns the bundle."""
     from sgpo_sb3.steer.validation import format_validation, verdict_line
 
     steer_run = Path(steer_run)
     if validation_episodes is None:
         controller = controller_from_steer_run(steer_run, env_id, trust)[0]
         print(f"{steer_run}: the last model, steered (the paper's recipe: no validation, no selection)")
-    elif paths_planner is not None:
-        table, controller = validate_steer_run_on_paths(steer_run, env_id, validation_episodes, paths_planner, trust)
-        print(f"{env_id}: stage 2 validated on the reference paths, {steer_run / PATH_VALIDATION_FILE}")
-        print(format_path_validation(table))
     else:
         table, controller = validate_steer_run(steer_run, env_id, validation_episodes, trust)
         print(f"{env_id}: stage 2 validated, {steer_run / VALIDATION_FILE}")
         print(format_validation(table))
         print(verdict_line(table))
-    bundle = steer_run / BUNDLE_FILE
+    return write_steer_bundle(steer_run, controller)
+
+
+def write_steer_bundle(steer_run: Path, controller: SteerGenPO) -> Path:
+    """The deployed controller written to ``<run>/steergenpo.zip``, said in one line; returns the bundle."""
+    bundle = Path(steer_run) / BUNDLE_FILE
     controller.save(bundle)
     print(f"SteerGenPO bundle: {bundle} (latent rule {controller.latent_rule!r})")
     return bundle
 
 
-def _deterministic(controller: SteerGenPO):
+def deterministic(controller: SteerGenPO):
+    """``controller`` as obs -> action with its deterministic rule."""
     return lambda obs: controller.predict(obs, deterministic=True)[0]
