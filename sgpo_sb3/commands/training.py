@@ -79,6 +79,8 @@ def train_command(args: argparse.Namespace, rest: list[str]) -> None:
 def steer_command(args: argparse.Namespace, rest: list[str]) -> None:
     spec = spec_from_command_line("steergenpo", args.env, rest, resume=args.resume, base_run=args.base)
     paths_planner = None
+    if args.validate_on != "paths" and (args.turn_speed != 0.0 or args.reachable_turns):
+        raise ValueError("--turn-speed and --reachable-turns set the planner of --validate-on paths; give it too")
     if args.validate_on == "paths":
         if args.last_checkpoint:
             raise ValueError("--validate-on paths ranks candidates; --last-checkpoint deploys the last one unranked")

@@ -195,7 +195,11 @@ def test_stage_two_validated_on_the_paths_deploys_the_candidate_that_completes_t
 
 @pytest.mark.parametrize(
     "env_id, extra, message",
-    [("Pendulum-v1", [], "velocity"), ("sgpo_envs/Velocity-Flat-H1-v0", ["--last-checkpoint"], "--last-checkpoint")],
+    [
+        ("Pendulum-v1", [], "velocity"),
+        ("sgpo_envs/Velocity-Flat-H1-v0", ["--last-checkpoint"], "--last-checkpoint"),
+        ("sgpo_envs/Velocity-Flat-H1-v0", ["--turn-speed", "-1"], "turn_speed"),
+    ],
 )
 def test_path_validation_is_refused_where_it_cannot_run_before_anything_is_written(
     steer_run, tmp_path, capsys, env_id, extra, message
@@ -204,3 +208,10 @@ def test_path_validation_is_refused_where_it_cannot_run_before_anything_is_writt
     command = ["steer", "--env", env_id, "--base", str(base), "-f", str(tmp_path / "logs"), "--validate-on", "paths", *extra]
     assert main(command) == 2
     assert message in capsys.readouterr().err and not (tmp_path / "logs").exists()
+
+
+def test_planner_flags_without_path_validation_are_refused(steer_run, tmp_path, capsys):
+    _, base, _ = steer_run
+    command = ["steer", "--env", "Pendulum-v1", "--base", str(base), "-f", str(tmp_path / "logs"), "--turn-speed", "0.3"]
+    assert main(command) == 2
+    assert "--validate-on paths" in capsys.readouterr().err and not (tmp_path / "logs").exists()
