@@ -11,25 +11,13 @@ import json
 from pathlib import Path
 from typing import Any
 
+from sgpo_sb3.zoo.path_following import totals_by_controller
 from sgpo_sb3.zoo.study_report import mean_interval, verdict
 
 
 def per_controller(result: dict[str, Any]) -> list[dict[str, Any]]:
     """For each controller of a robustness result, in its order: episodes completed, falls, paths done in every episode."""
-    summary = result["paths"]["summary"]
-    rows = []
-    for label in next(iter(summary.values())):
-        paths = [summary[path][label] for path in summary]
-        rows.append(
-            {
-                "controller": label,
-                "completed": sum(p["completed"] for p in paths),
-                "episodes": sum(p["episodes"] for p in paths),
-                "falls": sum(p["falls"] for p in paths),
-                "every_episode": sum(p["completed"] == p["episodes"] for p in paths),
-            }
-        )
-    return rows
+    return [{"controller": label, **total} for label, total in totals_by_controller(result["paths"]["summary"]).items()]
 
 
 def main() -> None:

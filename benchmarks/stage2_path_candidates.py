@@ -19,19 +19,17 @@ from result_files import add_json_flag, refuse_existing, write_figures
 
 from sgpo_envs.planning import PlannerParams, reference_paths
 from sgpo_sb3.steer.validation import VALIDATION_FILE, VALIDATION_SEED
-from sgpo_sb3.zoo.path_following import path_study
+from sgpo_sb3.zoo.path_following import path_study, path_summaries, totals_by_controller
+from sgpo_sb3.zoo.path_validation import path_candidates
 from sgpo_sb3.zoo.robustness import disturbed_path_kwargs, disturbed_robot
-from sgpo_sb3.zoo.steering import checkpoint_controller, controller_from_steer_run, steer_candidates
+from sgpo_sb3.zoo.steering import controller_from_steer_run, deterministic, steer_candidates
 
 
 def candidates(run: Path, env_id: str) -> dict[str, Any]:
     """Label -> deterministic controller (obs -> action): the zero latent, then every checkpoint and the final model."""
     base, _ = controller_from_steer_run(run, env_id, trust=True)
-    base.latent_rule = "zero"
-    controllers = {"zero": base}
-    for steps, model in steer_candidates(run, env_id):
-        controllers[str(steps)] = checkpoint_controller(base, run, env_id, model)
-    return {label: (lambda obs, c=c: c.predict(obs, deterministic=True)[0]) for label, c in controllers.items()}
+    controllers = path_candidates(base, run, env_id, steer_candidates(run, env_id))
+    return {("zero" if steps == 0 else str(steps)): deterministic(c) for steps, c in controllers.items()}
 
 
 def main() -> None:
@@ -65,16 +63,8 @@ def main() -> None:
             params=planner,
             env_kwargs=disturbed,
         )
-        per_path = study["results"]
-        labels = next(iter(per_path.values())).keys()
-        rows = {
-            label: {
-                "completed": sum(per_path[p][label]["summary"]["completed"] for p in per_path),
-                "falls": sum(per_path[p][label]["summary"]["falls"] for p in per_path),
-                "episodes": sum(per_path[p][label]["summary"]["episodes"] for p in per_path),
-            }
-            for label in labels
-        }
+        totals = totals_by_controller(path_summaries(study["results"]))
+        rows = {label: {key: total[key] for key in ("completed", "falls", "episodes")} for label, total in totals.items()}
         validation = run / VALIDATION_FILE
         chosen = json.loads(validation.read_text())["selected"] if validation.is_file() else None
         results["runs"][str(run)] = {"candidates": rows, "validation_selected": chosen}

@@ -16,7 +16,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from sgpo_envs.planning import PathFrame, PathPlanner, PlannerParams, random_path
+from sgpo_envs.planning import PathFrame, PathPlanner, PlannerParams, check_random_path_bounds, random_path
 
 
 class PathCommands(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -55,7 +55,7 @@ class PathCommands(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.legs = (int(legs[0]), int(legs[1]))
         self.leg_length = (float(leg_length[0]), float(leg_length[1]))
         self.max_turn = math.radians(max_turn_deg)
-        random_path(np.random.default_rng(0), self.legs, self.leg_length, self.max_turn)  # refuses bad bounds now
+        check_random_path_bounds(self.legs, self.leg_length, self.max_turn)
         self.params = PlannerParams(**planner)
         self.planner: PathPlanner | None = None
         self.frame: PathFrame | None = None

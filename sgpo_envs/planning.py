@@ -170,6 +170,15 @@ def reference_paths(size: float = 2.0, speed: float = 0.5) -> dict[str, Referenc
     return paths
 
 
+def check_random_path_bounds(legs: tuple[int, int], leg_length: tuple[float, float], max_turn: float) -> None:
+    """``random_path``'s bounds, a ValueError naming them unless 1 <= fewest <= most legs, 0 < shortest <= longest
+    leg and max_turn in [0, pi]."""
+    if not (1 <= legs[0] <= legs[1]) or not (0 < leg_length[0] <= leg_length[1]) or not 0 <= max_turn <= math.pi:
+        raise ValueError(
+            f"random paths need 1 <= legs, 0 < leg_length and max_turn in [0, pi]; got {legs}, {leg_length}, {max_turn}"
+        )
+
+
 def random_path(
     rng: np.random.Generator,
     legs: tuple[int, int] = (2, 4),
@@ -184,12 +193,8 @@ def random_path(
 
     Turns above CORNER_ANGLE are corners the planner turns at; the smaller ones it walks through.
     """
-    low, high = legs
-    if not (1 <= low <= high) or not (0 < leg_length[0] <= leg_length[1]) or not 0 <= max_turn <= math.pi:
-        raise ValueError(
-            f"random paths need 1 <= legs, 0 < leg_length and max_turn in [0, pi]; got {legs}, {leg_length}, {max_turn}"
-        )
-    count = int(rng.integers(low, high + 1))
+    check_random_path_bounds(legs, leg_length, max_turn)
+    count = int(rng.integers(legs[0], legs[1] + 1))
     lengths = rng.uniform(*leg_length, size=count)
     headings = np.cumsum(np.concatenate([[0.0], rng.uniform(-max_turn, max_turn, size=count - 1)]))
     steps = np.stack([lengths * np.cos(headings), lengths * np.sin(headings)], axis=1)

@@ -212,6 +212,25 @@ def write_video(frames: list[np.ndarray], path: Path, fps: float) -> Path:
     return path
 
 
+def path_summaries(results: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """path -> controller -> summary of a path study's ``results`` (what ``sgpo robustness --paths`` records)."""
+    return {path: {label: entry["summary"] for label, entry in per_path.items()} for path, per_path in results.items()}
+
+
+def totals_by_controller(summaries: dict[str, dict[str, Any]]) -> dict[str, dict[str, int]]:
+    """Per controller, over the paths of ``path_summaries``' form: path episodes completed, episodes, falls, and
+    the paths it completed in every episode."""
+    totals: dict[str, dict[str, int]] = {}
+    for per_path in summaries.values():
+        for label, s in per_path.items():
+            total = totals.setdefault(label, {"completed": 0, "episodes": 0, "falls": 0, "every_episode": 0})
+            total["completed"] += int(s["completed"])
+            total["episodes"] += int(s["episodes"])
+            total["falls"] += int(s["falls"])
+            total["every_episode"] += int(s["completed"] == s["episodes"])
+    return totals
+
+
 def format_path_table(results: dict[str, Any]) -> str:
     header = (
         f"{'path':<13} {'controller':<13} {'xtrack mean':>11} {'xtrack max':>10} {'progress %':>10} {'heading':>8} "

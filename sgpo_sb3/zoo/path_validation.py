@@ -9,7 +9,7 @@ from sgpo_envs.planning import PlannerParams, reference_paths
 from sgpo_sb3.common.files import atomic_write
 from sgpo_sb3.steer.steer_genpo import SteerGenPO
 from sgpo_sb3.steer.validation import VALIDATION_SEED
-from sgpo_sb3.zoo.path_following import path_study
+from sgpo_sb3.zoo.path_following import path_study, path_summaries, totals_by_controller
 from sgpo_sb3.zoo.runs import recorded_env_kwargs
 from sgpo_sb3.zoo.steering import (
     checkpoint_controller,
@@ -20,6 +20,7 @@ from sgpo_sb3.zoo.steering import (
 )
 
 PATH_VALIDATION_FILE = "validation_paths.json"  # beside validation.json: the candidates on the reference paths
+TOTALS = ("completed", "falls", "episodes")  # what the table keeps of each candidate's path totals
 
 
 def validate_steer_run_on_paths(
@@ -47,13 +48,10 @@ def validate_steer_run_on_paths(
     if record.is_file():
         saved = json.loads(record.read_text())
         table = saved if saved.get("protocol") == protocol else None
-    controllers = {"0": controller}
-    for steps, model in candidates:
-        controllers[str(steps)] = checkpoint_controller(controller, steer_run, env_id, model)
     if table is None:
-        controller.latent_rule = "zero"
+        controllers = path_candidates(controller, steer_run, env_id, candidates)
         study = path_study(
-            {label: deterministic(c) for label, c in controllers.items()},
+            {str(steps): deterministic(c) for steps, c in controllers.items()},
             env_id,
             reference_paths(),
             episodes,
@@ -61,16 +59,10 @@ def validate_steer_run_on_paths(
             params=params,
             env_kwargs=env_kwargs,
         )
-        summaries = study["results"].values()
+        totals = totals_by_controller(path_summaries(study["results"]))
         entries: list[dict[str, Any]] = [
-            {
-                "steps": int(label),
-                "rule": "zero" if label == "0" else "steer",
-                "completed": int(sum(s[label]["summary"]["completed"] for s in summaries)),
-                "falls": int(sum(s[label]["summary"]["falls"] for s in summaries)),
-                "episodes": int(sum(s[label]["summary"]["episodes"] for s in summaries)),
-            }
-            for label in controllers
+            {"steps": steps, "rule": "zero" if steps == 0 else "steer", **{k: totals[str(steps)][k] for k in TOTALS}}
+            for steps in controllers
         ]
         best = max(entries, key=lambda e: (e["completed"], -e["falls"]))  # max keeps the first (earliest) of equals
         table = {
@@ -85,9 +77,22 @@ def validate_steer_run_on_paths(
             "protocol": protocol,
         }
         atomic_write(record, json.dumps(table, indent=1) + "\n")
-    winner = controllers[str(table["selected"]["steps"])]
+    steps = table["selected"]["steps"]
+    winner = controller if steps == 0 else checkpoint_controller(controller, steer_run, env_id, dict(candidates)[steps])
     winner.latent_rule = table["selected"]["rule"]
     return table, winner
+
+
+def path_candidates(
+    controller: SteerGenPO, steer_run: Path, env_id: str, candidates: list[tuple[int, Path]]
+) -> dict[int, SteerGenPO]:
+    """Stage-2 steps -> controller: ``controller`` (a steer run's) with the zero latent at 0, then the steered
+    controller of each of ``steer_candidates``' models."""
+    controller.latent_rule = "zero"
+    controllers = {0: controller}
+    for steps, model in candidates:
+        controllers[steps] = checkpoint_controller(controller, steer_run, env_id, model)
+    return controllers
 
 
 def format_path_validation(table: dict[str, Any]) -> str:

@@ -219,17 +219,14 @@ def robustness(
                 ]
             results["controllers"][label] = entry
         if paths:
-            from sgpo_sb3.zoo.path_following import path_study
+            from sgpo_sb3.zoo.path_following import path_study, path_summaries
 
             disturbed = disturbed_path_kwargs(robot)
             study = path_study(controllers, env_id, paths, episodes, seed, params=planner, env_kwargs=disturbed)
             results["paths"] = {
                 "env_kwargs": disturbed,
                 "planner": study["planner"],
-                "summary": {
-                    path: {label: entry["summary"] for label, entry in per_path.items()}
-                    for path, per_path in study["results"].items()
-                },
+                "summary": path_summaries(study["results"]),
             }
     finally:
         th.set_num_threads(threads)
