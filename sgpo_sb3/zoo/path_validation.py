@@ -15,6 +15,7 @@ from sgpo_sb3.zoo.steering import (
     checkpoint_controller,
     controller_from_steer_run,
     deterministic,
+    saved_table,
     steer_candidates,
     write_steer_bundle,
 )
@@ -44,10 +45,7 @@ def validate_steer_run_on_paths(
         "env_kwargs": env_kwargs,
     }
     record = steer_run / PATH_VALIDATION_FILE
-    table = None
-    if record.is_file():
-        saved = json.loads(record.read_text())
-        table = saved if saved.get("protocol") == protocol else None
+    table = saved_table(record, protocol)
     if table is None:
         controllers = path_candidates(controller, steer_run, env_id, candidates)
         study = path_study(

@@ -163,10 +163,7 @@ def validate_steer_run(steer_run: Path, env_id: str, episodes: int, trust: bool 
     if wrap is not None:
         protocol["env_wrapper"] = recorded_run(steer_run)[1]["env_wrapper"]
     record = steer_run / VALIDATION_FILE
-    table = None
-    if record.is_file():
-        saved = json.loads(record.read_text())
-        table = saved if saved.get("protocol") == protocol else None
+    table = saved_table(record, protocol)
     if table is None:
         env = gym.make(env_id, **env_kwargs)
         env = env if wrap is None else wrap(env)
@@ -210,6 +207,17 @@ def deploy_steer_run(steer_run: Path, env_id: str, validation_episodes: int | No
         print(format_validation(table))
         print(verdict_line(table))
     return write_steer_bundle(steer_run, controller)
+
+
+def saved_table(record: Path, protocol: dict[str, Any]) -> dict[str, Any] | None:
+    """The validation table in ``record`` if it was made under ``protocol`` (the same episodes, models, task), else
+    None: a validation is run once per protocol."""
+    if not record.is_file():
+        return None
+    import json
+
+    saved = json.loads(record.read_text())
+    return saved if saved.get("protocol") == protocol else None
 
 
 def write_steer_bundle(steer_run: Path, controller: SteerGenPO) -> Path:
