@@ -11,6 +11,7 @@ In a zoo config or ``-params``: ``env_wrapper: [{sgpo_envs.PathCommands: {share:
 """
 
 import math
+from dataclasses import fields
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -52,10 +53,21 @@ class PathCommands(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if not (isinstance(share, (int, float)) and math.isfinite(share) and 0.0 <= share <= 1.0):
             raise ValueError(f"PathCommands share must be in [0, 1], got {share!r}")
         self.share = float(share)
-        self.legs = (int(legs[0]), int(legs[1]))
-        self.leg_length = (float(leg_length[0]), float(leg_length[1]))
-        self.max_turn = math.radians(max_turn_deg)
+        try:
+            if len(legs) != 2 or len(leg_length) != 2:
+                raise TypeError
+            self.legs = (int(legs[0]), int(legs[1]))
+            self.leg_length = (float(leg_length[0]), float(leg_length[1]))
+            self.max_turn = math.radians(max_turn_deg)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"PathCommands legs and leg_length must be (low, high) pairs and max_turn_deg a number; got {legs!r}, "
+                f"{leg_length!r}, {max_turn_deg!r}"
+            ) from None
         check_random_path_bounds(self.legs, self.leg_length, self.max_turn)
+        unknown = sorted(set(planner) - {field.name for field in fields(PlannerParams)})
+        if unknown:
+            raise ValueError(f"PathCommands: {unknown} are not planner parameters (sgpo_envs.planning.PlannerParams)")
         self.params = PlannerParams(**planner)
         self.planner: PathPlanner | None = None
         self.frame: PathFrame | None = None

@@ -133,6 +133,9 @@ def test_both_env_checkers_pass_on_a_task_with_path_commands():
         (TASK, {"share": float("nan")}, "share must be in"),
         (TASK, {"legs": (0, 1)}, "random paths need"),
         (TASK, {"turn_speed": -1.0}, "turn_speed"),
+        (TASK, {"legs": 5}, "pairs"),
+        (TASK, {"leg_length": (1.0,)}, "pairs"),
+        (TASK, {"bogus": 1}, "not planner parameters"),
     ],
 )
 def test_bad_path_commands_are_refused(env_id, kwargs, message):
