@@ -44,12 +44,17 @@ for env_id, robot in LEGGED_VELOCITY_TASKS.items():
         max_episode_steps=1000,
     )
 
-# 5 s at 50 Hz, Isaac Lab's episode length; -v1 widens the arm's action scale so SB3's clipped actions reach the cube
-for version, action_scale in (("v0", 0.5), ("v1", 1.0)):
+# 5 s at 50 Hz, Isaac Lab's episode length; -v1 widens the arm's action scale so SB3's clipped actions reach the cube,
+# -v2 pays lifting and carrying only after the gripper has reached the cube (Playground's PandaPickCube gate)
+for version, lift_kwargs in (
+    ("v0", {"action_scale": 0.5}),
+    ("v1", {"action_scale": 1.0}),
+    ("v2", {"action_scale": 1.0, "reach_gate": 0.012}),
+):
     register(
         id=f"sgpo_envs/Lift-Cube-Franka-{version}",
         entry_point="sgpo_envs.tasks.franka_lift:FrankaLiftEnv",
-        kwargs={"action_scale": action_scale},
+        kwargs=lift_kwargs,
         max_episode_steps=250,
     )
 

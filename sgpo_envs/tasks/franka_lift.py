@@ -14,6 +14,11 @@ leaves much of the cube's reset range out of reach with the hand pointing down (
 on one joint). ``-v1`` takes s = 1.0, which covers the cube and target ranges with ``|a|`` < 1
 (``benchmarks/franka_reach.py`` prints the smallest ``|a|`` each needs).
 
+Reach gate: ``-v2`` is ``-v1`` whose lifting and goal-tracking terms pay only once the gripper site has come within
+1.2 cm of the cube's centre in the episode (latched until the reset; ``info["reached_object"]``), MuJoCo Playground's
+``PandaPickCube`` gating of its ``box_target`` term (``reached_box``, the same 0.012 m, on this scene). Without it, at
+8 envs SB3's PPO settles on hitting the cube into the air, which the lifting term pays without a grasp.
+
 Observation (32, float32): joint positions - default (9: 7 arm + 2 fingers), joint velocities (9),
 cube position in the robot base frame (3), target position (3), previous action (8). Isaac Lab's
 has 36 dims (its command is a 7-D pose; the orientation part is unused by its rewards).
@@ -52,6 +57,11 @@ CUBE_RANGE = np.array([[-0.1, 0.1], [-0.25, 0.25]])
 TARGET_RANGE = np.array([[0.4, 0.6], [-0.25, 0.25], [0.25, 0.5]])
 TARGET_RESAMPLE_S = 5.0
 SUCCESS_DISTANCE = 0.02  # m: the cube within 2 cm of the target is a success (read at the episode's end)
+GATED_TERMS = ("lifting_object", "object_goal_tracking", "object_goal_tracking_fine_grained")
+
+
+def _positive(value: Any) -> bool:
+    return isinstance(value, (int, float)) and math.isfinite(value) and value > 0
 
 
 class FrankaLiftEnv(MujocoEnv):
@@ -60,11 +70,25 @@ class FrankaLiftEnv(MujocoEnv):
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 50}  # noqa: RUF012  (Gymnasium declares it an instance attribute)
     action_space: spaces.Box
 
-    def __init__(self, action_scale: float = ACTION_SCALE, render_mode: str | None = None, **kwargs: Any):
-        """:param action_scale: radians of arm joint target per unit of action (0.5 in ``-v0``, 1.0 in ``-v1``)"""
-        if not (isinstance(action_scale, (int, float)) and math.isfinite(action_scale) and action_scale > 0):
+    def __init__(
+        self,
+        action_scale: float = ACTION_SCALE,
+        reach_gate: float | None = None,
+        render_mode: str | None = None,
+        **kwargs: Any,
+    ):
+        """
+        :param action_scale: radians of arm joint target per unit of action (0.5 in ``-v0``, 1.0 in ``-v1``)
+        :param reach_gate: gripper-to-cube distance (m) that opens the lifting and goal-tracking terms for the rest of
+            the episode (``-v2``: 0.012); None pays them from the start, as Isaac Lab does
+        """
+        if not _positive(action_scale):
             raise ValueError(f"action_scale must be a finite number > 0, got {action_scale!r}")
+        if reach_gate is not None and not _positive(reach_gate):
+            raise ValueError(f"reach_gate must be a finite number > 0 or None, got {reach_gate!r}")
         self.action_scale = float(action_scale)
+        self.reach_gate = None if reach_gate is None else float(reach_gate)
+        self.reached_object = reach_gate is None
         super().__init__(
             str(playground_manipulation_scene("franka_emika_panda", "mjx_single_cube.xml")),
             4,
@@ -110,12 +134,13 @@ class FrankaLiftEnv(MujocoEnv):
         )
 
     def reward_terms(self, action: np.ndarray) -> dict[str, float]:
-        """Unweighted reward terms in the current state (after a step with ``action``)."""
+        """Unweighted reward terms in the current state (after a step with ``action``); the gated terms are 0 until
+        the gripper has reached the cube (``reached_object``, always true without a reach gate)."""
         cube = self._cube.tolist()
         reach = math.dist(self._gripper.tolist(), cube)
         goal = math.dist(self.target.tolist(), cube)
         height = cube[2]
-        return {
+        terms = {
             "reaching_object": rewards.reaching(reach, std=0.1),
             "lifting_object": rewards.lifted(height, MINIMAL_HEIGHT),
             "object_goal_tracking": rewards.goal_tracking(height, goal, std=0.3, minimal_height=MINIMAL_HEIGHT),
@@ -123,6 +148,14 @@ class FrankaLiftEnv(MujocoEnv):
             "action_rate": rewards.squared_norm(action - self.last_action),
             "joint_vel": rewards.squared_norm(self._joint_vel),
         }
+        if not self.reached_object:
+            for name in GATED_TERMS:
+                terms[name] = 0.0
+        return terms
+
+    def _update_reach_gate(self) -> None:
+        if self.reach_gate is not None and not self.reached_object:
+            self.reached_object = math.dist(self._gripper.tolist(), self._cube.tolist()) < self.reach_gate
 
     def step(self, action: np.ndarray):
         action = checked_action(action, self.action_space)
@@ -134,6 +167,7 @@ class FrankaLiftEnv(MujocoEnv):
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         dt = self.dt
         self.elapsed += dt
+        self._update_reach_gate()
         weighted = {name: LIFT_REWARD_COEFFICIENTS[name] * value * dt for name, value in self.reward_terms(action).items()}
         self.last_action = action
         terminated = bool(self._cube[2] < -0.05)
@@ -142,6 +176,7 @@ class FrankaLiftEnv(MujocoEnv):
             "reward_terms": weighted,
             "target": self.target.copy(),
             "cube_position": cube,
+            "reached_object": self.reached_object,
             "is_success": bool(np.linalg.norm(cube - self.target) < SUCCESS_DISTANCE),  # SB3's and rl-zoo3's success key
         }
         if self.elapsed >= TARGET_RESAMPLE_S:
@@ -161,5 +196,6 @@ class FrankaLiftEnv(MujocoEnv):
         self.set_state(qpos, np.zeros(self.model.nv))
         self.data.ctrl[:] = self.home.ctrl
         self.last_action = np.zeros(ARM_JOINTS + 1)
+        self.reached_object = self.reach_gate is None
         self._sample_target()
         return self._get_obs()

@@ -57,6 +57,7 @@ GO1_ROUGH_MJLAB_TRACKING = "sgpo_envs/Velocity-Rough-Go1-v4"
 GO1_ROUGH_WIDE_ACTION = "sgpo_envs/Velocity-Rough-Go1-v5"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
+LIFT_V2 = "sgpo_envs/Lift-Cube-Franka-v2"
 QUADRUPED_VERSIONS = [
     SPOT_CURRICULUM,
     GO1_ROUGH_CURRICULUM,
@@ -69,7 +70,7 @@ QUADRUPED_VERSIONS = [
     GO1_ROUGH_MJLAB_TRACKING,
     GO1_ROUGH_WIDE_ACTION,
 ]
-TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, *QUADRUPED_VERSIONS, LIFT, LIFT_V1]
+TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, *QUADRUPED_VERSIONS, LIFT, LIFT_V1, LIFT_V2]
 
 
 @pytest.mark.parametrize("env_id", TASKS)
@@ -266,7 +267,7 @@ def test_long_random_rollout_stays_finite_and_falls(env_id):
         if terminated or truncated:
             falls += int(terminated)
             env.reset()
-    if env_id not in (LIFT, LIFT_V1):  # the arm has no fall; the cube rarely leaves the table
+    if env_id not in (LIFT, LIFT_V1, LIFT_V2):  # the arm has no fall; the cube rarely leaves the table
         assert falls > 0  # a random policy falls
 
 
@@ -814,3 +815,39 @@ def test_franka_lift_refuses_a_bad_action_scale():
     for scale in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="action_scale"):
             FrankaLiftEnv(action_scale=scale)
+
+
+def test_franka_lift_v2_pays_lifting_only_after_the_gripper_reached_the_cube():
+    """-v2's reach gate: the lifting and goal terms are 0 for a cube in the air the gripper never touched, then paid
+    for the rest of the episode once the gripper site came within 1.2 cm of the cube's centre; a reset closes it."""
+    from sgpo_envs.tasks.franka_lift import GATED_TERMS
+
+    raw = gym.make("sgpo_envs/Lift-Cube-Franka-v2").unwrapped
+    assert raw.action_scale == 1.0 and raw.reach_gate == 0.012
+    raw.reset(seed=0)
+    gravity = raw.model.opt.gravity.copy()
+    raw.model.opt.gravity[:] = 0.0  # the cube stays where it is put
+    open_gripper = np.zeros(8, dtype=np.float32)
+    open_gripper[-1] = 1.0
+
+    def step_with_cube_at(position):
+        raw.data.qpos[raw.cube_qpos : raw.cube_qpos + 3] = position
+        raw.data.qvel[:] = 0.0
+        return raw.step(open_gripper)[4]
+
+    thrown = step_with_cube_at(raw.target)  # at the goal, far above the table, never held
+    assert not thrown["reached_object"] and all(thrown["reward_terms"][name] == 0.0 for name in GATED_TERMS)
+    assert thrown["reward_terms"]["reaching_object"] != 0.0
+    reached = step_with_cube_at(raw.data.site_xpos[raw.gripper_site].copy())
+    assert reached["reached_object"]
+    carried = step_with_cube_at(raw.target)
+    assert carried["reached_object"] and carried["reward_terms"]["lifting_object"] > 0.0
+    assert carried["reward_terms"]["object_goal_tracking_fine_grained"] > 0.0
+    raw.model.opt.gravity[:] = gravity
+    raw.reset(seed=1)
+    assert not raw.reached_object
+    ungated = gym.make("sgpo_envs/Lift-Cube-Franka-v1").unwrapped
+    ungated.reset(seed=0)
+    assert ungated.reached_object and ungated.step(open_gripper)[4]["reached_object"]
+    with pytest.raises(ValueError, match="reach_gate"):
+        FrankaLiftEnv(reach_gate=float("nan"))
