@@ -19,7 +19,7 @@ from sgpo_sb3.zoo.evaluation import (
     write_results,
 )
 from sgpo_sb3.zoo.robustness import FRICTIONS, NOISE_SCALES, PAYLOADS_KG, PUSH_DIRECTIONS, PUSH_MAGNITUDES
-from sgpo_sb3.zoo.runs import recorded_env_kwargs, run_algo
+from sgpo_sb3.zoo.runs import recorded_env_kwargs, recorded_env_wrapper, recorded_run, run_algo
 from sgpo_sb3.zoo.steering import BUNDLE_FILE, controller_from_steer_run
 from sgpo_sb3.zoo.velocity import format_grid, format_tracking, track_command, track_grid, write_tracking
 
@@ -27,26 +27,31 @@ from sgpo_sb3.zoo.velocity import format_grid, format_tracking, track_command, t
 def evaluate(env_id: str, steer_run: Path, episodes: int, seed: int, ppo_run: Path | None = None, trust: bool = False) -> dict:
     """Figures of the three latent rules on one frozen generator, of the deployed bundle (and of a PPO run), printed
     and written to the run folder; the episodes run on the task as the steer run trained on it (its recorded
-    ``--env-kwargs``), the PPO run's included."""
+    ``--env-kwargs`` and ``env_wrapper``), the PPO run's included."""
     if ppo_run is not None and run_algo(Path(ppo_run)) != "ppo":
         raise ValueError(f"--ppo-run {ppo_run} is not a PPO run (it is a {run_algo(Path(ppo_run))!r} run)")
     steered, wrapper = controller_from_steer_run(steer_run, env_id, trust)
     env_kwargs = recorded_env_kwargs(Path(steer_run))
+    wrap = recorded_env_wrapper(Path(steer_run))
     results = {}
     with one_thread():
         for rule in LATENT_RULES:
             th.manual_seed(seed)  # the random rule's draws, as `sgpo study` evaluates
-            results[rule] = run_episodes(rule_controller(steered, rule), env_id, episodes, seed, env_kwargs)
+            results[rule] = run_episodes(rule_controller(steered, rule), env_id, episodes, seed, env_kwargs, wrap)
         bundle = Path(steer_run) / BUNDLE_FILE
         if bundle.is_file():  # the controller `sgpo steer` deployed (validated, or the last model)
             from sgpo_sb3 import SteerGenPO
 
             deployed = SteerGenPO.load(bundle, device="cpu")
             deployed_rule = rule_controller(deployed, deployed.latent_rule)
-            results["deployed"] = run_episodes(deployed_rule, env_id, episodes, seed, env_kwargs)
+            results["deployed"] = run_episodes(deployed_rule, env_id, episodes, seed, env_kwargs, wrap)
         if ppo_run is not None:
-            results["ppo"] = run_episodes(controllers_of_run(Path(ppo_run), env_id)["ppo"], env_id, episodes, seed, env_kwargs)
-    task = f"{env_id} ({', '.join(f'{k}={v!r}' for k, v in env_kwargs.items())})" if env_kwargs else env_id
+            ppo = controllers_of_run(Path(ppo_run), env_id)["ppo"]
+            results["ppo"] = run_episodes(ppo, env_id, episodes, seed, env_kwargs, wrap)
+    settings = [f"{k}={v!r}" for k, v in env_kwargs.items()]
+    if wrap is not None:
+        settings.append(f"env_wrapper={recorded_run(Path(steer_run))[1]['env_wrapper']!r}")
+    task = f"{env_id} ({', '.join(settings)})" if settings else env_id
     title = f"{task}: {episodes} episodes per rule (seeds {seed}..{seed + episodes - 1}), frozen generator {wrapper['base']}"
     print(format_table(results, title))
     for line in verdict(results):

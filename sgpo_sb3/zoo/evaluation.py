@@ -2,6 +2,7 @@
 
 import csv
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -115,16 +116,23 @@ def controllers_of_runs(runs: list[Path], env_id: str, trust: bool = False) -> t
 
 
 def run_episodes(
-    controller: Controller, env_id: str, episodes: int, seed: int, env_kwargs: dict[str, Any] | None = None
+    controller: Controller,
+    env_id: str,
+    episodes: int,
+    seed: int,
+    env_kwargs: dict[str, Any] | None = None,
+    wrap: Callable[[gym.Env], gym.Env] | None = None,
 ) -> dict[str, Any]:
     """Mean/std of the env return, mean action smoothness ||a_t - a_{t-1}||^2 and each episode's return.
 
     Episode i is reset with seed ``seed + i``, so every controller meets the same initial states.
-    ``env_kwargs`` go to ``gym.make`` (a run's recorded ``--env-kwargs``: the task as it trained on it).
+    ``env_kwargs`` go to ``gym.make`` and ``wrap`` around its env (a run's recorded ``--env-kwargs`` and
+    ``env_wrapper``: the task as it trained on it).
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1, got {episodes}")
     env = gym.make(env_id, **(env_kwargs or {}))
+    env = env if wrap is None else wrap(env)
     try:
         returns, smoothness = rollout_episodes(controller, env, episodes, seed)
     finally:

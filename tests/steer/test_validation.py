@@ -128,6 +128,10 @@ def test_validation_runs_under_the_env_wrapper_the_steer_run_trained_with(steer_
     env = gym.wrappers.ClipReward(gym.make("Pendulum-v1"), -1.0, 0.0)
     returns, _ = rollout_episodes(lambda obs: bundle.predict(obs, deterministic=True)[0], env, 2, VALIDATION_SEED)
     assert np.mean(returns) == pytest.approx(table["selected"]["mean_return"], abs=1e-6) and np.mean(returns) >= -200.0
+    evaluate = ["eval", "--env", "Pendulum-v1", "--run", str(run), "--episodes", "2", "--seed", str(VALIDATION_SEED)]
+    assert main([*evaluate, "--trust-pickles"]) == 0
+    evaluated = json.loads((run / "latent_rules.json").read_text())  # sgpo eval: under the same wrapper
+    assert evaluated["deployed"]["mean"] == pytest.approx(table["selected"]["mean_return"], abs=1e-6)
 
 
 def test_a_recorded_env_wrapper_is_checked_before_it_is_imported(steer_run, tmp_path):

@@ -601,3 +601,23 @@ def test_the_validated_stage_two_is_paired_with_its_zero_latent_and_judged_besid
     assert orderings.count("validated > zero") == 1 and orderings.count("steer > zero") == 1
     lines = "\n".join(_validated_lines({"latent_rules": latent_rule_pairs(cells)}, ["T"]))
     assert "0: zero, 1: 0.4k, 2: 0.4k" in lines and "| 2/3 |" in lines
+
+
+def test_a_cell_is_evaluated_under_the_env_wrapper_its_run_trained_with(tmp_path):
+    """A zoo entry's ``env_wrapper`` (e.g. FrankaKitchen's FlattenObservation) is part of the task: the cell's
+    evaluation episodes run under the one its run recorded."""
+    from types import SimpleNamespace
+
+    from sgpo_sb3.zoo.study_cell import _rule_figures
+
+    config = tmp_path / "run" / "Pendulum-v1" / "config.yml"
+    config.parent.mkdir(parents=True)
+    config.write_text(  # as rl-zoo3 writes it
+        "!!python/object/apply:collections.OrderedDict\n"
+        "- - - env_wrapper\n    - - gymnasium.wrappers.ClipReward:\n          min_reward: -1.0\n          max_reward: 0.0\n"
+    )
+    cell, study = SimpleNamespace(task="Pendulum-v1"), SimpleNamespace(episodes=2, eval_seed=0)
+    still = lambda obs: np.zeros(1, dtype=np.float32)  # noqa: E731
+    clipped = _rule_figures(still, tmp_path / "run", cell, study)
+    plain = _rule_figures(still, tmp_path / "plain", cell, study)  # a run folder without a config: no wrapper
+    assert -200.0 <= clipped["mean"] < 0.0 and plain["mean"] < clipped["mean"]
