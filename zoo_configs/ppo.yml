@@ -296,6 +296,10 @@ sgpo_envs/Velocity-Rough-Go1-v5:  # -v4 at Playground's Go1 action scale, 0.5
   n_timesteps: !!float 3e6
   callback: []  # no mirror images: the height scan observation has no mirror map (MirrorAugmentation refuses it)
 
+sgpo_envs/Velocity-Flat-Go1-v0:  # Rough -v5 on Playground's flat floor, without the height scan
+  <<: *h1_ppo
+  n_timesteps: !!float 3e6
+
 # ----- gymnasium-robotics (not in the paper). Goal-conditioned tasks give Dict observations: MultiInputPolicy
 # (SB3's CombinedExtractor), VecNormalize per key. Dense-reward variants: PPO-family methods learn little from the
 # sparse ones within CPU budgets. GenPO and SteerGenPO use the same settings (genpo.yml, steergenpo.yml).

@@ -34,6 +34,7 @@ LEGGED_VELOCITY_TASKS = {
     "sgpo_envs/Velocity-Flat-Spot-v5": "Spot-curriculum-gait-full-yaw-scale-0.3-mjlab-tracking",
     "sgpo_envs/Velocity-Rough-Go1-v4": "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking",
     "sgpo_envs/Velocity-Rough-Go1-v5": "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking-scale-0.5",  # Playground's scale
+    "sgpo_envs/Velocity-Flat-Go1-v0": "Go1-flat",  # Rough -v5 on Playground's flat floor, no height scan (mjlab's flat Go1)
 }
 
 for env_id, robot in LEGGED_VELOCITY_TASKS.items():

@@ -451,6 +451,26 @@ def with_mjlab_tracking_weights(spec: LeggedSpec) -> LeggedSpec:
     return replace(spec, name=f"{spec.name}-mjlab-tracking", rewards=rewards)
 
 
+def go1_rough_wide_action_spec() -> LeggedSpec:
+    """Go1's -v5: -v4 at 0.5, Playground's Go1 joystick value for the same scene and kp 35 (-v4 steps in place at
+    0.25)."""
+    return changed(go1_rough_spec, *QUADRUPED_CHANGES, with_mjlab_tracking_weights, partial(with_action_scale, scale=0.5))
+
+
+def go1_flat_spec() -> LeggedSpec:
+    """Go1 on flat ground (``Velocity-Flat-Go1-v0``): Rough -v5 on MuJoCo Playground's flat feet-only scene, without
+    the height scan, as mjlab's Go1 flat task derives from its rough one (the floor a plane, ``height_scan`` dropped
+    from the observation). On -v5's rough floor PPO turned in place and never walked (docs/results/robots/README.md)."""
+    return replace(
+        go1_rough_wide_action_spec(),
+        name="Go1-flat",
+        scene=asset_file(
+            "envpool_assets_mujoco_large", f"{PLAYGROUND_LOCOMOTION}/go1/xmls/scene_mjx_feetonly_flat_terrain.xml"
+        ),
+        observations=dict(VELOCITY_OBSERVATIONS),
+    )
+
+
 # mjlab's velocity task (mjlab/tasks/velocity/velocity_env_cfg.py) with its G1 flat overrides, the values of the
 # disturbed tasks: uniform noise on the policy's proprioceptive terms (the command, the previous action and the gait
 # phase stay clean)
@@ -521,10 +541,8 @@ ROBOTS: dict[str, Callable[[], LeggedSpec]] = {
     "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking": partial(
         changed, go1_rough_spec, *QUADRUPED_CHANGES, with_mjlab_tracking_weights
     ),
-    # Go1's -v5: -v4 at 0.5, Playground's Go1 joystick value for the same scene and kp 35 (-v4 steps in place at 0.25)
-    "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking-scale-0.5": partial(
-        changed, go1_rough_spec, *QUADRUPED_CHANGES, with_mjlab_tracking_weights, partial(with_action_scale, scale=0.5)
-    ),
+    "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking-scale-0.5": go1_rough_wide_action_spec,
+    "Go1-flat": go1_flat_spec,
 }
 # each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction
 DISTURBED_ROBOTS = {"H1": "H1-disturbed", "G1-legs-isaac-lab": "G1-legs-isaac-lab-disturbed"}

@@ -55,6 +55,7 @@ SPOT_WIDE_ACTION = "sgpo_envs/Velocity-Flat-Spot-v4"
 SPOT_MJLAB_TRACKING = "sgpo_envs/Velocity-Flat-Spot-v5"
 GO1_ROUGH_MJLAB_TRACKING = "sgpo_envs/Velocity-Rough-Go1-v4"
 GO1_ROUGH_WIDE_ACTION = "sgpo_envs/Velocity-Rough-Go1-v5"
+GO1_FLAT = "sgpo_envs/Velocity-Flat-Go1-v0"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
 LIFT_V2 = "sgpo_envs/Lift-Cube-Franka-v2"
@@ -69,6 +70,7 @@ QUADRUPED_VERSIONS = [
     SPOT_MJLAB_TRACKING,
     GO1_ROUGH_MJLAB_TRACKING,
     GO1_ROUGH_WIDE_ACTION,
+    GO1_FLAT,
 ]
 TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, *QUADRUPED_VERSIONS, LIFT, LIFT_V1, LIFT_V2]
 
@@ -88,6 +90,7 @@ def test_env_checkers(env_id):
         (H1_ROUGH, 260, 19, 0.9),
         (SPOT, 56, 12, 0.4),
         (GO1_ROUGH, 243, 12, 0.2),
+        (GO1_FLAT, 56, 12, 0.2),
     ],
 )
 def test_default_pose_policy_stands_a_full_episode(env_id, obs_dim, n_joints, height):
@@ -611,6 +614,16 @@ def test_a_wide_action_task_changes_only_its_action_scale(task_id, base_id, scal
         targets.append(env.data.ctrl - env.default_ctrl)
     np.testing.assert_allclose(targets[0], scale * 0.5, atol=1e-12)
     np.testing.assert_allclose(targets[1], base.robot.action_scale * 0.5, atol=1e-12)
+
+
+def test_the_flat_go1_task_is_rough_v5_on_a_plane_without_the_height_scan():
+    task, base = gym.make(GO1_FLAT).unwrapped, gym.make(GO1_ROUGH_WIDE_ACTION).unwrapped
+    unchanged = {"name": base.robot.name, "scene": base.robot.scene, "observations": base.robot.observations}
+    assert replace(task.robot, **unchanged) == base.robot
+    assert list(base.robot.observations) == [*task.robot.observations, "height_scan"]
+    assert base.model.nhfield == 1 and task.model.nhfield == 0
+    scan = base.observation_slices["height_scan"]
+    assert task.observation_space.shape[0] == base.observation_space.shape[0] - (scan.stop - scan.start)
 
 
 def test_command_generator_draws_each_kind_in_its_share():
