@@ -27,7 +27,8 @@ KEPT = (
     "command_grid*.json",
     "latent_rules*.json",
     "latent_rules*.csv",
-    "validation.json",  # a steer run: what its validation found
+    "validation.json",  # a steer run: what its validation found (on return)
+    "validation_paths.json",  # or on the reference paths (--validate-on paths)
     "steergenpo.zip",  # a steer run: the controller it deployed (a bundle, loaded without code)
 )
 

@@ -724,7 +724,9 @@ def test_a_steer_run_ships_only_onto_the_shipped_copy_of_its_own_base(tmp_path):
     with pytest.raises(ValueError, match="is not the base the run was trained on"):
         ship_run.ship(logs / "steergenpo" / "Pendulum-v1_1", pretrained / "steergenpo", "Pendulum-v1")
     assert not (pretrained / "steergenpo" / "Pendulum-v1_1").exists()  # a refused ship leaves nothing behind
+    (logs / "steergenpo" / "Pendulum-v1_1" / "validation_paths.json").write_text("{}")  # as --validate-on paths leaves it
     target = ship_run.ship(logs / "steergenpo" / "Pendulum-v1_1", pretrained / "steergenpo", "Pendulum-v1", "a", base)
+    assert (target / "validation_paths.json").read_text() == "{}"
     config = (target / "Pendulum-v1" / "config.yml").read_text()
     assert "../../genpo/Pendulum-v1_5/Pendulum-v1.zip" in config and "Pendulum-v1_1" not in config
     controller, wrapper = controller_from_steer_run(target, "Pendulum-v1")
