@@ -1,0 +1,95 @@
+!!python/object/apply:collections.OrderedDict
+- - - algo
+    - steergenpo
+  - - conf_file
+    - zoo_configs/steergenpo.yml
+  - - device
+    - auto
+  - - env
+    - sgpo_envs/Velocity-Flat-G1-Legs-v2
+  - - env_kwargs
+    - event_params:
+        push_robot:
+          velocity_range:
+            x:
+            - -1.0
+            - 1.0
+            y:
+            - -1.0
+            - 1.0
+  - - eval_env_kwargs
+    - null
+  - - eval_episodes
+    - 5
+  - - eval_freq
+    - -1
+  - - gym_packages
+    - - sgpo_envs
+  - - hyperparams
+    - null
+  - - log_folder
+    - runs/g1steer/p63
+  - - log_interval
+    - -1
+  - - max_total_trials
+    - null
+  - - n_eval_envs
+    - 1
+  - - n_evaluations
+    - null
+  - - n_jobs
+    - 1
+  - - n_startup_trials
+    - 10
+  - - n_timesteps
+    - 300000
+  - - n_trials
+    - 500
+  - - no_optim_plots
+    - false
+  - - num_threads
+    - 1
+  - - optimization_log_path
+    - null
+  - - optimize_hyperparameters
+    - false
+  - - progress
+    - false
+  - - pruner
+    - median
+  - - sampler
+    - tpe
+  - - save_freq
+    - 100000
+  - - save_replay_buffer
+    - false
+  - - seed
+    - 63
+  - - storage
+    - null
+  - - study_name
+    - null
+  - - tensorboard_log
+    - runs/g1steer/p63/tensorboard
+  - - track
+    - false
+  - - trained_agent
+    - ''
+  - - trial_id
+    - null
+  - - truncate_last_trajectory
+    - true
+  - - uuid
+    - false
+  - - vec_env
+    - dummy
+  - - verbose
+    - 1
+  - - wandb_entity
+    - null
+  - - wandb_group
+    - null
+  - - wandb_project_name
+    - sb3
+  - - wandb_tags
+    - []
