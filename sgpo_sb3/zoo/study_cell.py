@@ -144,10 +144,10 @@ def final_latent_std(model_path: Path) -> dict[str, float]:
     return {"mean": round(float(std.mean()), 4), "min": round(float(std.min()), 4), "max": round(float(std.max()), 4)}
 
 
-def _rule_figures(controller, run: Path, cell: Cell, study: Study) -> dict[str, Any]:
-    """The evaluation episodes under the ``env_wrapper`` the cell's run trained with (the zoo entry's)."""
+def _rule_figures(controller, cell: Cell, study: Study, wrap) -> dict[str, Any]:
+    """The evaluation episodes under ``wrap``, the ``env_wrapper`` the cell's run trained with (the zoo entry's)."""
     th.manual_seed(study.eval_seed)  # the random latent rule draws from torch's RNG: the same draws in every cell
-    figures = run_episodes(controller, cell.task, study.episodes, study.eval_seed, wrap=recorded_env_wrapper(run))
+    figures = run_episodes(controller, cell.task, study.episodes, study.eval_seed, wrap=wrap)
     return {**figures, "returns": [round(r, 4) for r in figures["returns"]]}
 
 
@@ -155,21 +155,22 @@ def evaluate(cell: Cell, run: Path, study: Study) -> tuple[dict[str, Any], dict[
     """(final evaluation per rule, evaluations of the ``eval_at`` checkpoints) of a trained cell."""
     # the study trained a stage-2 cell's base itself
     controllers = controllers_of_run(run, cell.task, trust=True, every_rule=True)
+    wrap = recorded_env_wrapper(run)
     if cell.method in ("steergenpo", "genpo"):
         figures = {
-            rule: _rule_figures(controllers[rule_label(cell.method, rule)], run, cell, study) for rule in RULES[cell.method]
+            rule: _rule_figures(controllers[rule_label(cell.method, rule)], cell, study, wrap) for rule in RULES[cell.method]
         }
         if cell.method == "steergenpo" and cell.validation_episodes is not None:
             from sgpo_sb3.zoo.steering import validate_steer_run
 
             table, winner = validate_steer_run(run, cell.task, cell.validation_episodes, trust=True)
             figures[VALIDATED_RULE] = {
-                **_rule_figures(lambda obs: winner.predict(obs, deterministic=True)[0], run, cell, study),
+                **_rule_figures(lambda obs: winner.predict(obs, deterministic=True)[0], cell, study, wrap),
                 "selected": table["selected"],
                 "validation": [[entry["steps"], entry["rule"], round(entry["mean_return"], 4)] for entry in table["entries"]],
             }
         return figures, {}
-    figures = {"deterministic": _rule_figures(controllers["ppo"], run, cell, study)}
+    figures = {"deterministic": _rule_figures(controllers["ppo"], cell, study, wrap)}
     at_steps = {}
     saved = dict(checkpoints(run))
     for steps in cell.eval_at:
@@ -178,7 +179,7 @@ def evaluate(cell: Cell, run: Path, study: Study) -> tuple[dict[str, Any], dict[
         model = saved[steps]
         at_steps[str(steps)] = {
             "deterministic": _rule_figures(
-                controller_from_model("ppo", model, run_vecnormalize(run, cell.task, model)), run, cell, study
+                controller_from_model("ppo", model, run_vecnormalize(run, cell.task, model)), cell, study, wrap
             )
         }
     return figures, at_steps

@@ -608,6 +608,7 @@ def test_a_cell_is_evaluated_under_the_env_wrapper_its_run_trained_with(tmp_path
     evaluation episodes run under the one its run recorded."""
     from types import SimpleNamespace
 
+    from sgpo_sb3.zoo.runs import recorded_env_wrapper
     from sgpo_sb3.zoo.study_cell import _rule_figures
 
     config = tmp_path / "run" / "Pendulum-v1" / "config.yml"
@@ -618,6 +619,6 @@ def test_a_cell_is_evaluated_under_the_env_wrapper_its_run_trained_with(tmp_path
     )
     cell, study = SimpleNamespace(task="Pendulum-v1"), SimpleNamespace(episodes=2, eval_seed=0)
     still = lambda obs: np.zeros(1, dtype=np.float32)  # noqa: E731
-    clipped = _rule_figures(still, tmp_path / "run", cell, study)
-    plain = _rule_figures(still, tmp_path / "plain", cell, study)  # a run folder without a config: no wrapper
+    clipped = _rule_figures(still, cell, study, recorded_env_wrapper(tmp_path / "run"))
+    plain = _rule_figures(still, cell, study, recorded_env_wrapper(tmp_path / "plain"))  # no config: no wrapper
     assert -200.0 <= clipped["mean"] < 0.0 and plain["mean"] < clipped["mean"]
