@@ -9,6 +9,7 @@ the seeds, the budgets and optional setting sweeps, as overrides of the project'
     task_seeds: {HalfCheetah-v5: [0, 1]}   # optional: other seeds for some tasks
     episodes: 10                # evaluation episodes per latent rule, seeds eval_seed .. eval_seed + 9
     eval_seed: 1000
+    eval_env_kwargs: {HalfCheetah-v5: {forward_reward_weight: 1.0}}   # optional: gym.make kwargs of a task's evaluation
     methods:
       ppo: {n_timesteps: 150000, eval_at: [100000]}
       genpo: {n_timesteps: 100000}
@@ -58,7 +59,7 @@ from sgpo_sb3.zoo.runs import env_name
 # In the order a task and seed's cells run: the GenPO base first (the longest run, which its steergenpo cell waits
 # for), then stage 2 as soon as it can. ppo_zoo: PPO with rl-zoo3's packaged tuned hyper-parameters.
 METHODS = ("genpo", "steergenpo", "ppo", "ppo_zoo")
-STUDY_KEYS = {"study", "description", "tasks", "seeds", "task_seeds", "episodes", "eval_seed", "methods"}
+STUDY_KEYS = {"study", "description", "tasks", "seeds", "task_seeds", "episodes", "eval_seed", "eval_env_kwargs", "methods"}
 METHOD_KEYS = {"n_timesteps", "eval_at", "settings", "sweep", "validation"}
 # Evaluation rules per method: one protocol (same episodes, same episode seeds) for every cell.
 RULES = {
@@ -143,6 +144,9 @@ class Study:
     cells: tuple[Cell, ...]
     episodes: int
     eval_seed: int
+    # task -> gym.make kwargs of every evaluation episode of its cells (e.g. a legged task's full command ranges,
+    # command_curriculum False, where training follows a curriculum); tasks not named evaluate as gym.make(task)
+    eval_env_kwargs: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def fingerprint(self) -> str:
         """What makes two study files the same study: the validated spec, comments and order aside."""
@@ -301,6 +305,7 @@ def load_study(path: Path) -> Study:
             f"eval_seed {eval_seed}..{eval_seed + episodes - 1} overlaps the validation start states "
             f"{VALIDATION_SEED}..{VALIDATION_SEED + MAX_VALIDATION_EPISODES - 1} (stage 2 selects on those)",
         )
+    eval_env_kwargs = _eval_env_kwargs(path, spec.get("eval_env_kwargs"), tasks)
     methods = spec["methods"]
     if not isinstance(methods, dict) or not methods:
         raise _fail(path, "methods must map method names (ppo, genpo, steergenpo) to their budgets")
@@ -334,7 +339,30 @@ def load_study(path: Path) -> Study:
     }
     if task_seeds:
         normalized["task_seeds"] = task_seeds
-    return Study(name, path, normalized, tuple(cells), episodes, eval_seed)
+    if eval_env_kwargs:
+        normalized["eval_env_kwargs"] = eval_env_kwargs
+    return Study(name, path, normalized, tuple(cells), episodes, eval_seed, eval_env_kwargs)
+
+
+def _eval_env_kwargs(path: Path, spec: Any, tasks: list[str]) -> dict[str, dict[str, Any]]:
+    """``eval_env_kwargs`` checked: a mapping of the study's tasks to keyword arguments their env takes (each task
+    built once with them, so a misspelt argument fails here, before anything runs)."""
+    import gymnasium as gym
+
+    import sgpo_envs  # noqa: F401  (registers the project's tasks)
+
+    if spec is None:
+        return {}
+    if not isinstance(spec, dict) or not all(isinstance(kwargs, dict) for kwargs in spec.values()):
+        raise _fail(path, f"eval_env_kwargs must map tasks to mappings of env arguments, got {spec!r}")
+    for task, kwargs in spec.items():
+        if task not in tasks:
+            raise _fail(path, f"eval_env_kwargs names {task!r}, which is not one of the study's tasks {tasks}")
+        try:
+            gym.make(task, **kwargs).close()
+        except Exception as error:  # the env's own message (an unexpected keyword, a value out of range) names it
+            raise _fail(path, f"eval_env_kwargs.{task}: {type(error).__name__}: {error}") from None
+    return {task: dict(kwargs) for task, kwargs in spec.items() if kwargs}
 
 
 def _read_spec(path: Path) -> dict[str, Any]:

@@ -145,9 +145,11 @@ def final_latent_std(model_path: Path) -> dict[str, float]:
 
 
 def _rule_figures(controller, cell: Cell, study: Study, wrap) -> dict[str, Any]:
-    """The evaluation episodes under ``wrap``, the ``env_wrapper`` the cell's run trained with (the zoo entry's)."""
+    """The evaluation episodes under ``wrap``, the ``env_wrapper`` the cell's run trained with (the zoo entry's), on
+    the task built with the study's ``eval_env_kwargs`` for it."""
     th.manual_seed(study.eval_seed)  # the random latent rule draws from torch's RNG: the same draws in every cell
-    figures = run_episodes(controller, cell.task, study.episodes, study.eval_seed, wrap=wrap)
+    env_kwargs = study.eval_env_kwargs.get(cell.task)
+    figures = run_episodes(controller, cell.task, study.episodes, study.eval_seed, env_kwargs, wrap)
     return {**figures, "returns": [round(r, 4) for r in figures["returns"]]}
 
 
@@ -197,6 +199,8 @@ def cached_evaluation(cell: Cell, run: Path, study: Study) -> tuple[dict[str, An
     }
     if cell.validation_episodes is not None:
         protocol["validation_episodes"] = cell.validation_episodes
+    if cell.task in study.eval_env_kwargs:
+        protocol["env_kwargs"] = study.eval_env_kwargs[cell.task]
     if record_path.is_file():
         record = json.loads(record_path.read_text())
         if record.get("protocol") == protocol:

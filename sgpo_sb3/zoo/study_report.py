@@ -750,6 +750,14 @@ def markdown(summary: dict[str, Any]) -> str:
         )
         + ". SteerGenPO's stage 2 runs on its GenPO base: its total is both.",
         "",
+        *(
+            line
+            for task, kwargs in spec.get("eval_env_kwargs", {}).items()
+            for line in (
+                f"{task} is evaluated as `gym.make({task!r}, {', '.join(f'{k}={v!r}' for k, v in kwargs.items())})`.",
+                "",
+            )
+        ),
         "## Final return",
         "",
         "| method | " + " | ".join(tasks) + " |",

@@ -88,6 +88,9 @@ def write_study(folder: Path, **changes) -> Path:
             "validation",
         ),
         ({"eval_seed": 900_005}, "overlaps the validation start states"),
+        ({"eval_env_kwargs": {"Hopper-v5": {}}}, "Hopper-v5"),
+        ({"eval_env_kwargs": {"Pendulum-v1": {"gravity": 9.8}}}, "gravity"),
+        ({"eval_env_kwargs": {"Pendulum-v1": 9.8}}, "eval_env_kwargs"),
     ],
 )
 def test_bad_study_files_are_refused_naming_the_entry(tmp_path, capsys, changes, named):
@@ -617,8 +620,29 @@ def test_a_cell_is_evaluated_under_the_env_wrapper_its_run_trained_with(tmp_path
         "!!python/object/apply:collections.OrderedDict\n"
         "- - - env_wrapper\n    - - gymnasium.wrappers.ClipReward:\n          min_reward: -1.0\n          max_reward: 0.0\n"
     )
-    cell, study = SimpleNamespace(task="Pendulum-v1"), SimpleNamespace(episodes=2, eval_seed=0)
+    cell, study = SimpleNamespace(task="Pendulum-v1"), SimpleNamespace(episodes=2, eval_seed=0, eval_env_kwargs={})
     still = lambda obs: np.zeros(1, dtype=np.float32)  # noqa: E731
     clipped = _rule_figures(still, cell, study, recorded_env_wrapper(tmp_path / "run"))
     plain = _rule_figures(still, cell, study, recorded_env_wrapper(tmp_path / "plain"))  # no config: no wrapper
     assert -200.0 <= clipped["mean"] < 0.0 and plain["mean"] < clipped["mean"]
+
+
+def test_a_study_s_eval_env_kwargs_build_each_evaluation_episode_s_env(tmp_path):
+    """``eval_env_kwargs`` (e.g. a legged task's full command ranges where its training follows a curriculum) build
+    the env of every evaluation episode of the task's cells, and are part of the spec (the fingerprint) and of the
+    evaluation protocol a run folder caches."""
+    from types import SimpleNamespace
+
+    from sgpo_sb3.zoo.study_cell import _rule_figures
+
+    study = load_study(write_study(tmp_path, eval_env_kwargs={"Pendulum-v1": {"g": 0.0}}))
+    assert study.eval_env_kwargs == {"Pendulum-v1": {"g": 0.0}} and study.spec["eval_env_kwargs"] == study.eval_env_kwargs
+    assert study.fingerprint() != load_study(write_study(tmp_path)).fingerprint()
+    cell = SimpleNamespace(task="Pendulum-v1")
+    still = lambda obs: np.zeros(1, dtype=np.float32)  # noqa: E731
+    weightless = _rule_figures(still, cell, study, None)
+    earthly = _rule_figures(
+        still, cell, SimpleNamespace(episodes=study.episodes, eval_seed=study.eval_seed, eval_env_kwargs={}), None
+    )
+    # the same start states: without gravity the pendulum stays where it starts, with it it swings through the bottom
+    assert weightless["returns"] != earthly["returns"]
