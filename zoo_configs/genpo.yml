@@ -333,6 +333,10 @@ sgpo_envs/Velocity-Flat-Go1-v0:  # Rough -v5 on Playground's flat floor, without
   <<: *h1_genpo
   n_timesteps: !!float 3e6
 
+sgpo_envs/Velocity-Flat-Go1-v1:  # -v0 with the trot term's clock at 2 Hz
+  <<: *h1_genpo
+  n_timesteps: !!float 3e6
+
 # ----- gymnasium-robotics (not in the paper): as ppo.yml's entries (Dict observations: MultiInputPolicy), with the
 # flow's defaults (5 steps, mixing 0.95, Mish)
 FetchReachDense-v4: &robotics_genpo

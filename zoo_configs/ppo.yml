@@ -300,6 +300,10 @@ sgpo_envs/Velocity-Flat-Go1-v0:  # Rough -v5 on Playground's flat floor, without
   <<: *h1_ppo
   n_timesteps: !!float 3e6
 
+sgpo_envs/Velocity-Flat-Go1-v1:  # -v0 with the trot term's clock at 2 Hz
+  <<: *h1_ppo
+  n_timesteps: !!float 3e6
+
 # ----- gymnasium-robotics (not in the paper). Goal-conditioned tasks give Dict observations: MultiInputPolicy
 # (SB3's CombinedExtractor), VecNormalize per key. Dense-reward variants: PPO-family methods learn little from the
 # sparse ones within CPU budgets. GenPO and SteerGenPO use the same settings (genpo.yml, steergenpo.yml).

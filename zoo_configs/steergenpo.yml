@@ -407,6 +407,11 @@ sgpo_envs/Velocity-Flat-Go1-v0:  # Rough -v5 on Playground's flat floor, without
   env_kwargs:
     command_curriculum: false
 
+sgpo_envs/Velocity-Flat-Go1-v1:  # -v0 with the trot term's clock at 2 Hz
+  <<: *h1_steergenpo
+  env_kwargs:
+    command_curriculum: false
+
 # ----- gymnasium-robotics (not in the paper): stage 2 over the genpo.yml entries; the MuJoCo studies' recipe
 # (initial latent std = the prior's, 0.5 here; LatentWarmStart). The latent actor sees the same Dict observations.
 FetchReachDense-v4: &robotics_steergenpo

@@ -35,6 +35,7 @@ LEGGED_VELOCITY_TASKS = {
     "sgpo_envs/Velocity-Rough-Go1-v4": "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking",
     "sgpo_envs/Velocity-Rough-Go1-v5": "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking-scale-0.5",  # Playground's scale
     "sgpo_envs/Velocity-Flat-Go1-v0": "Go1-flat",  # Rough -v5 on Playground's flat floor, no height scan (mjlab's flat Go1)
+    "sgpo_envs/Velocity-Flat-Go1-v1": "Go1-flat-gait-2Hz",  # the trot term's clock at 2 Hz (Spot's 1.25 Hz caps Go1's stride)
 }
 
 for env_id, robot in LEGGED_VELOCITY_TASKS.items():

@@ -471,6 +471,18 @@ def go1_flat_spec() -> LeggedSpec:
     )
 
 
+GO1_GAIT_FREQUENCY = 2.0  # Hz: the low end of walk-these-ways' Go1 gait-frequency commands (2-4 Hz)
+
+
+def go1_flat_fast_gait_spec() -> LeggedSpec:
+    """Go1 flat ``-v1``: ``-v0`` with the trot term's clock at GO1_GAIT_FREQUENCY instead of the 1.25 Hz it inherits
+    from Spot. At 1.25 Hz the stance (0.55 of a cycle) of a 1.0 m/s trot sweeps each foot 0.44 m under the body;
+    ``-v0``'s PPO kept its front feet on the clock and walked the 1.0 m/s command at 0.7 m/s, its hind feet touching
+    down twice as often (docs/results/robots/README.md). At 2 Hz that stance sweeps 0.28 m, less than the 0.31 m it
+    already sweeps at 0.7 m/s."""
+    return replace(go1_flat_spec(), name="Go1-flat-gait-2Hz", gait_frequency=GO1_GAIT_FREQUENCY)
+
+
 # mjlab's velocity task (mjlab/tasks/velocity/velocity_env_cfg.py) with its G1 flat overrides, the values of the
 # disturbed tasks: uniform noise on the policy's proprioceptive terms (the command, the previous action and the gait
 # phase stay clean)
@@ -543,6 +555,7 @@ ROBOTS: dict[str, Callable[[], LeggedSpec]] = {
     ),
     "Go1-rough-curriculum-gait-full-yaw-mjlab-tracking-scale-0.5": go1_rough_wide_action_spec,
     "Go1-flat": go1_flat_spec,
+    "Go1-flat-gait-2Hz": go1_flat_fast_gait_spec,
 }
 # each noise-free robot's disturbed version: its controllers are measured under the same pushes, noise and friction
 DISTURBED_ROBOTS = {"H1": "H1-disturbed", "G1-legs-isaac-lab": "G1-legs-isaac-lab-disturbed"}

@@ -56,6 +56,7 @@ SPOT_MJLAB_TRACKING = "sgpo_envs/Velocity-Flat-Spot-v5"
 GO1_ROUGH_MJLAB_TRACKING = "sgpo_envs/Velocity-Rough-Go1-v4"
 GO1_ROUGH_WIDE_ACTION = "sgpo_envs/Velocity-Rough-Go1-v5"
 GO1_FLAT = "sgpo_envs/Velocity-Flat-Go1-v0"
+GO1_FLAT_FAST_GAIT = "sgpo_envs/Velocity-Flat-Go1-v1"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
 LIFT_V2 = "sgpo_envs/Lift-Cube-Franka-v2"
@@ -71,6 +72,7 @@ QUADRUPED_VERSIONS = [
     GO1_ROUGH_MJLAB_TRACKING,
     GO1_ROUGH_WIDE_ACTION,
     GO1_FLAT,
+    GO1_FLAT_FAST_GAIT,
 ]
 TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, *QUADRUPED_VERSIONS, LIFT, LIFT_V1, LIFT_V2]
 
@@ -624,6 +626,19 @@ def test_the_flat_go1_task_is_rough_v5_on_a_plane_without_the_height_scan():
     assert base.model.nhfield == 1 and task.model.nhfield == 0
     scan = base.observation_slices["height_scan"]
     assert task.observation_space.shape[0] == base.observation_space.shape[0] - (scan.stop - scan.start)
+
+
+def test_the_fast_gait_go1_task_changes_only_the_trot_clock():
+    """Flat ``-v1`` is ``-v0`` with the gait phase (observed, and the trot term's clock) advancing at 2 Hz."""
+    task, base = gym.make(GO1_FLAT_FAST_GAIT).unwrapped, gym.make(GO1_FLAT).unwrapped
+    assert task.robot.gait_frequency == 2.0 and base.robot.gait_frequency == 1.25
+    assert replace(task.robot, name=base.robot.name, gait_frequency=base.robot.gait_frequency) == base.robot
+    for env in (task, base):
+        env.reset(seed=0)
+        start = env.phase
+        for _ in range(10):
+            env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+        np.testing.assert_allclose((env.phase - start) % 1.0, env.robot.gait_frequency * 10 * env.dt, atol=1e-9)
 
 
 def test_command_generator_draws_each_kind_in_its_share():
