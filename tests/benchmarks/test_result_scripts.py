@@ -14,6 +14,7 @@ ROOT = Path(__file__).parents[2]
     [
         ("success_rate.py", ["--env", "sgpo_envs/Lift-Cube-Franka-v1", "--run", "no-such-run"]),
         ("franka_reach.py", []),
+        ("reward_terms.py", ["--env", "sgpo_envs/Velocity-Flat-Go1-v1", "--run", "no-such-run"]),
         ("open_loop_trot.py", []),
         ("stage2_path_candidates.py", ["--env", "sgpo_envs/Velocity-Flat-G1-Legs-v2", "--run", "no-such-run"]),
     ],
