@@ -205,6 +205,9 @@ sgpo_envs/Lift-Cube-Franka-v1:  # -v0 with the arm's action scale 1.0, so clippe
 sgpo_envs/Lift-Cube-Franka-v2:  # -v1 with lifting and carrying paid only after the gripper has reached the cube
   <<: *franka_ppo
 
+sgpo_envs/Lift-Cube-Franka-v3:  # -v2 with Playground's delta joint-target action (0.04 rad per step)
+  <<: *franka_ppo
+
 sgpo_envs/Velocity-Flat-Spot-v0:  # paper table "Isaaclab-Anymal-D-v0" (Spot stands in for ANYmal-D)
   n_envs: 8
   n_timesteps: !!float 2e6

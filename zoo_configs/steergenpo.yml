@@ -285,6 +285,9 @@ sgpo_envs/Lift-Cube-Franka-v1:  # -v0 with the arm's action scale 1.0, so clippe
 sgpo_envs/Lift-Cube-Franka-v2:  # -v1 with lifting and carrying paid only after the gripper has reached the cube
   <<: *franka_steergenpo
 
+sgpo_envs/Lift-Cube-Franka-v3:  # -v2 with Playground's delta joint-target action (0.04 rad per step)
+  <<: *franka_steergenpo
+
 sgpo_envs/Velocity-Flat-Spot-v0:  # table column "Anymal-D" (Spot stands in for ANYmal-D)
   n_envs: 8
   n_timesteps: !!float 1e6

@@ -47,11 +47,13 @@ for env_id, robot in LEGGED_VELOCITY_TASKS.items():
     )
 
 # 5 s at 50 Hz, Isaac Lab's episode length; -v1 widens the arm's action scale so SB3's clipped actions reach the cube,
-# -v2 pays lifting and carrying only after the gripper has reached the cube (Playground's PandaPickCube gate)
+# -v2 pays lifting and carrying only after the gripper has reached the cube (Playground's PandaPickCube gate), -v3
+# moves the arm's targets by 0.04 rad per unit of action each step (Playground's PandaPickCube action)
 for version, lift_kwargs in (
     ("v0", {"action_scale": 0.5}),
     ("v1", {"action_scale": 1.0}),
     ("v2", {"action_scale": 1.0, "reach_gate": 0.012}),
+    ("v3", {"action_scale": 0.04, "reach_gate": 0.012, "delta_action": True}),
 ):
     register(
         id=f"sgpo_envs/Lift-Cube-Franka-{version}",

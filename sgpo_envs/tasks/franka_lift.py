@@ -19,6 +19,12 @@ Reach gate: ``-v2`` is ``-v1`` whose lifting and goal-tracking terms pay only on
 ``PandaPickCube`` gating of its ``box_target`` term (``reached_box``, the same 0.012 m, on this scene). Without it, at
 8 envs SB3's PPO settles on hitting the cube into the air, which the lifting term pays without a grasp.
 
+Delta action: ``-v3`` is ``-v2`` with MuJoCo Playground's ``PandaPickCube`` arm action on the same scene: each step
+moves the arm's joint targets by s a from where they are (s = 0.04 rad, Playground's ``action_scale``), clipped to the
+actuators' ranges, instead of setting them to q_default + s a. With ``-v2``'s targets PPO's Gaussian exploration
+redraws every joint target within about a radian each step, and after 5M steps its std was still about 1; a held
+grasp needs the targets to stay put, which a delta action does at a = 0. The binary gripper is ``-v2``'s.
+
 Observation (32, float32): joint positions - default (9: 7 arm + 2 fingers), joint velocities (9),
 cube position in the robot base frame (3), target position (3), previous action (8). Isaac Lab's
 has 36 dims (its command is a 7-D pose; the orientation part is unused by its rewards).
@@ -74,19 +80,26 @@ class FrankaLiftEnv(MujocoEnv):
         self,
         action_scale: float = ACTION_SCALE,
         reach_gate: float | None = None,
+        delta_action: bool = False,
         render_mode: str | None = None,
         **kwargs: Any,
     ):
         """
-        :param action_scale: radians of arm joint target per unit of action (0.5 in ``-v0``, 1.0 in ``-v1``)
+        :param action_scale: radians of arm joint target per unit of action (0.5 in ``-v0``, 1.0 in ``-v1``; with
+            ``delta_action`` per step, 0.04 in ``-v3``)
         :param reach_gate: gripper-to-cube distance (m) that opens the lifting and goal-tracking terms for the rest of
             the episode (``-v2``: 0.012); None pays them from the start, as Isaac Lab does
+        :param delta_action: the arm's targets move by ``action_scale * a`` from their current values each step (clipped
+            to the actuators' ranges; ``-v3``) instead of being set to ``q_default + action_scale * a``
         """
         if not _positive(action_scale):
             raise ValueError(f"action_scale must be a finite number > 0, got {action_scale!r}")
         if reach_gate is not None and not _positive(reach_gate):
             raise ValueError(f"reach_gate must be a finite number > 0 or None, got {reach_gate!r}")
+        if not isinstance(delta_action, bool):
+            raise ValueError(f"delta_action must be True or False, got {delta_action!r}")
         self.action_scale = float(action_scale)
+        self.delta_action = delta_action
         self.reach_gate = None if reach_gate is None else float(reach_gate)
         self.reached_object = reach_gate is None
         super().__init__(
@@ -117,6 +130,7 @@ class FrankaLiftEnv(MujocoEnv):
         self._cube, self._gripper = data.xpos[self.cube_body], data.site_xpos[self.gripper_site]
         self._base_position, self._base_rotation = data.xpos[self.base_body], data.xmat[self.base_body].reshape(3, 3)
         self._arm_ctrl, self._ctrl = data.ctrl[:ARM_JOINTS], data.ctrl
+        self._arm_low, self._arm_high = model.actuator_ctrlrange[:ARM_JOINTS].T.copy()
 
     def _cube_in_base_frame(self) -> np.ndarray:
         return self._base_rotation.T @ (self._cube - self._base_position)
@@ -160,9 +174,13 @@ class FrankaLiftEnv(MujocoEnv):
     def step(self, action: np.ndarray):
         action = checked_action(action, self.action_space)
         # MujocoEnv.do_simulation without mj_rnePostConstraint (no term reads cacc or cfrc_*), ctrl written in
-        # place: arm targets q_default + scale * a, then the binary gripper
-        np.multiply(action[:ARM_JOINTS], self.action_scale, out=self._arm_ctrl)
-        self._arm_ctrl += self.default_arm
+        # place: arm targets q_default + scale * a (or the targets moved by scale * a), then the binary gripper
+        if self.delta_action:
+            self._arm_ctrl += self.action_scale * action[:ARM_JOINTS]
+            np.clip(self._arm_ctrl, self._arm_low, self._arm_high, out=self._arm_ctrl)
+        else:
+            np.multiply(action[:ARM_JOINTS], self.action_scale, out=self._arm_ctrl)
+            self._arm_ctrl += self.default_arm
         self._ctrl[ARM_JOINTS] = GRIPPER_OPEN if action[-1] > 0 else GRIPPER_CLOSED
         mujoco.mj_step(self.model, self.data, nstep=self.frame_skip)
         dt = self.dt

@@ -60,6 +60,7 @@ GO1_FLAT_FAST_GAIT = "sgpo_envs/Velocity-Flat-Go1-v1"
 LIFT = "sgpo_envs/Lift-Cube-Franka-v0"
 LIFT_V1 = "sgpo_envs/Lift-Cube-Franka-v1"
 LIFT_V2 = "sgpo_envs/Lift-Cube-Franka-v2"
+LIFT_V3 = "sgpo_envs/Lift-Cube-Franka-v3"
 QUADRUPED_VERSIONS = [
     SPOT_CURRICULUM,
     GO1_ROUGH_CURRICULUM,
@@ -74,7 +75,7 @@ QUADRUPED_VERSIONS = [
     GO1_FLAT,
     GO1_FLAT_FAST_GAIT,
 ]
-TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, *QUADRUPED_VERSIONS, LIFT, LIFT_V1, LIFT_V2]
+TASKS = [G1, H1, SPOT, H1_ROUGH, GO1_ROUGH, *QUADRUPED_VERSIONS, LIFT, LIFT_V1, LIFT_V2, LIFT_V3]
 
 
 @pytest.mark.parametrize("env_id", TASKS)
@@ -272,7 +273,7 @@ def test_long_random_rollout_stays_finite_and_falls(env_id):
         if terminated or truncated:
             falls += int(terminated)
             env.reset()
-    if env_id not in (LIFT, LIFT_V1, LIFT_V2):  # the arm has no fall; the cube rarely leaves the table
+    if env_id not in (LIFT, LIFT_V1, LIFT_V2, LIFT_V3):  # the arm has no fall; the cube rarely leaves the table
         assert falls > 0  # a random policy falls
 
 
@@ -837,6 +838,28 @@ def test_franka_lift_arm_targets_are_the_default_plus_the_scaled_action(version,
     raw.step(action)
     assert np.allclose(raw.data.ctrl[:7], raw.default_arm + scale * action[:7])
     assert raw.data.ctrl[7] == 0.04  # a_8 > 0 opens the gripper
+
+
+def test_franka_lift_v3_moves_the_arm_targets_by_the_scaled_action_each_step():
+    """-v3 (Playground's PandaPickCube action): the targets start at the home pose, move by 0.04 a per step, stay at
+    the actuators' limits when pushed past them, and a = 0 holds them; everything else is -v2's."""
+    raw, v2 = gym.make(LIFT_V3).unwrapped, gym.make(LIFT_V2).unwrapped
+    assert (raw.delta_action, raw.action_scale, raw.reach_gate) == (True, 0.04, v2.reach_gate)
+    raw.reset(seed=0)
+    action = np.linspace(-1.0, 1.0, 8, dtype=np.float32)
+    raw.step(action)
+    raw.step(action)
+    assert np.allclose(raw.data.ctrl[:7], raw.default_arm + 2 * 0.04 * action[:7])
+    held = raw.data.ctrl[:7].copy()
+    raw.step(np.zeros(8, dtype=np.float32))
+    assert np.array_equal(raw.data.ctrl[:7], held) and raw.data.ctrl[7] == 0.0  # a_8 = 0 closes the gripper
+    for _ in range(200):
+        raw.step(np.ones(8, dtype=np.float32))
+    assert np.array_equal(raw.data.ctrl[:7], raw.model.actuator_ctrlrange[:7, 1])
+    raw.reset(seed=1)
+    assert np.allclose(raw.data.ctrl[:7], raw.default_arm)
+    with pytest.raises(ValueError, match="delta_action"):
+        FrankaLiftEnv(delta_action="yes")
 
 
 def test_franka_lift_refuses_a_bad_action_scale():
