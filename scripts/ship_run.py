@@ -2,6 +2,7 @@
 and how).
 
     python scripts/ship_run.py RUN_DIR pretrained/<algo>/ --env ENV [--name <ENV>_<id>] [--base pretrained/genpo/<base>]
+        [--checkpoint STEPS]
 """
 
 import argparse
@@ -17,9 +18,10 @@ def main() -> None:
     parser.add_argument("--env", required=True)
     parser.add_argument("--name", help="the shipped folder's name (default: the run folder's), e.g. <ENV>_2")
     parser.add_argument("--base", type=Path, help="a steer run: the shipped folder of its GenPO base (pretrained/genpo/...)")
+    parser.add_argument("--checkpoint", type=int, help="a ppo or genpo run: ship its checkpoint of this many env steps")
     args = parser.parse_args()
     try:
-        target = ship(args.run, args.destination, args.env, args.name, args.base)
+        target = ship(args.run, args.destination, args.env, args.name, args.base, args.checkpoint)
     except (FileExistsError, FileNotFoundError, ValueError) as error:
         raise SystemExit(f"ship_run: error: {error}") from None
     print(f"shipped {target}")

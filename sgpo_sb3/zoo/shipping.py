@@ -2,7 +2,8 @@
 command line).
 
 What is copied: the final model (an unfinished run's newest complete checkpoint, with the statistics saved beside it:
-a training longer than one machine's session continues from it with ``sgpo train ... -i MODEL.zip``), its config /
+a training longer than one machine's session continues from it with ``sgpo train ... -i MODEL.zip``; or the checkpoint
+named, a ppo or genpo run's, without the run's tracking results, which are its final model's), its config /
 args / command, the VecNormalize statistics (npz and SB3's pkl), the monitor files and any tracking results; not the
 checkpoints or TensorBoard logs. The model is saved again without its optimizer's moments (a fresh optimizer state:
 the policy and everything predict uses are as trained; training resumed from it restarts Adam's averages), which
@@ -33,26 +34,43 @@ KEPT = (
 )
 
 
-def ship(run: Path, destination_root: Path, env_id: str, folder_name: str | None = None, base: Path | None = None) -> Path:
+def ship(
+    run: Path,
+    destination_root: Path,
+    env_id: str,
+    folder_name: str | None = None,
+    base: Path | None = None,
+    checkpoint_steps: int | None = None,
+) -> Path:
     """Ship ``run`` as ``destination_root/<folder_name>`` (default: the run folder's own name); a steer run's frozen
-    base as the shipped GenPO folder ``base`` (default: the one named as the base's run folder)."""
+    base as the shipped GenPO folder ``base`` (default: the one named as the base's run folder); ``checkpoint_steps``:
+    that checkpoint of a ppo or genpo run instead of its final model."""
     from rl_zoo3.utils import ALGOS
 
     from sgpo_sb3.zoo.configs import register_algorithms
     from sgpo_sb3.zoo.experiment import truncate_monitor
-    from sgpo_sb3.zoo.runs import CHECKPOINT_PATTERN, env_name, run_algo, run_model, run_vecnormalize
+    from sgpo_sb3.zoo.runs import CHECKPOINT_PATTERN, checkpoints, env_name, run_algo, run_model, run_vecnormalize
 
     register_algorithms()
     algo, name = run_algo(run), env_name(env_id)
     target = destination_root / (folder_name or run.name)
     if target.exists():
         raise FileExistsError(f"{target} exists; nothing is overwritten")
-    model_path = run_model(run, env_id)
+    if checkpoint_steps is None:
+        model_path = run_model(run, env_id)
+    elif algo == "steergenpo":  # its deployed bundle and validation files are the run's choice, not a checkpoint's
+        raise ValueError(f"{run} is a steer run: it ships as it deployed (its validation picks among its checkpoints)")
+    else:
+        run_model(run, env_id)  # the run is for env_id
+        saved = dict(checkpoints(run))
+        if checkpoint_steps not in saved:
+            raise FileNotFoundError(f"{run} has no checkpoint at {checkpoint_steps} steps (it has {sorted(saved)})")
+        model_path = saved[checkpoint_steps]
     statistics = run_vecnormalize(run, env_id, model_path)
     target.mkdir(parents=True)
     try:
         shutil.copytree(run / name, target / name)
-        for pattern in KEPT:
+        for pattern in KEPT if checkpoint_steps is None else ("*.monitor.csv",):
             for file in run.glob(pattern):
                 shutil.copy2(file, target / file.name)
         if checkpoint := CHECKPOINT_PATTERN.search(model_path.name):

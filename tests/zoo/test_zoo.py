@@ -682,6 +682,28 @@ def test_an_unfinished_run_ships_its_newest_checkpoint_with_that_checkpoint_s_st
     assert len((run / "0.monitor.csv").read_text().splitlines()[2:]) == 2 and len(episodes) == 1  # 1000-step episodes
 
 
+def test_a_named_checkpoint_of_a_finished_run_ships_with_its_statistics_and_without_the_final_model_s_results(
+    checkpointed_run, tmp_path
+):
+    """scripts/ship_run.py --checkpoint: a checkpoint selected after training ships as the controller, with the
+    statistics saved beside it; the run's tracking results (of its final model) stay behind; a checkpoint the run does
+    not have is refused, naming those it has, before anything is written."""
+    from sgpo_sb3.zoo import shipping as ship_run
+
+    run = tmp_path / "logs" / "genpo" / checkpointed_run.name
+    shutil.copytree(checkpointed_run, run)
+    (run / "command_grid.json").write_text("{}\n")  # the final model's
+    destination = tmp_path / "pretrained" / "genpo"
+    with pytest.raises(FileNotFoundError, match=r"no checkpoint at 1500 steps \(it has \[1024, 2048\]\)"):
+        ship_run.ship(run, destination, "HalfCheetah-v5", "HalfCheetah-v5_8", checkpoint_steps=1500)
+    assert not destination.exists()
+    target = ship_run.ship(run, destination, "HalfCheetah-v5", "HalfCheetah-v5_8", checkpoint_steps=1024)
+    shipped = target / "HalfCheetah-v5"
+    assert (shipped / "vecnormalize.npz").read_bytes() == (run / "rl_model_vecnormalize_1024_steps.npz").read_bytes()
+    assert GenPO.load(target / "HalfCheetah-v5.zip", device="cpu").num_timesteps == 1024
+    assert not (target / "command_grid.json").exists() and (target / "0.monitor.csv").is_file()
+
+
 def test_a_steer_run_on_an_unfinished_base_finds_the_shipped_checkpoint_and_its_statistics(tmp_path):
     """A steer run trained on a GenPO checkpoint (rl_model_<N>_steps.zip and the statistics saved with it) records those
     files; ship() put them in the base's shipped folder as <ENV>.zip and <ENV>/vecnormalize.*, so that is where

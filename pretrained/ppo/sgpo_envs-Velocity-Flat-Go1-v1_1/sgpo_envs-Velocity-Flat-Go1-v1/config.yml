@@ -1,0 +1,34 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 512
+  - - callback
+    - - sgpo_sb3.MirrorAugmentation
+  - - clip_range
+    - 0.2
+  - - ent_coef
+    - 0.0
+  - - gae_lambda
+    - 0.95
+  - - gamma
+    - 0.99
+  - - learning_rate
+    - 0.0001
+  - - max_grad_norm
+    - 1.0
+  - - n_envs
+    - 8
+  - - n_epochs
+    - 5
+  - - n_steps
+    - 256
+  - - n_timesteps
+    - 3000000.0
+  - - normalize
+    - true
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU,
+      log_std_init=-1.0)
+  - - vf_coef
+    - 1.0
