@@ -335,10 +335,14 @@ sgpo_envs/Velocity-Rough-Go1-v5:  # -v4 at Playground's Go1 action scale, 0.5
 sgpo_envs/Velocity-Flat-Go1-v0:  # Rough -v5 on Playground's flat floor, without the height scan
   <<: *h1_genpo
   n_timesteps: !!float 3e6
+  callback:  # mirror images, as PPO's entry and Spot's -v5 GenPO have them
+    - sgpo_sb3.MirrorAugmentation
 
 sgpo_envs/Velocity-Flat-Go1-v1:  # -v0 with the trot term's clock at 2 Hz
   <<: *h1_genpo
   n_timesteps: !!float 3e6
+  callback:  # mirror images, as PPO's entry and Spot's -v5 GenPO have them
+    - sgpo_sb3.MirrorAugmentation
 
 # ----- gymnasium-robotics (not in the paper): as ppo.yml's entries (Dict observations: MultiInputPolicy), with the
 # flow's defaults (5 steps, mixing 0.95, Mish)

@@ -409,11 +409,17 @@ sgpo_envs/Velocity-Flat-Go1-v0:  # Rough -v5 on Playground's flat floor, without
   <<: *h1_steergenpo
   env_kwargs:
     command_curriculum: false
+  callback:
+    - sgpo_sb3.LatentWarmStart
+    - sgpo_sb3.MirrorAugmentation
 
 sgpo_envs/Velocity-Flat-Go1-v1:  # -v0 with the trot term's clock at 2 Hz
   <<: *h1_steergenpo
   env_kwargs:
     command_curriculum: false
+  callback:
+    - sgpo_sb3.LatentWarmStart
+    - sgpo_sb3.MirrorAugmentation
 
 # ----- gymnasium-robotics (not in the paper): stage 2 over the genpo.yml entries; the MuJoCo studies' recipe
 # (initial latent std = the prior's, 0.5 here; LatentWarmStart). The latent actor sees the same Dict observations.
