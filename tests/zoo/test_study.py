@@ -183,6 +183,7 @@ def test_a_study_whose_zoo_config_changed_is_refused_naming_the_cells_and_settin
         "heldout",
         "stage2_confirmation",
         "stage2_diagnosis",
+        "robots_spot",
     ],
 )
 def test_committed_studies_reproduce_their_cells_settings(name):
