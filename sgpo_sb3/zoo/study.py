@@ -347,12 +347,12 @@ def load_study(path: Path) -> Study:
 def _eval_env_kwargs(path: Path, spec: Any, tasks: list[str]) -> dict[str, dict[str, Any]]:
     """``eval_env_kwargs`` checked: a mapping of the study's tasks to keyword arguments their env takes (each task
     built once with them, so a misspelt argument fails here, before anything runs)."""
+    if spec is None:
+        return {}
     import gymnasium as gym
 
     import sgpo_envs  # noqa: F401  (registers the project's tasks)
 
-    if spec is None:
-        return {}
     if not isinstance(spec, dict) or not all(isinstance(kwargs, dict) for kwargs in spec.values()):
         raise _fail(path, f"eval_env_kwargs must map tasks to mappings of env arguments, got {spec!r}")
     for task, kwargs in spec.items():
