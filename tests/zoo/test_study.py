@@ -184,6 +184,7 @@ def test_a_study_whose_zoo_config_changed_is_refused_naming_the_cells_and_settin
         "stage2_confirmation",
         "stage2_diagnosis",
         "robots_spot",
+        "robots_go1",
     ],
 )
 def test_committed_studies_reproduce_their_cells_settings(name):
