@@ -22,8 +22,8 @@ Reach gate: ``-v2`` is ``-v1`` whose lifting and goal-tracking terms pay only on
 Delta action: ``-v3`` is ``-v2`` with MuJoCo Playground's ``PandaPickCube`` arm action on the same scene: each step
 moves the arm's joint targets by s a from where they are (s = 0.04 rad, Playground's ``action_scale``), clipped to the
 actuators' ranges, instead of setting them to q_default + s a. With ``-v2``'s targets PPO's Gaussian exploration
-redraws every joint target within about a radian each step, and after 5M steps its std was still about 1; a held
-grasp needs the targets to stay put, which a delta action does at a = 0. The binary gripper is ``-v2``'s.
+redraws every joint target each step (docs/results/robots/README.md has its std); a held grasp needs the targets to
+stay put, which a delta action does at a = 0. The binary gripper is ``-v2``'s.
 
 Observation (32, float32): joint positions - default (9: 7 arm + 2 fingers), joint velocities (9),
 cube position in the robot base frame (3), target position (3), previous action (8). Isaac Lab's

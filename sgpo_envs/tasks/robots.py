@@ -476,10 +476,9 @@ GO1_GAIT_FREQUENCY = 2.0  # Hz: the low end of walk-these-ways' Go1 gait-frequen
 
 def go1_flat_fast_gait_spec() -> LeggedSpec:
     """Go1 flat ``-v1``: ``-v0`` with the trot term's clock at GO1_GAIT_FREQUENCY instead of the 1.25 Hz it inherits
-    from Spot. At 1.25 Hz the stance (0.55 of a cycle) of a 1.0 m/s trot sweeps each foot 0.44 m under the body;
-    ``-v0``'s PPO kept its front feet near the clock and walked the 1.0 m/s command at 0.7 m/s, its hind feet off it
-    (benchmarks/reward_terms.py, docs/results/robots/README.md). At 2 Hz a 1.0 m/s stance sweeps 0.28 m, less than the
-    0.31 m a 0.7 m/s stance sweeps at 1.25 Hz."""
+    from Spot. At 1.25 Hz the stance (0.55 of a cycle) of a 1.0 m/s trot sweeps each foot 0.44 m under the body, a
+    long stride for Go1, and ``-v0``'s PPO fell short of that command with its hind feet off the clock (measured in
+    docs/results/robots/README.md with benchmarks/reward_terms.py); at 2 Hz the same stance sweeps 0.28 m."""
     return replace(go1_flat_spec(), name="Go1-flat-gait-2Hz", gait_frequency=GO1_GAIT_FREQUENCY)
 
 

@@ -49,7 +49,15 @@ def ship(
 
     from sgpo_sb3.zoo.configs import register_algorithms
     from sgpo_sb3.zoo.experiment import truncate_monitor
-    from sgpo_sb3.zoo.runs import CHECKPOINT_PATTERN, checkpoints, env_name, run_algo, run_model, run_vecnormalize
+    from sgpo_sb3.zoo.runs import (
+        CHECKPOINT_PATTERN,
+        check_run_env,
+        checkpoints,
+        env_name,
+        run_algo,
+        run_model,
+        run_vecnormalize,
+    )
 
     register_algorithms()
     algo, name = run_algo(run), env_name(env_id)
@@ -61,7 +69,7 @@ def ship(
     elif algo == "steergenpo":  # its deployed bundle and validation files are the run's choice, not a checkpoint's
         raise ValueError(f"{run} is a steer run: it ships as it deployed (its validation picks among its checkpoints)")
     else:
-        run_model(run, env_id)  # the run is for env_id
+        check_run_env(run, env_id)
         saved = dict(checkpoints(run))
         if checkpoint_steps not in saved:
             raise FileNotFoundError(f"{run} has no checkpoint at {checkpoint_steps} steps (it has {sorted(saved)})")
