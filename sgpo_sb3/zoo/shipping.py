@@ -3,8 +3,8 @@ command line).
 
 What is copied: the final model (an unfinished run's newest complete checkpoint, with the statistics saved beside it:
 a training longer than one machine's session continues from it with ``sgpo train ... -i MODEL.zip``; or the checkpoint
-named, a ppo or genpo run's, without the run's tracking results, which are its final model's), its config /
-args / command, the VecNormalize statistics (npz and SB3's pkl), the monitor files and any tracking results; not the
+named, a ppo or genpo run's), its config / args / command, the VecNormalize statistics (npz and SB3's pkl), the
+monitor files and the tracking results that measured the model shipped (each names the file it measured); not the
 checkpoints or TensorBoard logs. The model is saved again without its optimizer's moments (a fresh optimizer state:
 the policy and everything predict uses are as trained; training resumed from it restarts Adam's averages), which
 halves its size. A steer run's frozen base is recorded relative to the shipped folder with the shipped base's SHA-256,
@@ -16,6 +16,7 @@ Nothing in the destination is overwritten.
 """
 
 import io
+import json
 import os
 import re
 import shutil
@@ -24,14 +25,13 @@ from pathlib import Path
 
 KEPT = (
     "*.monitor.csv",
-    "command_tracking*.json",
-    "command_grid*.json",
     "latent_rules*.json",
     "latent_rules*.csv",
     "validation.json",  # a steer run: what its validation found (on return)
     "validation_paths.json",  # or on the reference paths (--validate-on paths)
     "steergenpo.zip",  # a steer run: the controller it deployed (a bundle, loaded without code)
 )
+TRACKING = ("command_tracking*.json", "command_grid*.json")  # `sgpo track`'s results, each naming the model file it measured
 
 
 def ship(
@@ -48,6 +48,7 @@ def ship(
     from rl_zoo3.utils import ALGOS
 
     from sgpo_sb3.zoo.configs import register_algorithms
+    from sgpo_sb3.zoo.evaluation import controller_file
     from sgpo_sb3.zoo.experiment import truncate_monitor
     from sgpo_sb3.zoo.runs import (
         CHECKPOINT_PATTERN,
@@ -78,9 +79,10 @@ def ship(
     target.mkdir(parents=True)
     try:
         shutil.copytree(run / name, target / name)
-        for pattern in KEPT if checkpoint_steps is None else ("*.monitor.csv",):
-            for file in run.glob(pattern):
-                shutil.copy2(file, target / file.name)
+        if checkpoint_steps is None:  # what `sgpo track` measures on this run: a steer run's deployed bundle, else its model
+            _copy_results(run, target, controller_file(run, env_id).name, KEPT)
+        else:
+            _copy_results(run, target, model_path.name, ("*.monitor.csv",))
         if checkpoint := CHECKPOINT_PATTERN.search(model_path.name):
             # an unfinished run ships its newest checkpoint: with the statistics saved beside it (a finished run keeps its
             # own in <ENV>/), and its monitor files cut to the episodes that ended within the checkpoint's steps
@@ -104,6 +106,28 @@ def ship(
         shutil.rmtree(target)  # a refused or failed ship leaves nothing half-written behind
         raise
     return target
+
+
+def _copy_results(run: Path, target: Path, model: str, kept: tuple[str, ...]) -> None:
+    """The run's files matching ``kept``, and its tracking results that measured ``model`` (the file shipped, or a steer
+    run's bundle): those of an unfinished run's earlier checkpoints, of the final model beside a named checkpoint, or
+    that do not say what they measured, stay behind."""
+    for pattern in kept:
+        for file in run.glob(pattern):
+            shutil.copy2(file, target / file.name)
+    for pattern in TRACKING:
+        for file in run.glob(pattern):
+            if measured_model(file) == model:
+                shutil.copy2(file, target / file.name)
+
+
+def measured_model(tracking: Path) -> str | None:
+    """The model file a tracking result measured (``None``: it does not say, or is not a result this sgpo wrote)."""
+    try:
+        recorded = json.loads(tracking.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    return recorded.get("model") if isinstance(recorded, dict) else None
 
 
 CHECKPOINT_STATISTICS = re.compile(r"rl_model_vecnormalize_\d+_steps(\.npz|\.pkl)$")

@@ -1,6 +1,7 @@
 """rl-zoo3 configs and the sgpo command (tiny budgets)."""
 
 import inspect
+import json
 import os
 import pickle
 import shutil
@@ -660,14 +661,18 @@ def test_track_on_a_task_without_velocity_commands_is_an_rc_2_error(checkpointed
 
 def test_an_unfinished_run_ships_its_newest_checkpoint_with_that_checkpoint_s_statistics(checkpointed_run, tmp_path):
     """scripts/ship_run.py on a run stopped after its 1024-step checkpoint: the shipped folder holds that checkpoint's
-    policy, the statistics saved with it, and the monitor episodes that ended within its steps."""
+    policy, the statistics saved with it, the monitor episodes that ended within its steps, and only the tracking results
+    that measured it."""
     from sgpo_sb3.zoo import shipping as ship_run
 
     run = tmp_path / "logs" / "genpo" / checkpointed_run.name
     shutil.copytree(checkpointed_run, run)
     for unfinished in [run / "HalfCheetah-v5.zip", *run.glob("HalfCheetah-v5/vecnormalize.*"), *run.glob("rl_model*2048*")]:
         unfinished.unlink()
+    (run / "command_grid.json").write_text(json.dumps({"model": "rl_model_1024_steps.zip"}))
+    (run / "command_grid_2.json").write_text(json.dumps({"model": "rl_model_2048_steps.zip"}))  # a checkpoint since lost
     target = ship_run.ship(run, tmp_path / "pretrained" / "genpo", "HalfCheetah-v5", "HalfCheetah-v5_7")
+    assert (target / "command_grid.json").is_file() and not (target / "command_grid_2.json").exists()
 
     assert target == tmp_path / "pretrained" / "genpo" / "HalfCheetah-v5_7"
     shipped = target / "HalfCheetah-v5"
@@ -686,13 +691,13 @@ def test_a_named_checkpoint_of_a_finished_run_ships_with_its_statistics_and_with
     checkpointed_run, tmp_path
 ):
     """scripts/ship_run.py --checkpoint: a checkpoint selected after training ships as the controller, with the
-    statistics saved beside it; the run's tracking results (of its final model) stay behind; a checkpoint the run does
-    not have is refused, naming those it has, before anything is written."""
+    statistics saved beside it; the run's tracking results of its final model stay behind (and ship with it); a
+    checkpoint the run does not have is refused, naming those it has, before anything is written."""
     from sgpo_sb3.zoo import shipping as ship_run
 
     run = tmp_path / "logs" / "genpo" / checkpointed_run.name
     shutil.copytree(checkpointed_run, run)
-    (run / "command_grid.json").write_text("{}\n")  # the final model's
+    (run / "command_grid.json").write_text(json.dumps({"model": "HalfCheetah-v5.zip"}))  # the final model's
     destination = tmp_path / "pretrained" / "genpo"
     with pytest.raises(FileNotFoundError, match=r"no checkpoint at 1500 steps \(it has \[1024, 2048\]\)"):
         ship_run.ship(run, destination, "HalfCheetah-v5", "HalfCheetah-v5_8", checkpoint_steps=1500)
@@ -702,6 +707,8 @@ def test_a_named_checkpoint_of_a_finished_run_ships_with_its_statistics_and_with
     assert (shipped / "vecnormalize.npz").read_bytes() == (run / "rl_model_vecnormalize_1024_steps.npz").read_bytes()
     assert GenPO.load(target / "HalfCheetah-v5.zip", device="cpu").num_timesteps == 1024
     assert not (target / "command_grid.json").exists() and (target / "0.monitor.csv").is_file()
+    final = ship_run.ship(run, destination, "HalfCheetah-v5", "HalfCheetah-v5_9")
+    assert (final / "command_grid.json").read_text() == (run / "command_grid.json").read_text()
 
 
 def test_a_steer_run_on_an_unfinished_base_finds_the_shipped_checkpoint_and_its_statistics(tmp_path):
@@ -727,7 +734,8 @@ def test_each_checkpoint_records_the_training_wall_time_up_to_it(checkpointed_ru
 @pytest.mark.e2e
 def test_a_steer_run_ships_only_onto_the_shipped_copy_of_its_own_base(tmp_path):
     """scripts/ship_run.py: the base shipped under another name is found with --base; a folder named as the base's run
-    folder but holding other parameters is refused, so a steered controller never ships onto the wrong generator."""
+    folder but holding other parameters is refused, so a steered controller never ships onto the wrong generator; the
+    tracking results of its deployed bundle ship with it."""
 
     import torch as th
 
@@ -747,8 +755,9 @@ def test_a_steer_run_ships_only_onto_the_shipped_copy_of_its_own_base(tmp_path):
         ship_run.ship(logs / "steergenpo" / "Pendulum-v1_1", pretrained / "steergenpo", "Pendulum-v1")
     assert not (pretrained / "steergenpo" / "Pendulum-v1_1").exists()  # a refused ship leaves nothing behind
     (logs / "steergenpo" / "Pendulum-v1_1" / "validation_paths.json").write_text("{}")  # as --validate-on paths leaves it
+    (logs / "steergenpo" / "Pendulum-v1_1" / "command_grid.json").write_text(json.dumps({"model": "steergenpo.zip"}))
     target = ship_run.ship(logs / "steergenpo" / "Pendulum-v1_1", pretrained / "steergenpo", "Pendulum-v1", "a", base)
-    assert (target / "validation_paths.json").read_text() == "{}"
+    assert (target / "validation_paths.json").read_text() == "{}" and (target / "command_grid.json").is_file()
     config = (target / "Pendulum-v1" / "config.yml").read_text()
     assert "../../genpo/Pendulum-v1_5/Pendulum-v1.zip" in config and "Pendulum-v1_1" not in config
     controller, wrapper = controller_from_steer_run(target, "Pendulum-v1")
