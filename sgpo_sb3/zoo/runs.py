@@ -55,21 +55,25 @@ def latest_complete_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
     (read with pickletools, which executes nothing). Incomplete checkpoints are skipped with a warning.
     """
     run_dir = Path(run_dir)
-    with_statistics = any(run_dir.glob("rl_model_vecnormalize_*_steps.pkl"))
     for steps, path in checkpoints(run_dir):
-        manifest = checkpoint_manifest(run_dir, steps)
-        if manifest.is_file():
-            complete = _manifest_matches(manifest)
-        else:
-            statistics = checkpoint_vecnormalize(run_dir, steps)
-            complete = _complete_zip(path) and (not with_statistics or _complete_pickle(statistics))
-        if complete:
+        if checkpoint_complete(run_dir, steps):
             return path, steps
         warnings.warn(
             f"skipping checkpoint {path.name} of {run_dir}: written only in part (the run was killed while saving it)",
             stacklevel=2,
         )
     return None
+
+
+def checkpoint_complete(run_dir: Path, steps: int) -> bool:
+    """Whether the checkpoint of ``steps`` steps was written to the end (``latest_complete_checkpoint``'s test)."""
+    run_dir = Path(run_dir)
+    manifest = checkpoint_manifest(run_dir, steps)
+    if manifest.is_file():
+        return _manifest_matches(manifest)
+    with_statistics = any(run_dir.glob("rl_model_vecnormalize_*_steps.pkl"))
+    path = run_dir / f"rl_model_{steps}_steps.zip"
+    return _complete_zip(path) and (not with_statistics or _complete_pickle(checkpoint_vecnormalize(run_dir, steps)))
 
 
 def checkpoint_manifest(run_dir: Path, steps: int) -> Path:

@@ -53,6 +53,7 @@ def ship(
     from sgpo_sb3.zoo.runs import (
         CHECKPOINT_PATTERN,
         check_run_env,
+        checkpoint_complete,
         checkpoints,
         env_name,
         run_algo,
@@ -74,6 +75,8 @@ def ship(
         saved = dict(checkpoints(run))
         if checkpoint_steps not in saved:
             raise FileNotFoundError(f"{run} has no checkpoint at {checkpoint_steps} steps (it has {sorted(saved)})")
+        if not checkpoint_complete(run, checkpoint_steps):
+            raise ValueError(f"{saved[checkpoint_steps]} was written only in part (the run was killed while saving it)")
         model_path = saved[checkpoint_steps]
     statistics = run_vecnormalize(run, env_id, model_path)
     target.mkdir(parents=True)

@@ -692,7 +692,8 @@ def test_a_named_checkpoint_of_a_finished_run_ships_with_its_statistics_and_with
 ):
     """scripts/ship_run.py --checkpoint: a checkpoint selected after training ships as the controller, with the
     statistics saved beside it; the run's tracking results of its final model stay behind (and ship with it); a
-    checkpoint the run does not have is refused, naming those it has, before anything is written."""
+    checkpoint the run does not have is refused, naming those it has, and one written in part is refused, before
+    anything is written."""
     from sgpo_sb3.zoo import shipping as ship_run
 
     run = tmp_path / "logs" / "genpo" / checkpointed_run.name
@@ -701,6 +702,10 @@ def test_a_named_checkpoint_of_a_finished_run_ships_with_its_statistics_and_with
     destination = tmp_path / "pretrained" / "genpo"
     with pytest.raises(FileNotFoundError, match=r"no checkpoint at 1500 steps \(it has \[1024, 2048\]\)"):
         ship_run.ship(run, destination, "HalfCheetah-v5", "HalfCheetah-v5_8", checkpoint_steps=1500)
+    torn = run / "rl_model_2048_steps.zip"
+    torn.write_bytes(torn.read_bytes()[:-100])  # as a run killed while saving leaves it
+    with pytest.raises(ValueError, match=r"rl_model_2048_steps\.zip was written only in part"):
+        ship_run.ship(run, destination, "HalfCheetah-v5", "HalfCheetah-v5_8", checkpoint_steps=2048)
     assert not destination.exists()
     target = ship_run.ship(run, destination, "HalfCheetah-v5", "HalfCheetah-v5_8", checkpoint_steps=1024)
     shipped = target / "HalfCheetah-v5"
