@@ -23,7 +23,7 @@ def main() -> None:
     try:
         target = ship(args.run, args.destination, args.env, args.name, args.base, args.checkpoint)
     except (FileExistsError, FileNotFoundError, ValueError) as error:
-        raise SystemExit(f"ship_run: error: {error}") from None
+        parser.error(str(error))  # rc 2, nothing written (ship removes what a refused ship began)
     print(f"shipped {target}")
 
 

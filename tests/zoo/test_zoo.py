@@ -716,6 +716,22 @@ def test_a_named_checkpoint_of_a_finished_run_ships_with_its_statistics_and_with
     assert (final / "command_grid.json").read_text() == (run / "command_grid.json").read_text()
 
 
+def test_ship_run_refuses_bad_input_with_rc_2_before_writing(checkpointed_run, tmp_path):
+    destination = tmp_path / "pretrained" / "genpo"
+    script = Path(__file__).parents[2] / "scripts" / "ship_run.py"
+    for args, message in (
+        (
+            [str(checkpointed_run), str(destination), "--env", "HalfCheetah-v5", "--checkpoint", "1500"],
+            "no checkpoint at 1500",
+        ),
+        ([str(checkpointed_run), str(destination), "--env", "Hopper-v5"], "not of --env Hopper-v5"),
+        ([str(tmp_path / "no-such-run"), str(destination), "--env", "HalfCheetah-v5"], "does not exist"),
+    ):
+        done = subprocess.run([sys.executable, str(script), *args], capture_output=True, text=True, timeout=120)
+        assert done.returncode == 2 and "ship_run.py: error: " in done.stderr and message in done.stderr, done.stderr
+    assert not destination.exists()
+
+
 def test_a_steer_run_on_an_unfinished_base_finds_the_shipped_checkpoint_and_its_statistics(tmp_path):
     """A steer run trained on a GenPO checkpoint (rl_model_<N>_steps.zip and the statistics saved with it) records those
     files; ship() put them in the base's shipped folder as <ENV>.zip and <ENV>/vecnormalize.*, so that is where
