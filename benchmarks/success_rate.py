@@ -2,6 +2,7 @@
 the cube within 2 cm of its target), read at each episode's end; episode i reset with seed ``--seed + i``.
 
     python benchmarks/success_rate.py --env sgpo_envs/Lift-Cube-Franka-v0 --run RUN [--episodes 20] [--seed 6000] [--json F]
+        [--checkpoint STEPS]
 
 Run folders hold SB3 model zips (unpickled): trusted input only.
 """
@@ -13,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 from result_files import add_json_flag, refuse_existing, write_figures
 
-from sgpo_sb3.zoo.evaluation import controllers_of_run
+from sgpo_sb3.zoo.evaluation import controller_file, controllers_of_run
 
 
 def success_rate(controller, env_id: str, episodes: int, seed: int) -> dict:
@@ -50,13 +51,20 @@ def main() -> None:
     parser.add_argument("--run", type=Path, required=True)
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=6000)
+    parser.add_argument("--checkpoint", type=int, metavar="STEPS", help="a ppo or genpo run's checkpoint of STEPS env steps")
     add_json_flag(parser)
     args = parser.parse_args()
     refuse_existing(parser, args.json)
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}")
-    results = {"env": args.env, "run": str(args.run), "seeds": [args.seed, args.seed + args.episodes - 1], "controllers": {}}
-    for label, controller in controllers_of_run(args.run, args.env).items():
+    try:
+        controllers = controllers_of_run(args.run, args.env, checkpoint_steps=args.checkpoint)
+        model = controller_file(args.run, args.env, checkpoint_steps=args.checkpoint).name
+    except (FileNotFoundError, ValueError) as error:
+        parser.error(str(error))
+    seeds = [args.seed, args.seed + args.episodes - 1]
+    results = {"env": args.env, "run": str(args.run), "model": model, "seeds": seeds, "controllers": {}}
+    for label, controller in controllers.items():
         figures = success_rate(controller, args.env, args.episodes, args.seed)
         results["controllers"][label] = figures
         print(

@@ -75,8 +75,9 @@ def track(args: argparse.Namespace, rest: list[str]) -> dict:
     velocity (a genpo run: its zero latent); printed and written to the run."""
     run, env_id, episodes, seed = Path(args.run), args.env, args.episodes, args.seed
     algo = run_algo(run)
-    controller = next(iter(controllers_of_run(run, env_id, args.trust_pickles).values()))
-    model = controller_file(run, env_id).name  # the file measured: an unfinished run's newest checkpoint moves on
+    controller = next(iter(controllers_of_run(run, env_id, args.trust_pickles, checkpoint_steps=args.checkpoint).values()))
+    # the file measured: an unfinished run's newest checkpoint moves on
+    model = controller_file(run, env_id, checkpoint_steps=args.checkpoint).name
     title = f"{env_id}: {algo} run {run} ({model}), {episodes} episodes (seeds {seed}..{seed + episodes - 1})"
     with one_thread():
         if args.grid:
@@ -111,6 +112,12 @@ def add_track_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--episodes", type=positive_int, default=5)
     parser.add_argument("--seed", type=seed_int, default=1000)
+    parser.add_argument(
+        "--checkpoint",
+        type=positive_int,
+        metavar="STEPS",
+        help="a ppo or genpo run: measure its checkpoint of STEPS env steps (rl_model_STEPS_steps.zip), not its model",
+    )
     add_trust_flag(parser)
 
 

@@ -55,24 +55,31 @@ def rule_label(algo: str, rule: str) -> str:
     return algo if rule in ("deterministic", "steer") else f"{algo}-{rule}"
 
 
-def controller_file(run: Path, env_id: str, every_rule: bool = False) -> Path:
+def controller_file(run: Path, env_id: str, every_rule: bool = False, checkpoint_steps: int | None = None) -> Path:
     """The file ``controllers_of_run`` measures: a steergenpo run's bundle where it has one (unless ``every_rule``),
-    else the run's model (``run_model``: its final zip, or an unfinished run's newest checkpoint)."""
+    else the run's model (``run_model``: its final zip, an unfinished run's newest checkpoint, or a ppo or genpo run's
+    checkpoint of ``checkpoint_steps`` env steps)."""
     from sgpo_sb3.zoo.steering import BUNDLE_FILE
 
+    steer = run_algo(Path(run)) == "steergenpo"
+    if steer and checkpoint_steps is not None:
+        raise ValueError(f"{run} is a steer run: its deployed controller is its validation's choice among its checkpoints")
     bundle = Path(run) / BUNDLE_FILE
-    if not every_rule and run_algo(Path(run)) == "steergenpo" and bundle.is_file():
+    if not every_rule and steer and bundle.is_file():
         return bundle
-    return run_model(Path(run), env_id)
+    return run_model(Path(run), env_id, checkpoint_steps)
 
 
-def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: bool = False) -> dict[str, Controller]:
+def controllers_of_run(
+    run: Path, env_id: str, trust: bool = False, every_rule: bool = False, checkpoint_steps: int | None = None
+) -> dict[str, Controller]:
     """The deterministic controllers of one run folder, by label (``rule_label``): a ppo run's policy; a genpo run's
     zero and random latent rules; a steergenpo run's deployed controller, its bundle (``steergenpo.zip``: what
     validation chose, or the last model), or without one its last model steered; with ``every_rule``, the last
     model's three latent rules on its frozen generator (what the studies and ``sgpo eval`` compare).
 
     :param trust: load a steer run's base outside its log folder, or one without a recorded SHA-256
+    :param checkpoint_steps: a ppo or genpo run: its checkpoint of this many env steps instead of its model
     """
     run = Path(run)
     if not run.is_dir():
@@ -84,7 +91,7 @@ def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: 
     if algo == "steergenpo":
         from sgpo_sb3.zoo.steering import BUNDLE_FILE, controller_from_steer_run
 
-        if (measured := controller_file(run, env_id, every_rule)).name == BUNDLE_FILE:
+        if (measured := controller_file(run, env_id, every_rule, checkpoint_steps)).name == BUNDLE_FILE:
             deployed = SteerGenPO.load(measured, device="cpu")
             return {algo: rule_controller(deployed, deployed.latent_rule)}
         steered = controller_from_steer_run(run, env_id, trust)[0]
@@ -95,7 +102,7 @@ def controllers_of_run(run: Path, env_id: str, trust: bool = False, every_rule: 
             f"{run} is a {algo!r} run (its args.yml, or the folder it lies in): not ppo, genpo or steergenpo (a run folder "
             "of an rl-zoo3 log is <log>/<algo>/<ENV>_<id>)"
         )
-    model = controller_file(run, env_id)
+    model = controller_file(run, env_id, checkpoint_steps=checkpoint_steps)
     statistics = run_vecnormalize(run, env_id, model)
     if algo == "ppo":
         return {"ppo": controller_from_model("ppo", model, statistics)}

@@ -164,13 +164,21 @@ def check_run_env(run_dir: Path, env_id: str) -> None:
         raise ValueError(f"{run_dir} is a run of {recorded}, not of --env {env_id}")
 
 
-def run_model(run_dir: Path, env_id: str) -> Path:
-    """The model of a finished run (``<ENV>.zip``), else its newest complete checkpoint; a clear error if none, or if
-    the run was made for another env."""
+def run_model(run_dir: Path, env_id: str, checkpoint_steps: int | None = None) -> Path:
+    """The model of a finished run (``<ENV>.zip``), else its newest complete checkpoint, or with ``checkpoint_steps``
+    the checkpoint of that many env steps; a clear error if there is none (a named checkpoint the run lacks, naming
+    those it has, or one written only in part), or if the run was made for another env."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise FileNotFoundError(f"run folder {run_dir} does not exist")
     check_run_env(run_dir, env_id)
+    if checkpoint_steps is not None:
+        saved = dict(checkpoints(run_dir))
+        if checkpoint_steps not in saved:
+            raise FileNotFoundError(f"{run_dir} has no checkpoint at {checkpoint_steps} steps (it has {sorted(saved)})")
+        if not checkpoint_complete(run_dir, checkpoint_steps):
+            raise ValueError(f"{saved[checkpoint_steps]} was written only in part (the run was killed while saving it)")
+        return saved[checkpoint_steps]
     final = run_dir / f"{env_name(env_id)}.zip"
     if final.is_file():
         return final

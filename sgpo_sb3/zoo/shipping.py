@@ -52,9 +52,6 @@ def ship(
     from sgpo_sb3.zoo.experiment import truncate_monitor
     from sgpo_sb3.zoo.runs import (
         CHECKPOINT_PATTERN,
-        check_run_env,
-        checkpoint_complete,
-        checkpoints,
         env_name,
         run_algo,
         run_model,
@@ -66,18 +63,9 @@ def ship(
     target = destination_root / (folder_name or run.name)
     if target.exists():
         raise FileExistsError(f"{target} exists; nothing is overwritten")
-    if checkpoint_steps is None:
-        model_path = run_model(run, env_id)
-    elif algo == "steergenpo":  # its deployed bundle and validation files are the run's choice, not a checkpoint's
+    if checkpoint_steps is not None and algo == "steergenpo":  # its deployed bundle and validation are the run's choice
         raise ValueError(f"{run} is a steer run: it ships as it deployed (its validation picks among its checkpoints)")
-    else:
-        check_run_env(run, env_id)
-        saved = dict(checkpoints(run))
-        if checkpoint_steps not in saved:
-            raise FileNotFoundError(f"{run} has no checkpoint at {checkpoint_steps} steps (it has {sorted(saved)})")
-        if not checkpoint_complete(run, checkpoint_steps):
-            raise ValueError(f"{saved[checkpoint_steps]} was written only in part (the run was killed while saving it)")
-        model_path = saved[checkpoint_steps]
+    model_path = run_model(run, env_id, checkpoint_steps)
     statistics = run_vecnormalize(run, env_id, model_path)
     target.mkdir(parents=True)
     try:

@@ -279,6 +279,11 @@ def test_track_holds_a_command_and_measures_the_base(tmp_path, capsys):
     assert (run / "command_tracking_2.json").is_file() and yaml.safe_load(
         (run / "command_tracking.json").read_text()
     ) == results
+    earliest = checkpoints(run)[-1][0]
+    assert main([*track, "--checkpoint", str(earliest)]) == 0  # a checkpoint chosen after training, measured as itself
+    assert yaml.safe_load((run / "command_tracking_3.json").read_text())["model"] == f"rl_model_{earliest}_steps.zip"
+    assert main([*track, "--checkpoint", str(earliest + 1)]) == 2
+    assert f"no checkpoint at {earliest + 1} steps (it has [{earliest}, " in capsys.readouterr().err
     assert main([*track[:-3], "5.0", "0", "0"]) == 2
     assert "outside the ranges" in capsys.readouterr().err
     assert main(["track", "--env", env_id, "--run", str(tmp_path)]) == 2
@@ -657,6 +662,21 @@ def test_track_on_a_task_without_velocity_commands_is_an_rc_2_error(checkpointed
         "1",
     ]
     assert main(command) == 2 and "is not a velocity task" in capsys.readouterr().err
+
+
+def test_a_named_checkpoint_is_the_controller_measured(checkpointed_run):
+    """controllers_of_run(..., checkpoint_steps=N): the run's rl_model_N_steps.zip with the statistics saved beside it."""
+    from sgpo_sb3.zoo.evaluation import controller_file, controller_from_model, controllers_of_run
+
+    assert controller_file(checkpointed_run, "HalfCheetah-v5", checkpoint_steps=1024).name == "rl_model_1024_steps.zip"
+    zero = controllers_of_run(checkpointed_run, "HalfCheetah-v5", checkpoint_steps=1024)["genpo-zero"]
+    statistics = checkpointed_run / "rl_model_vecnormalize_1024_steps.npz"
+    same = controller_from_model("genpo", checkpointed_run / "rl_model_1024_steps.zip", statistics)
+    final = controllers_of_run(checkpointed_run, "HalfCheetah-v5")["genpo-zero"]
+    obs = np.random.default_rng(0).normal(size=17)
+    assert np.array_equal(zero(obs), same(obs)) and not np.array_equal(zero(obs), final(obs))
+    with pytest.raises(FileNotFoundError, match=r"no checkpoint at 1000 steps \(it has \[1024, 2048\]\)"):
+        controllers_of_run(checkpointed_run, "HalfCheetah-v5", checkpoint_steps=1000)
 
 
 def test_an_unfinished_run_ships_its_newest_checkpoint_with_that_checkpoint_s_statistics(checkpointed_run, tmp_path):
