@@ -76,7 +76,24 @@ def train_command(args: argparse.Namespace, rest: list[str]) -> None:
     train(spec_from_command_line(args.algo, args.env, rest, resume=args.resume))
 
 
+def stale_validation(run: Path, validate_on: str | None) -> list[Path]:
+    """The validation files in ``run`` that a deployment by ``validate_on`` (``"return"``, ``"paths"``, or None: the
+    last checkpoint, unranked) would leave beside a bundle they do not describe (they rank an earlier deployment's
+    candidates)."""
+    from sgpo_sb3.zoo.path_validation import PATH_VALIDATION_FILE
+    from sgpo_sb3.zoo.steering import VALIDATION_FILE
+
+    written = {"return": VALIDATION_FILE, "paths": PATH_VALIDATION_FILE}.get(validate_on or "")
+    return [run / name for name in (VALIDATION_FILE, PATH_VALIDATION_FILE) if name != written and (run / name).is_file()]
+
+
 def steer_command(args: argparse.Namespace, rest: list[str]) -> None:
+    deployment = None if args.last_checkpoint else args.validate_on
+    if args.resume is not None and (stale := stale_validation(args.resume, deployment)):
+        raise ValueError(
+            f"{', '.join(map(str, stale))}: an earlier deployment's validation, which this one would leave beside a bundle "
+            "it does not describe; move it out of the run folder first (or deploy as that run did)"
+        )
     spec = spec_from_command_line("steergenpo", args.env, rest, resume=args.resume, base_run=args.base)
     paths_planner = None
     if args.validate_on != "paths" and (args.turn_speed != 0.0 or args.reachable_turns):

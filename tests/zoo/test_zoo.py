@@ -412,6 +412,7 @@ def test_resume_trains_on_with_the_runs_own_settings(checkpointed_run, tmp_path,
 
 @pytest.mark.e2e
 def test_a_steer_run_resumes_on_the_base_it_steers_only(tmp_path, capsys):
+    """A steer run resumes on the base it steers, deployed as it was (a stale validation table is refused)."""
     logs, flags = tmp_path / "logs", ["--seed", "0", "--no-progress", "--eval-freq", "-1"]
     for seed in ("0", "1"):
         train = ["train", "--algo", "genpo", "--env", "Pendulum-v1", "-f", str(logs), "-n", "1024", "--seed", seed]
@@ -425,6 +426,10 @@ def test_a_steer_run_resumes_on_the_base_it_steers_only(tmp_path, capsys):
     capsys.readouterr()
     assert main([*steer, "--base", str(other), "--resume", str(run)]) == 2
     assert "it steers" in capsys.readouterr().err and not (run / "Pendulum-v1.zip").exists()
+    # the first deployment was validated: an unranked one would leave that table beside a bundle it did not choose
+    assert main([*steer, "--base", str(steered), "--resume", str(run), "--last-checkpoint"]) == 2
+    assert "validation.json: an earlier deployment's validation" in capsys.readouterr().err
+    assert not (run / "Pendulum-v1.zip").exists()
     assert main([*steer, "--base", str(steered), "--resume", str(run), "--no-progress"]) == 0
     assert (run / "Pendulum-v1.zip").is_file()
 
