@@ -232,6 +232,24 @@ class SgpoExperimentManager(ExperimentManager):
             self.params_path = f"{self.save_path}/{self.env_name}"
             self.trained_agent = str(checkpoint[0])
             self.continue_training = True
+        self.claimed_run: Path | None = None  # the fresh run folder this manager created (``create_log_folder``)
+
+    def create_log_folder(self) -> None:
+        """The callbacks' set-up checked, then the run folder made: a fresh run takes the next free ``<ENV>_<id>`` by
+        creating it (rl-zoo3 picks the id when the manager is built and makes the folder later, so trainings started
+        together into one log folder would share one)."""
+        from rl_zoo3.utils import get_latest_run_id
+
+        self._check_callback_setup()
+        while self._resume_from is None and self.claimed_run is None:
+            try:
+                Path(self.save_path).mkdir(parents=True)
+                self.claimed_run = Path(self.save_path)
+            except FileExistsError:
+                run_id = get_latest_run_id(self.log_path, self.env_name) + 1
+                self.save_path = str(Path(self.log_path) / f"{self.env_name}_{run_id}")
+                self.params_path = f"{self.save_path}/{self.env_name}"
+        super().create_log_folder()
 
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
         if self._resume_from is None:
@@ -310,10 +328,6 @@ class SgpoExperimentManager(ExperimentManager):
         entry = best_trial_entry(reports[-1], self.algo, self.env_name.gym_id, env_config(self.algo, self.env_name.gym_id))
         print(f"Best trial of this study as a zoo_configs/{self.algo}.yml entry:")
         print(yaml.safe_dump(entry, sort_keys=False, default_flow_style=False, width=200))
-
-    def create_log_folder(self) -> None:
-        self._check_callback_setup()
-        super().create_log_folder()
 
     def _check_callback_setup(self) -> None:
         """Callbacks that can check their set-up (``check_setup(algorithm, env)``, e.g. MirrorAugmentation's mirror

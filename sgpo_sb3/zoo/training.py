@@ -168,14 +168,13 @@ def remove_stale_temporaries(run: Path) -> None:
                 pass
 
 
-def remove_unstarted_runs(runs: set[Path], env_id: str) -> None:
-    """Remove the run folders a failed start created that hold no model and no checkpoint (set-up failed before any
+def remove_unstarted_run(run: Path, env_id: str) -> None:
+    """Remove the run folder a failed start created if it holds no model and no checkpoint (set-up failed before any
     training was saved): a failed command leaves nothing behind."""
     import shutil
 
-    for run in runs:
-        if run.is_dir() and not (run / f"{env_name(env_id)}.zip").exists() and not any(run.glob("rl_model_*_steps.zip")):
-            shutil.rmtree(run, ignore_errors=True)
+    if run.is_dir() and not (run / f"{env_name(env_id)}.zip").exists() and not any(run.glob("rl_model_*_steps.zip")):
+        shutil.rmtree(run, ignore_errors=True)
 
 
 def latest_trained_steps(run: Path) -> int | None:
@@ -253,8 +252,13 @@ def run_rl_zoo3_train(spec: TrainSpec, argv: list[str]) -> Path:
 
     zoo_globals = {**vars(rl_zoo3.train), "ExperimentManager": experiment_manager}
     zoo_train = types.FunctionType(rl_zoo3.train.train.__code__, zoo_globals, "train")
-    with command_line(argv):
-        zoo_train()
+    try:
+        with command_line(argv):
+            zoo_train()
+    except Exception:
+        if managers and managers[-1].claimed_run is not None:  # this training's folder, not one another started since
+            remove_unstarted_run(managers[-1].claimed_run, spec.env_id)
+        raise
     if not managers:
         raise RuntimeError("rl-zoo3 trained no model (no experiment manager was built)")
     return Path(managers[-1].save_path)
@@ -305,13 +309,7 @@ def train(spec: TrainSpec) -> Path:
     save_freq = spec.save_freq if spec.save_freq is not None else max(budget // 10, 1)
     check_checkpoint_count(config, dict(spec.hyperparams), budget, save_freq)
     argv = zoo_argv(spec, save_freq)
-    runs = Path(spec.log_folder) / spec.algo
     holder = "another sgpo train or steer"
     lock = contextlib.nullcontext() if spec.resume is None else run_lock(Path(spec.resume), holder=holder)
-    before = set(runs.glob(f"{env_name(spec.env_id)}_*"))
-    try:
-        with lock:
-            return run_rl_zoo3_train(spec, argv)
-    except Exception:
-        remove_unstarted_runs(set(runs.glob(f"{env_name(spec.env_id)}_*")) - before, spec.env_id)
-        raise
+    with lock:
+        return run_rl_zoo3_train(spec, argv)

@@ -141,6 +141,32 @@ def test_a_run_that_fails_in_set_up_leaves_no_run_folder(tmp_path, monkeypatch):
     assert not list((logs / "ppo").glob("Pendulum-v1_*"))
 
 
+def test_trainings_started_together_take_their_own_run_folders(tmp_path, monkeypatch):
+    """A training whose run id another training took since (rl-zoo3 picks it before building the envs) takes the next
+    one; a training that fails removes only its own folder, not one another training has just begun."""
+    import rl_zoo3.exp_manager
+
+    from sgpo_sb3.zoo.experiment import SgpoExperimentManager
+
+    logs = tmp_path / "logs"
+    taken = logs / "ppo" / "Pendulum-v1_1"
+    taken.mkdir(parents=True)
+    (taken / "0.monitor.csv").write_text("another training's\n")
+    monkeypatch.setattr(rl_zoo3.exp_manager, "get_latest_run_id", lambda *args: 0)  # picked before _1 existed
+    assert main([*TRAIN, "-n", "512", "-f", str(logs)]) == 0
+    assert (logs / "ppo" / "Pendulum-v1_2" / "Pendulum-v1.zip").is_file()
+    assert [p.name for p in taken.iterdir()] == ["0.monitor.csv"]
+
+    def another_starts_then_this_fails(self, *args, **kwargs):
+        (logs / "ppo" / "Pendulum-v1_4").mkdir()
+        raise RuntimeError("the simulator would not start")
+
+    monkeypatch.setattr(SgpoExperimentManager, "create_envs", another_starts_then_this_fails)
+    with pytest.raises(RuntimeError, match="would not start"):
+        main([*TRAIN, "-n", "512", "-f", str(logs)])
+    assert sorted(p.name for p in (logs / "ppo").iterdir()) == ["Pendulum-v1_1", "Pendulum-v1_2", "Pendulum-v1_4"]
+
+
 def test_an_optuna_storage_rl_zoo3_cannot_open_is_refused_before_a_monitor_file_exists(tmp_path, capsys):
     assert main([*TRAIN, "-n", "512", "-optimize", "--storage", "x.txt", "--study-name", "s", "-f", str(tmp_path / "l")]) == 2
     assert "--storage 'x.txt'" in capsys.readouterr().err and not (tmp_path / "l").exists()
