@@ -1,9 +1,11 @@
 """Learning curve of an rl-zoo3 run from its Monitor files: episode return and length against env steps and wall time.
 
     python benchmarks/learning_curve.py results/walking/logs/ppo/sgpo_envs-Velocity-Flat-H1-v0_1 --rows 10
+    python benchmarks/learning_curve.py RUN --every 1000000
 
 All ``*.monitor.csv`` of the run (one per env) are merged in the order episodes ended; each row covers an
-equal share of the env steps (of finished episodes) and prints the steps and wall time reached at its end.
+equal share of the env steps (of finished episodes), or with ``--every N`` the episodes ending in the next N env
+steps (runs of different lengths compared at the same marks), and prints the steps and wall time reached at its end.
 """
 
 import argparse
@@ -33,13 +35,21 @@ def read_episodes(run: Path) -> np.ndarray:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
-    parser.add_argument("--rows", type=int, default=10)
+    rows = parser.add_mutually_exclusive_group()
+    rows.add_argument("--rows", type=int, default=10)
+    rows.add_argument("--every", type=int, metavar="N", help="a row per N env steps")
     args = parser.parse_args()
+    if args.rows < 1 or (args.every is not None and args.every < 1):
+        parser.error("--rows and --every take a whole number >= 1")
     episodes = read_episodes(args.run)
     steps = np.cumsum(episodes[:, 1])
     print(f"# {args.run}: {len(episodes)} episodes, {int(steps[-1])} env steps in finished episodes")
     print(f"{'env steps':>10} {'wall min':>9} {'episodes':>9} {'return mean':>12} {'length mean':>12}")
-    bounds = np.searchsorted(steps, np.linspace(0, steps[-1], args.rows + 1)[1:], side="left")
+    if args.every is None:
+        marks = np.linspace(0, steps[-1], args.rows + 1)[1:]
+    else:
+        marks = np.arange(args.every, steps[-1] + 1, args.every)
+    bounds = np.searchsorted(steps, marks, side="left")
     for first, last in zip(np.concatenate([[0], bounds[:-1] + 1]), bounds):
         if first > last:
             continue
