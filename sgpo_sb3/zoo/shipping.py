@@ -188,10 +188,13 @@ def _same_contents(trained_on: Path, shipped: Path) -> None:
 
 
 def _portable_command(command: Path) -> None:
-    """``command.txt`` as ``sgpo <arguments>``: without the interpreter and the install's path."""
+    """``command.txt`` as ``sgpo <arguments>`` (or, for a module run, e.g. a study cell's worker, ``python -m <module>
+    <arguments>``): without the interpreter and the install's path."""
     if not command.is_file():
         return
     words = command.read_text().split()
     start = next((i for i, word in enumerate(words) if word.endswith("/sgpo") or word == "sgpo"), None)
     if start is not None:
         command.write_text(" ".join(["sgpo", *words[start + 1 :]]) + "\n")
+    elif "-m" in words[1:2]:
+        command.write_text(" ".join(["python", *words[1:]]) + "\n")

@@ -741,6 +741,25 @@ def test_a_named_checkpoint_of_a_finished_run_ships_with_its_statistics_and_with
     assert (final / "command_grid.json").read_text() == (run / "command_grid.json").read_text()
 
 
+def test_a_shipped_command_keeps_no_path_of_the_training_machine(tmp_path):
+    from sgpo_sb3.zoo.shipping import _portable_command
+
+    command = tmp_path / "command.txt"
+    for recorded, portable in (
+        (
+            "/home/u/.venv/bin/python /home/u/.venv/bin/sgpo train --algo ppo --env Hopper-v5\n",
+            "sgpo train --algo ppo --env Hopper-v5\n",
+        ),
+        (
+            "/home/u/.venv/bin/python -m sgpo_sb3.zoo.study_cell s.yml cell runs docs ab12\n",
+            "python -m sgpo_sb3.zoo.study_cell s.yml cell runs docs ab12\n",
+        ),
+    ):
+        command.write_text(recorded)
+        _portable_command(command)
+        assert command.read_text() == portable
+
+
 def test_ship_run_refuses_bad_input_with_rc_2_before_writing(checkpointed_run, tmp_path):
     destination = tmp_path / "pretrained" / "genpo"
     script = Path(__file__).parents[2] / "scripts" / "ship_run.py"
