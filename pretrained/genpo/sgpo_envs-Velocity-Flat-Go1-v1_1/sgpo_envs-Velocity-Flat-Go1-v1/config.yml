@@ -1,0 +1,44 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 512
+  - - callback
+    - - sgpo_sb3.MirrorAugmentation
+  - - clip_range
+    - 0.2
+  - - clip_range_vf
+    - 0.2
+  - - compress_batch_size
+    - 64
+  - - compress_coef
+    - 0.01
+  - - compress_norm
+    - l2
+  - - desired_kl
+    - null
+  - - ent_coef
+    - 0.0
+  - - gae_lambda
+    - 0.95
+  - - gamma
+    - 0.99
+  - - learning_rate
+    - 0.0003
+  - - max_grad_norm
+    - 1.0
+  - - n_envs
+    - 8
+  - - n_epochs
+    - 5
+  - - n_steps
+    - 256
+  - - n_timesteps
+    - 3000000.0
+  - - normalize
+    - true
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(net_arch=dict(pi=[512, 256, 128], vf=[512, 256, 128]), activation_fn=nn.ELU,
+      time_net_arch=[256, 256], time_embed_dim=32, flow_steps=5, mixing=0.9, latent_std=0.5)
+  - - vf_coef
+    - 1.0
