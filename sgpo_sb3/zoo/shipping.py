@@ -50,13 +50,7 @@ def ship(
     from sgpo_sb3.zoo.configs import register_algorithms
     from sgpo_sb3.zoo.evaluation import controller_file
     from sgpo_sb3.zoo.experiment import truncate_monitor
-    from sgpo_sb3.zoo.runs import (
-        CHECKPOINT_PATTERN,
-        env_name,
-        run_algo,
-        run_model,
-        run_vecnormalize,
-    )
+    from sgpo_sb3.zoo.runs import CHECKPOINT_PATTERN, env_name, run_algo, run_model, run_vecnormalize
 
     register_algorithms()
     algo, name = run_algo(run), env_name(env_id)
@@ -70,10 +64,9 @@ def ship(
     target.mkdir(parents=True)
     try:
         shutil.copytree(run / name, target / name)
-        if checkpoint_steps is None:  # what `sgpo track` measures on this run: a steer run's deployed bundle, else its model
-            _copy_results(run, target, controller_file(run, env_id).name, KEPT)
-        else:
-            _copy_results(run, target, model_path.name, ("*.monitor.csv",))
+        # what `sgpo track` measured to be kept: a steer run's deployed bundle where it has one, else the model shipped
+        measured = controller_file(run, env_id).name if algo == "steergenpo" else model_path.name
+        _copy_results(run, target, measured, KEPT if checkpoint_steps is None else ("*.monitor.csv",))
         if checkpoint := CHECKPOINT_PATTERN.search(model_path.name):
             # an unfinished run ships its newest checkpoint: with the statistics saved beside it (a finished run keeps its
             # own in <ENV>/), and its monitor files cut to the episodes that ended within the checkpoint's steps
